@@ -1,0 +1,323 @@
+//! `marble`: the command line of the marble toolkit. Glue over marble-core (simulation) and
+//! marble-analysis (analysis); it owns all terminal output.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use marble_core::run::{self, Progress, RunConfig};
+use marble_core::scene::{builtin_scene_text, Scene};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Parser)]
+#[command(
+    name = "marble",
+    version,
+    about = "Colloids in a DPD solvent with the marble model of Zhou & Schmid: simulate, analyze, benchmark."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct SceneArgs {
+    /// Scene file (TOML), merged over the built-in scene; omitted: the built-in scene.
+    scene: Option<PathBuf>,
+    /// Override a scene key with a TOML value, e.g. --set colloid.gamma=2.0 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene and write a run directory (scene.toml, frames.mtrj, summary.json).
+    Simulate {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Run directory.
+        #[arg(long, default_value = "marble-run")]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Print the built-in scene as TOML, every key with its default, unit and meaning.
+    Scene,
+    /// Throughput of whole steps (no frames written); the last line is particle-steps/s.
+    Bench {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Timed steps.
+        #[arg(long, default_value_t = 300)]
+        steps: u64,
+        /// Untimed warm-up steps.
+        #[arg(long, default_value_t = 50)]
+        warmup: u64,
+        /// Print a JSON line before the bare number.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// A failure with its exit code: 2 = bad input, 1 = the run failed.
+struct Failure(u8, String);
+
+fn bad_input(msg: impl Into<String>) -> Failure {
+    Failure(2, msg.into())
+}
+
+fn main() -> ExitCode {
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        let loc = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!(
+            "marble: internal error: {}{loc} (this is a bug; please report it)",
+            msg.lines().next().unwrap_or("")
+        );
+    }));
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                let _ = e.print();
+                return ExitCode::from(
+                    if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                        2
+                    } else {
+                        0
+                    },
+                );
+            }
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .next()
+                .unwrap_or("invalid arguments")
+                .trim_start_matches("error: ");
+            eprintln!("marble: {first} (see marble --help)");
+            return ExitCode::from(2);
+        }
+    };
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(Failure(code, msg)) => {
+            eprintln!("marble: {msg}");
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
+    match cmd {
+        Command::Scene => {
+            print!("{}", builtin_scene_text());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Simulate { scene, out, quiet } => simulate(&scene, &out, quiet),
+        Command::Bench {
+            scene,
+            steps,
+            warmup,
+            json,
+        } => bench(&scene, steps, warmup, json),
+    }
+}
+
+/// Reads the scene file (if any), merges it over the built-in scene and applies --set.
+fn load_scene(args: &SceneArgs) -> Result<Scene, Failure> {
+    let base = match &args.scene {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| bad_input(format!("{}: cannot read scene file: {e}", p.display())))?;
+            Scene::from_toml_str(&text, &p.display().to_string())
+                .map_err(|e| bad_input(format!("{}: {e}", p.display())))?
+        }
+        None => Scene::builtin(),
+    };
+    base.with_overrides(&args.sets)
+        .map_err(|e| bad_input(e.to_string()))
+}
+
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
+    let n = match threads {
+        Some(0) => return Err(bad_input("--threads 0: must be a whole number ≥ 1")),
+        Some(n) if n > 4096 => {
+            return Err(bad_input(format!("--threads {n}: must be at most 4096")))
+        }
+        Some(n) => n,
+        None => std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| Failure(1, format!("cannot start {n} threads: {e}")))
+}
+
+fn simulate(args: &SceneArgs, out: &Path, quiet: bool) -> Result<ExitCode, Failure> {
+    let scene = load_scene(args)?;
+    let pool = pool(args.threads)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let sigint = Arc::new(AtomicBool::new(false));
+    let sigterm = Arc::new(AtomicBool::new(false));
+    for (sig, flag) in [
+        (signal_hook::consts::SIGINT, &sigint),
+        (signal_hook::consts::SIGTERM, &sigterm),
+    ] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(flag));
+        let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+    }
+    let total = scene.equilibration + scene.steps;
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {per_sec}  ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let threads = pool.current_num_threads();
+    let cfg = RunConfig {
+        out_dir: Some(out.to_path_buf()),
+        stop: Some(stop),
+        threads,
+    };
+    let n = scene.n_solvent();
+    if !quiet {
+        eprintln!(
+            "marble: L = {} σ, {} solvent beads{}, {} + {} steps of {} τ, {} threads → {}",
+            scene.box_length,
+            n,
+            if scene.colloid.is_some() {
+                " + 1 colloid"
+            } else {
+                ""
+            },
+            scene.equilibration,
+            scene.steps,
+            scene.dt,
+            threads,
+            out.display()
+        );
+    }
+    let result =
+        pool.install(|| run::run(&scene, &cfg, &mut |p: Progress| bar.set_position(p.done)));
+    bar.finish_and_clear();
+    let summary = result.map_err(|e| {
+        Failure(
+            1,
+            format!("{e} (frames written so far are in {})", out.display()),
+        )
+    })?;
+    let j = &summary.json;
+    println!("run directory: {}", out.display());
+    println!(
+        "steps: {} production ({} equilibration), {:.3e} particle-steps/s on {} threads, {:.1} s",
+        j["steps"],
+        j["equilibration"],
+        summary.particle_steps_per_second,
+        threads,
+        j["wall_seconds"].as_f64().unwrap_or(0.0)
+    );
+    let t = &j["temperature"];
+    println!(
+        "solvent temperature: {:.5} ± {:.5} ε (target {})",
+        t["solvent"]["mean"].as_f64().unwrap_or(0.0),
+        t["solvent"]["stderr"].as_f64().unwrap_or(0.0),
+        scene.kt
+    );
+    if scene.colloid.is_some() {
+        println!(
+            "colloid temperature: translational {:.4} ± {:.4}, rotational {:.4} ± {:.4} ε",
+            t["colloid_translational"]["mean"].as_f64().unwrap_or(0.0),
+            t["colloid_translational"]["stderr"].as_f64().unwrap_or(0.0),
+            t["colloid_rotational"]["mean"].as_f64().unwrap_or(0.0),
+            t["colloid_rotational"]["stderr"].as_f64().unwrap_or(0.0)
+        );
+    }
+    println!(
+        "largest |total momentum| component: {:.3e}",
+        j["momentum_max_abs"].as_f64().unwrap_or(0.0)
+    );
+    if summary.interrupted {
+        let code = if sigterm.load(Ordering::Relaxed) {
+            143
+        } else {
+            130
+        };
+        eprintln!(
+            "marble: interrupted after {} steps; frames so far are readable in {}",
+            summary.steps_done,
+            out.display()
+        );
+        return Ok(ExitCode::from(code));
+    }
+    if !quiet {
+        eprintln!("marble: for a longer run: --set run.steps=200000 (about 10× the time)");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitCode, Failure> {
+    if steps == 0 {
+        return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
+    }
+    let scene = load_scene(args)?;
+    let pool = pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    let (secs, pss) = pool
+        .install(|| run::bench(&scene, warmup, steps))
+        .map_err(|e| Failure(1, e.to_string()))?;
+    let n = scene.n_solvent();
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(),
+                "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss
+            })
+        );
+    } else {
+        println!(
+            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step",
+            scene.box_length,
+            n,
+            if scene.colloid.is_some() {
+                " + colloid"
+            } else {
+                ""
+            },
+            threads,
+            steps,
+            secs,
+            1e3 * secs / steps as f64
+        );
+    }
+    println!("{pss:.6e}");
+    Ok(ExitCode::SUCCESS)
+}

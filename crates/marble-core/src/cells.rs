@@ -1,0 +1,140 @@
+//! Cell list with spatial sorting.
+//!
+//! The box of side L is cut into n³ cubic cells of side L/n ≥ r_c. After every drift the beads
+//! are counting-sorted by cell (stable, so the order is a pure function of the state), which
+//! keeps neighbours close in memory and makes each cell a contiguous index range
+//! `start[c]..start[c + 1]`. The pair loop then streams over the 27 neighbouring ranges.
+
+use rayon::prelude::*;
+
+/// Cell geometry and the contiguous ranges of the current sort.
+#[derive(Clone, Debug)]
+pub struct CellList {
+    /// Cells per side.
+    pub n: usize,
+    /// Cell side L/n (σ).
+    pub side: f64,
+    /// Box side L (σ).
+    pub length: f64,
+    /// `start[c]..start[c+1]` are the beads of cell c; length n³ + 1.
+    pub start: Vec<u32>,
+    /// Cell of each (sorted) bead.
+    pub cell_of: Vec<u32>,
+}
+
+/// Sorted-neighbour stencil of one cell: 27 index ranges with the periodic shift of each.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Stencil {
+    pub ranges: [(u32, u32); 27],
+    pub shifts: [[f64; 3]; 27],
+}
+
+impl CellList {
+    /// Cells of side at least `min_side` in a box of side `length` (needs length/min_side ≥ 3).
+    pub fn new(length: f64, min_side: f64) -> CellList {
+        let n = ((length / min_side).floor() as usize).max(3);
+        CellList {
+            n,
+            side: length / n as f64,
+            length,
+            start: vec![0; n * n * n + 1],
+            cell_of: Vec::new(),
+        }
+    }
+
+    /// Cell coordinate of a wrapped coordinate in [0, L).
+    #[inline(always)]
+    pub fn coord(&self, x: f64) -> usize {
+        ((x / self.side) as usize).min(self.n - 1)
+    }
+
+    /// Linear index of cell (cx, cy, cz).
+    #[inline(always)]
+    pub fn index(&self, cx: usize, cy: usize, cz: usize) -> usize {
+        (cx * self.n + cy) * self.n + cz
+    }
+
+    /// Computes the stable counting-sort permutation of beads by cell: `perm[k]` is the old index
+    /// of the bead that goes to place k. Fills `start` and `cell_of` for the sorted order.
+    pub fn sort(&mut self, x: &[f64], y: &[f64], z: &[f64], perm: &mut Vec<u32>) {
+        let n_beads = x.len();
+        let mut cell: Vec<u32> = vec![0; n_beads];
+        cell.par_chunks_mut(4096).enumerate().for_each(|(k, out)| {
+            let base = k * 4096;
+            for (o, c) in out.iter_mut().enumerate() {
+                let i = base + o;
+                *c = self.index(self.coord(x[i]), self.coord(y[i]), self.coord(z[i])) as u32;
+            }
+        });
+        let n_cells = self.n * self.n * self.n;
+        self.start.clear();
+        self.start.resize(n_cells + 1, 0);
+        for &c in &cell {
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.start[c + 1] += self.start[c];
+        }
+        let mut next: Vec<u32> = self.start[..n_cells].to_vec();
+        perm.clear();
+        perm.resize(n_beads, 0);
+        for (i, &c) in cell.iter().enumerate() {
+            let slot = &mut next[c as usize];
+            perm[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        self.cell_of.clear();
+        self.cell_of.resize(n_beads, 0);
+        for c in 0..n_cells {
+            for k in self.start[c]..self.start[c + 1] {
+                self.cell_of[k as usize] = c as u32;
+            }
+        }
+    }
+
+    /// The 27 neighbour ranges of cell `c` (itself included) and the shift to add to a
+    /// neighbour's position so that it is the nearest periodic image.
+    pub fn stencil(&self, c: usize) -> Stencil {
+        let n = self.n as isize;
+        let cz = (c % self.n) as isize;
+        let cy = ((c / self.n) % self.n) as isize;
+        let cx = (c / (self.n * self.n)) as isize;
+        let wrap = |v: isize| -> (usize, f64) {
+            if v < 0 {
+                ((v + n) as usize, -self.length)
+            } else if v >= n {
+                ((v - n) as usize, self.length)
+            } else {
+                (v as usize, 0.0)
+            }
+        };
+        let mut s = Stencil::default();
+        let mut k = 0;
+        for dx in -1..=1 {
+            let (nx, sx) = wrap(cx + dx);
+            for dy in -1..=1 {
+                let (ny, sy) = wrap(cy + dy);
+                for dz in -1..=1 {
+                    let (nz, sz) = wrap(cz + dz);
+                    let nc = self.index(nx, ny, nz);
+                    s.ranges[k] = (self.start[nc], self.start[nc + 1]);
+                    s.shifts[k] = [sx, sy, sz];
+                    k += 1;
+                }
+            }
+        }
+        s
+    }
+}
+
+/// Gathers `v[perm[k]]` into place k (applies a sort permutation to one array).
+pub fn gather<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+    scratch.clear();
+    scratch.extend_from_slice(v);
+    v.par_chunks_mut(4096).enumerate().for_each(|(k, out)| {
+        let base = k * 4096;
+        for (o, dst) in out.iter_mut().enumerate() {
+            *dst = scratch[perm[base + o] as usize];
+        }
+    });
+}

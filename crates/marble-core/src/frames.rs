@@ -1,0 +1,567 @@
+//! The marble trajectory format, version 1 (spec: `docs/trajectory-format.md`).
+//!
+//! Two files per run, same layout: `frames.mtrj` (one small record per `output.every` steps)
+//! and `snapshots.mtrj` (the whole solvent, only when `output.snapshot_every` > 0).
+//!
+//! ```text
+//! offset size  field
+//!  0     8     magic: b"MRBLTRJ\0" (frames) or b"MRBLSNP\0" (snapshots)
+//!  8     4     version u32 = 1
+//! 12     4     header_bytes u32: total header length, a multiple of 8
+//! 16     4     record_bytes u32: size of every record
+//! 20     4     n_fields u32 (frames: record_bytes = 8 n_fields)
+//! 24     8     n_solvent u64
+//! 32     4     flags u32: bit 0 = a colloid is present
+//! 36     4     fields_len u32: bytes of the field-name list
+//! 40     4     scene_len u32: bytes of the resolved scene (TOML, UTF-8)
+//! 44     4     reserved (0)
+//! 48     ...   field names, comma separated; then the scene TOML; zero padding to header_bytes
+//! header_bytes + k·record_bytes: record k
+//! ```
+//! All numbers little-endian. A frames record is `n_fields` 8-byte slots: slot 0 is the step
+//! (u64), every other slot an f64. Records are appended whole and never rewritten, so a run that
+//! is killed leaves a readable prefix; a reader ignores a trailing partial record and says so.
+//! Nothing in a file depends on the wall clock, the host or the thread count.
+
+use std::fs::File;
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::thread::JoinHandle;
+
+/// Magic of the frames file.
+pub const FRAMES_MAGIC: [u8; 8] = *b"MRBLTRJ\0";
+/// Magic of the snapshots file.
+pub const SNAPSHOT_MAGIC: [u8; 8] = *b"MRBLSNP\0";
+/// Current format version.
+pub const VERSION: u32 = 1;
+/// File name of the frames in a run directory.
+pub const FRAMES_FILE: &str = "frames.mtrj";
+/// File name of the snapshots in a run directory.
+pub const SNAPSHOTS_FILE: &str = "snapshots.mtrj";
+
+/// Largest header a reader accepts (a corrupt header must never cause a huge allocation).
+pub const MAX_HEADER_BYTES: u64 = 16 << 20;
+/// Largest number of fields in a frame.
+pub const MAX_FIELDS: u32 = 4096;
+
+/// Fields of every frame (solvent part).
+pub const SOLVENT_FIELDS: &[&str] = &[
+    "step",
+    "t",
+    "temperature",
+    "px",
+    "py",
+    "pz",
+    "pxx",
+    "pyy",
+    "pzz",
+    "pxy",
+    "pxz",
+    "pyz",
+];
+/// Fields added when a colloid is present.
+pub const COLLOID_FIELDS: &[&str] = &[
+    "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "rx", "ry", "rz", "qw", "qx", "qy", "qz",
+    "fx", "fy", "fz", "tx", "ty", "tz", "ux", "uy", "uz",
+];
+
+/// The field names of a frame.
+pub fn frame_fields(colloid: bool) -> Vec<&'static str> {
+    let mut f = SOLVENT_FIELDS.to_vec();
+    if colloid {
+        f.extend_from_slice(COLLOID_FIELDS);
+    }
+    f
+}
+
+/// The decoded header of a trajectory file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    pub magic: [u8; 8],
+    pub version: u32,
+    pub header_bytes: u32,
+    pub record_bytes: u32,
+    pub n_fields: u32,
+    pub n_solvent: u64,
+    pub colloid: bool,
+    pub fields: Vec<String>,
+    pub scene: String,
+}
+
+impl Header {
+    /// A header for a frames file.
+    pub fn frames(n_solvent: u64, colloid: bool, scene: &str) -> Header {
+        let fields: Vec<String> = frame_fields(colloid)
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        Header::new(
+            FRAMES_MAGIC,
+            8 * fields.len() as u32,
+            fields,
+            n_solvent,
+            colloid,
+            scene,
+        )
+    }
+
+    /// A header for a snapshots file: step (u64), t, colloid x y z (f64), then per bead in id
+    /// order x y z vx vy vz (f32).
+    pub fn snapshots(n_solvent: u64, colloid: bool, scene: &str) -> Header {
+        let fields = ["step", "t", "cx", "cy", "cz", "beads:x,y,z,vx,vy,vz:f32"]
+            .map(String::from)
+            .to_vec();
+        Header::new(
+            SNAPSHOT_MAGIC,
+            40 + 24 * n_solvent as u32,
+            fields,
+            n_solvent,
+            colloid,
+            scene,
+        )
+    }
+
+    fn new(
+        magic: [u8; 8],
+        record_bytes: u32,
+        fields: Vec<String>,
+        n_solvent: u64,
+        colloid: bool,
+        scene: &str,
+    ) -> Header {
+        let fl = fields.join(",").len();
+        let hb = (48 + fl + scene.len()).div_ceil(8) * 8;
+        Header {
+            magic,
+            version: VERSION,
+            header_bytes: hb as u32,
+            record_bytes,
+            n_fields: fields.len() as u32,
+            n_solvent,
+            colloid,
+            fields,
+            scene: scene.to_string(),
+        }
+    }
+
+    /// Serialises the header.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let names = self.fields.join(",");
+        let mut b = Vec::with_capacity(self.header_bytes as usize);
+        b.extend_from_slice(&self.magic);
+        b.extend_from_slice(&self.version.to_le_bytes());
+        b.extend_from_slice(&self.header_bytes.to_le_bytes());
+        b.extend_from_slice(&self.record_bytes.to_le_bytes());
+        b.extend_from_slice(&self.n_fields.to_le_bytes());
+        b.extend_from_slice(&self.n_solvent.to_le_bytes());
+        b.extend_from_slice(&(self.colloid as u32).to_le_bytes());
+        b.extend_from_slice(&(names.len() as u32).to_le_bytes());
+        b.extend_from_slice(&(self.scene.len() as u32).to_le_bytes());
+        b.extend_from_slice(&0u32.to_le_bytes());
+        b.extend_from_slice(names.as_bytes());
+        b.extend_from_slice(self.scene.as_bytes());
+        b.resize(self.header_bytes as usize, 0);
+        b
+    }
+}
+
+/// A trajectory file that cannot be read: one line naming the file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FormatError(pub String);
+
+impl std::fmt::Display for FormatError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for FormatError {}
+
+fn u32_at(b: &[u8], o: usize) -> u32 {
+    u32::from_le_bytes(b[o..o + 4].try_into().unwrap())
+}
+
+/// Random-access reader of a trajectory file; never loads the file whole.
+pub struct TrajectoryReader {
+    path: PathBuf,
+    file: File,
+    pub header: Header,
+    /// Complete records in the file.
+    pub n_records: u64,
+    /// Bytes after the last complete record (a run killed mid-write); 0 normally.
+    pub trailing_bytes: u64,
+}
+
+impl TrajectoryReader {
+    /// Opens and checks a frames or snapshots file.
+    ///
+    /// # Errors
+    /// Missing file, wrong magic, unknown version, or a header whose sizes do not fit the file.
+    pub fn open(path: &Path) -> Result<TrajectoryReader, FormatError> {
+        let name = path.display();
+        let mut file =
+            File::open(path).map_err(|e| FormatError(format!("{name}: cannot open: {e}")))?;
+        let len = file
+            .metadata()
+            .map_err(|e| FormatError(format!("{name}: {e}")))?
+            .len();
+        let mut fixed = [0u8; 48];
+        if len < 48 || file.read_exact(&mut fixed).is_err() {
+            return Err(FormatError(format!(
+                "{name}: not a marble trajectory (shorter than the 48-byte header)"
+            )));
+        }
+        let magic: [u8; 8] = fixed[0..8].try_into().unwrap();
+        if magic != FRAMES_MAGIC && magic != SNAPSHOT_MAGIC {
+            return Err(FormatError(format!("{name}: not a marble trajectory (magic {:02x?}, expected \"MRBLTRJ\\0\" or \"MRBLSNP\\0\")", magic)));
+        }
+        let version = u32_at(&fixed, 8);
+        if version != VERSION {
+            return Err(FormatError(format!("{name}: trajectory format version {version} is not supported (this marble reads version {VERSION})")));
+        }
+        let header_bytes = u32_at(&fixed, 12);
+        let record_bytes = u32_at(&fixed, 16);
+        let n_fields = u32_at(&fixed, 20);
+        let n_solvent = u64::from_le_bytes(fixed[24..32].try_into().unwrap());
+        let flags = u32_at(&fixed, 32);
+        let fields_len = u32_at(&fixed, 36) as u64;
+        let scene_len = u32_at(&fixed, 40) as u64;
+        let corrupt = |what: String| FormatError(format!("{name}: corrupt header: {what}"));
+        if (header_bytes as u64) > len
+            || (header_bytes as u64) > MAX_HEADER_BYTES
+            || header_bytes % 8 != 0
+            || header_bytes < 48
+        {
+            return Err(corrupt(format!(
+                "header_bytes = {header_bytes} does not fit the file of {len} bytes"
+            )));
+        }
+        if 48 + fields_len + scene_len > header_bytes as u64 {
+            return Err(corrupt(format!("fields ({fields_len} B) and scene ({scene_len} B) exceed header_bytes = {header_bytes}")));
+        }
+        if n_fields == 0 || n_fields > MAX_FIELDS || record_bytes == 0 {
+            return Err(corrupt(format!(
+                "n_fields = {n_fields}, record_bytes = {record_bytes}"
+            )));
+        }
+        if magic == FRAMES_MAGIC && record_bytes != 8 * n_fields {
+            return Err(corrupt(format!(
+                "record_bytes = {record_bytes} is not 8 × n_fields = {}",
+                8 * n_fields
+            )));
+        }
+        if magic == SNAPSHOT_MAGIC && record_bytes as u64 != 40 + 24 * n_solvent {
+            return Err(corrupt(format!(
+                "record_bytes = {record_bytes} does not hold {n_solvent} beads"
+            )));
+        }
+        let mut rest = vec![0u8; (fields_len + scene_len) as usize];
+        file.read_exact(&mut rest)
+            .map_err(|e| corrupt(e.to_string()))?;
+        let fields_txt = std::str::from_utf8(&rest[..fields_len as usize])
+            .map_err(|_| corrupt("field names are not UTF-8".into()))?;
+        let scene = std::str::from_utf8(&rest[fields_len as usize..])
+            .map_err(|_| corrupt("scene is not UTF-8".into()))?;
+        let fields: Vec<String> = fields_txt.split(',').map(String::from).collect();
+        if fields.len() != n_fields as usize {
+            return Err(corrupt(format!(
+                "{} field names for n_fields = {n_fields}",
+                fields.len()
+            )));
+        }
+        let body = len - header_bytes as u64;
+        Ok(TrajectoryReader {
+            path: path.to_path_buf(),
+            file,
+            header: Header {
+                magic,
+                version,
+                header_bytes,
+                record_bytes,
+                n_fields,
+                n_solvent,
+                colloid: flags & 1 == 1,
+                fields,
+                scene: scene.to_string(),
+            },
+            n_records: body / record_bytes as u64,
+            trailing_bytes: body % record_bytes as u64,
+        })
+    }
+
+    /// Path of the file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Index of a named field in a frame.
+    pub fn field(&self, name: &str) -> Option<usize> {
+        self.header.fields.iter().position(|f| f == name)
+    }
+
+    /// Raw bytes of record k.
+    ///
+    /// # Errors
+    /// k out of range or a read error.
+    pub fn record_bytes(&mut self, k: u64) -> Result<Vec<u8>, FormatError> {
+        if k >= self.n_records {
+            return Err(FormatError(format!(
+                "{}: record {k} out of range (the file holds {})",
+                self.path.display(),
+                self.n_records
+            )));
+        }
+        let rb = self.header.record_bytes as u64;
+        self.file
+            .seek(SeekFrom::Start(self.header.header_bytes as u64 + k * rb))
+            .map_err(|e| FormatError(format!("{}: {e}", self.path.display())))?;
+        let mut buf = vec![0u8; rb as usize];
+        self.file
+            .read_exact(&mut buf)
+            .map_err(|e| FormatError(format!("{}: {e}", self.path.display())))?;
+        Ok(buf)
+    }
+
+    /// Frame k decoded: the step and the f64 fields (slot 0, the step, is also given as f64).
+    ///
+    /// # Errors
+    /// Not a frames file, k out of range.
+    pub fn frame(&mut self, k: u64) -> Result<Frame, FormatError> {
+        if self.header.magic != FRAMES_MAGIC {
+            return Err(FormatError(format!(
+                "{}: a snapshots file, not frames",
+                self.path.display()
+            )));
+        }
+        let b = self.record_bytes(k)?;
+        Ok(decode_frame(&b))
+    }
+
+    /// Streams all complete frames from the start (buffered sequential reads).
+    ///
+    /// # Errors
+    /// Not a frames file.
+    pub fn frames(&self) -> Result<FrameIter, FormatError> {
+        if self.header.magic != FRAMES_MAGIC {
+            return Err(FormatError(format!(
+                "{}: a snapshots file, not frames",
+                self.path.display()
+            )));
+        }
+        let mut f = File::open(&self.path)
+            .map_err(|e| FormatError(format!("{}: {e}", self.path.display())))?;
+        f.seek(SeekFrom::Start(self.header.header_bytes as u64))
+            .map_err(|e| FormatError(e.to_string()))?;
+        Ok(FrameIter {
+            reader: std::io::BufReader::with_capacity(1 << 16, f),
+            record: self.header.record_bytes as usize,
+            left: self.n_records,
+        })
+    }
+
+    /// Snapshot k: step, time, colloid centre (unwrapped) and per-bead (position, velocity).
+    ///
+    /// # Errors
+    /// Not a snapshots file, k out of range.
+    pub fn snapshot(&mut self, k: u64) -> Result<Snapshot, FormatError> {
+        if self.header.magic != SNAPSHOT_MAGIC {
+            return Err(FormatError(format!(
+                "{}: a frames file, not snapshots",
+                self.path.display()
+            )));
+        }
+        let b = self.record_bytes(k)?;
+        let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let f32_at = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        let n = self.header.n_solvent as usize;
+        let mut beads = Vec::with_capacity(n);
+        for i in 0..n {
+            let o = 40 + 24 * i;
+            beads.push([0, 1, 2, 3, 4, 5].map(|a| f32_at(o + 4 * a)));
+        }
+        Ok(Snapshot {
+            step: u64::from_le_bytes(b[0..8].try_into().unwrap()),
+            t: f64_at(8),
+            colloid: [f64_at(16), f64_at(24), f64_at(32)],
+            beads,
+        })
+    }
+}
+
+/// One decoded frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub step: u64,
+    /// All slots as f64 (slot 0 is the step converted).
+    pub values: Vec<f64>,
+}
+
+/// One decoded snapshot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    pub step: u64,
+    pub t: f64,
+    pub colloid: [f64; 3],
+    /// x, y, z (wrapped, σ), vx, vy, vz (σ/τ) per bead in id order.
+    pub beads: Vec<[f32; 6]>,
+}
+
+fn decode_frame(b: &[u8]) -> Frame {
+    let step = u64::from_le_bytes(b[0..8].try_into().unwrap());
+    let mut values: Vec<f64> = b
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    values[0] = step as f64;
+    Frame { step, values }
+}
+
+/// Sequential frame iterator.
+pub struct FrameIter {
+    reader: std::io::BufReader<File>,
+    record: usize,
+    left: u64,
+}
+
+impl Iterator for FrameIter {
+    type Item = Frame;
+    fn next(&mut self) -> Option<Frame> {
+        if self.left == 0 {
+            return None;
+        }
+        let mut buf = vec![0u8; self.record];
+        self.reader.read_exact(&mut buf).ok()?;
+        self.left -= 1;
+        Some(decode_frame(&buf))
+    }
+}
+
+/// Encodes a frame: the step in slot 0, then the values.
+pub fn encode_frame(step: u64, values: &[f64]) -> Vec<u8> {
+    let mut b = Vec::with_capacity(8 * (values.len() + 1));
+    b.extend_from_slice(&step.to_le_bytes());
+    for v in values {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b
+}
+
+enum Message {
+    Record(usize, Vec<u8>),
+    Flush(std::sync::mpsc::SyncSender<()>),
+}
+
+/// Writes records on its own thread, fed through a bounded channel so that the force loop never
+/// waits on the disk (unless the disk falls 256 records behind).
+pub struct FrameWriter {
+    tx: Option<SyncSender<Message>>,
+    handle: Option<JoinHandle<std::io::Result<()>>>,
+    paths: Vec<PathBuf>,
+}
+
+impl FrameWriter {
+    /// Creates the files (truncating) and writes their headers. `files[k]` is (path, header,
+    /// append): append = true continues an existing file (resume) without rewriting its header.
+    ///
+    /// # Errors
+    /// A file cannot be created or written.
+    pub fn create(files: Vec<(PathBuf, Header, bool)>) -> std::io::Result<FrameWriter> {
+        let mut outs = Vec::new();
+        let mut paths = Vec::new();
+        for (p, h, append) in files {
+            let f = if append {
+                std::fs::OpenOptions::new().append(true).open(&p)?
+            } else {
+                let mut f = File::create(&p)?;
+                f.write_all(&h.to_bytes())?;
+                f
+            };
+            outs.push(BufWriter::with_capacity(1 << 16, f));
+            paths.push(p);
+        }
+        let (tx, rx) = sync_channel::<Message>(256);
+        let handle = std::thread::Builder::new()
+            .name("marble-frames".into())
+            .spawn(move || {
+                let mut result = Ok(());
+                for m in rx {
+                    match m {
+                        Message::Record(k, b) => {
+                            if result.is_ok() {
+                                result = outs[k].write_all(&b);
+                            }
+                        }
+                        Message::Flush(done) => {
+                            for o in outs.iter_mut() {
+                                if result.is_ok() {
+                                    result = o.flush().and_then(|_| o.get_ref().sync_data());
+                                }
+                            }
+                            let _ = done.send(());
+                        }
+                    }
+                }
+                for o in outs.iter_mut() {
+                    if result.is_ok() {
+                        result = o.flush();
+                    }
+                }
+                result
+            })?;
+        Ok(FrameWriter {
+            tx: Some(tx),
+            handle: Some(handle),
+            paths,
+        })
+    }
+
+    /// Queues a record for file k.
+    pub fn write(&self, k: usize, record: Vec<u8>) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(Message::Record(k, record));
+        }
+    }
+
+    /// Waits until everything queued is on disk (used before a checkpoint).
+    pub fn flush(&self) {
+        if let Some(tx) = &self.tx {
+            let (dtx, drx) = sync_channel(1);
+            if tx.send(Message::Flush(dtx)).is_ok() {
+                let _ = drx.recv();
+            }
+        }
+    }
+
+    /// Flushes and closes the files.
+    ///
+    /// # Errors
+    /// The first write error of the writer thread, naming the file.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<(), String> {
+        drop(self.tx.take());
+        if let Some(h) = self.handle.take() {
+            match h.join() {
+                Ok(Ok(())) => Ok(()),
+                Ok(Err(e)) => Err(format!(
+                    "{}: write failed: {e}",
+                    self.paths
+                        .first()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default()
+                )),
+                Err(_) => Err("frame writer thread panicked".into()),
+            }
+        } else {
+            Ok(())
+        }
+    }
+}
+
+impl Drop for FrameWriter {
+    fn drop(&mut self) {
+        let _ = self.close();
+    }
+}

@@ -1,0 +1,29 @@
+//! marble-core: the marble colloid model of Zhou & Schmid in a DPD solvent.
+//!
+//! Data flow: [`scene::Scene`] (validated, immutable) → [`sim::Simulation`] (mutable state and
+//! the time step) → [`run::run`] (equilibration, production, statistics) → frames streamed by
+//! [`frames::FrameWriter`] and read back by [`frames::TrajectoryReader`].
+//!
+//! Units are reduced: σ (length), m (mass, the bead mass is 1), ε (energy), τ = σ√(m/ε).
+//!
+//! # Determinism contract
+//! For a given scene (seed included) the trajectory is a pure function of the scene:
+//! * every random number is drawn from Philox4x32-10 keyed by the seed and counted by
+//!   (step, stream, min id, max id) ([`philox`]), never from a sequential generator shared by
+//!   threads; the initial state comes from one seeded sequential generator on one thread;
+//! * every force is a sum over neighbours in the order of the cell-sorted bead array, which
+//!   depends only on the state; parallel loops work on fixed chunks of [`solvent::CHUNK`]
+//!   beads and all reductions add per-chunk partial sums in chunk order;
+//! * so the frames are bit-identical for any thread count, and for a run resumed from a
+//!   checkpoint. Nothing in the output depends on the wall clock, the host or the thread count.
+//!
+//! This crate prints nothing; the `marble` binary owns all output.
+
+pub mod cells;
+pub mod colloid;
+pub mod frames;
+pub mod philox;
+pub mod run;
+pub mod scene;
+pub mod sim;
+pub mod solvent;

@@ -1,0 +1,164 @@
+//! Philox4x32-10, the counter-based generator of Salmon et al. (SC'11, "Parallel random numbers:
+//! as easy as 1, 2, 3"), as used by HOOMD-blue and ESPResSo for DPD pair noise.
+//!
+//! A counter-based generator has no state: the output is a pure function of a 128-bit counter
+//! and a 64-bit key. marble keys every draw by (seed) and counts by (step, stream, min id, max id),
+//! so a pair gets the same number whichever thread evaluates it, in whatever order. That is what
+//! makes trajectories bit-identical for any thread count and F_ij = −F_ji hold exactly.
+
+const M0: u32 = 0xD251_1F53;
+const M1: u32 = 0xCD9E_8D57;
+const W0: u32 = 0x9E37_79B9;
+const W1: u32 = 0xBB67_AE85;
+
+/// One Philox4x32 block with 10 rounds: returns four independent uniform 32-bit words.
+///
+/// ```
+/// // Known-answer vector published with Random123 (counter = 0, key = 0).
+/// assert_eq!(
+///     marble_core::philox::philox4x32_10([0; 4], [0; 2]),
+///     [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
+/// );
+/// ```
+#[inline(always)]
+pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+    let [mut c0, mut c1, mut c2, mut c3] = counter;
+    let [mut k0, mut k1] = key;
+    for round in 0..10 {
+        if round > 0 {
+            k0 = k0.wrapping_add(W0);
+            k1 = k1.wrapping_add(W1);
+        }
+        let p0 = (M0 as u64) * (c0 as u64);
+        let p1 = (M1 as u64) * (c2 as u64);
+        let (hi0, lo0) = ((p0 >> 32) as u32, p0 as u32);
+        let (hi1, lo1) = ((p1 >> 32) as u32, p1 as u32);
+        let n0 = hi1 ^ c1 ^ k0;
+        let n2 = hi0 ^ c3 ^ k1;
+        c0 = n0;
+        c1 = lo1;
+        c2 = n2;
+        c3 = lo0;
+    }
+    [c0, c1, c2, c3]
+}
+
+/// √3: a uniform number on [−√3, √3] has zero mean and unit variance.
+pub const SQRT3: f64 = 1.732_050_807_568_877_2;
+
+/// Maps a 32-bit word to a uniform number on [−√3, √3) with unit variance.
+///
+/// A uniform θ is as good as a Gaussian for DPD noise (the central limit theorem acts over the
+/// many collisions of a time step) and much cheaper (ESPResSo, HOOMD-blue).
+#[inline(always)]
+pub fn unit_variance(word: u32) -> f64 {
+    // word / 2^32 in [0, 1), mapped to [−√3, √3).
+    (word as f64 * (2.0 / 4_294_967_296.0) - 1.0) * SQRT3
+}
+
+/// Maps a 32-bit word to a uniform number on (0, 1].
+#[inline(always)]
+pub fn open_unit(word: u32) -> f64 {
+    (word as f64 + 1.0) * (1.0 / 4_294_967_296.0)
+}
+
+/// Which kind of draw a counter belongs to; keeps the streams of different terms disjoint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Stream {
+    /// Solvent–solvent pair noise θ_ij (Eq. 4).
+    SolventPair = 0,
+    /// Bead–surface noise ξ of the colloid coupling (Eqs. 9, 11, 13).
+    Surface = 1,
+    /// Initial conditions (positions and velocities).
+    Initial = 2,
+    /// Second sweep of split integrators (Shardlow), kept apart from the force noise.
+    Split = 3,
+}
+
+/// The noise source of a run: the key is the master seed.
+#[derive(Clone, Copy, Debug)]
+pub struct NoiseKey {
+    key: [u32; 2],
+}
+
+impl NoiseKey {
+    /// A key from the master seed `run.seed`.
+    pub fn new(seed: u64) -> Self {
+        NoiseKey {
+            key: [seed as u32, (seed >> 32) as u32],
+        }
+    }
+
+    /// Four words for (step, stream, a, b). Step is folded to 30 bits per half of the counter
+    /// word so that 2^62 steps fit; the stream lives in the top two bits.
+    #[inline(always)]
+    pub fn draw(&self, step: u64, stream: Stream, a: u32, b: u32) -> [u32; 4] {
+        let lo = step as u32;
+        let hi = ((step >> 32) as u32 & 0x3FFF_FFFF) | ((stream as u32) << 30);
+        philox4x32_10([lo, hi, a, b], self.key)
+    }
+
+    /// The symmetric pair number θ_ij = θ_ji of unit variance for solvent beads with ids i, j.
+    #[inline(always)]
+    pub fn pair(&self, step: u64, i: u32, j: u32) -> f64 {
+        let (a, b) = if i < j { (i, j) } else { (j, i) };
+        unit_variance(self.draw(step, Stream::SolventPair, a, b)[0])
+    }
+
+    /// Three independent unit-variance numbers for bead `i` and the surface of colloid `c`.
+    #[inline(always)]
+    pub fn surface(&self, step: u64, i: u32, c: u32) -> [f64; 3] {
+        let w = self.draw(step, Stream::Surface, i, c);
+        [
+            unit_variance(w[0]),
+            unit_variance(w[1]),
+            unit_variance(w[2]),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Known-answer tests of Random123 (kat_vectors, philox4x32_10).
+    #[test]
+    fn philox_matches_random123_known_answers() {
+        assert_eq!(
+            philox4x32_10([0; 4], [0; 2]),
+            [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
+        );
+        assert_eq!(
+            philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
+            [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
+        );
+        assert_eq!(
+            philox4x32_10(
+                [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+                [0xa4093822, 0x299f31d0]
+            ),
+            [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
+        );
+    }
+
+    /// Unit variance and zero mean of the mapped noise (10⁶ draws: stderr of the mean 1e-3,
+    /// of the variance about 9e-4 for a uniform distribution).
+    #[test]
+    fn pair_noise_has_zero_mean_and_unit_variance() {
+        let key = NoiseKey::new(42);
+        let n = 1_000_000u32;
+        let (mut s, mut s2) = (0.0, 0.0);
+        for k in 0..n {
+            let x = key.pair(7, k, k + 1);
+            s += x;
+            s2 += x * x;
+        }
+        let mean = s / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        assert!(mean.abs() < 5e-3, "mean {mean}");
+        assert!((var - 1.0).abs() < 5e-3, "variance {var}");
+        assert_eq!(key.pair(3, 10, 20), key.pair(3, 20, 10));
+        assert_ne!(key.pair(3, 10, 20), key.pair(4, 10, 20));
+    }
+}

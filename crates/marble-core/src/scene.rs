@@ -1,0 +1,778 @@
+//! Scenes: the TOML description of a run, its keys, defaults, units and validation.
+//!
+//! One table, [`KEYS`], drives everything: the defaults of the built-in scene, the commented
+//! TOML that `marble scene` prints, the type check of every key and the error messages. A scene
+//! file is merged over the built-in scene; `--set KEY=VALUE` overrides single keys. Everything
+//! is validated before a run starts, and every refusal is one line naming the key, the value and
+//! what is allowed.
+//!
+//! Units are reduced: σ (length), m (mass), ε (energy), τ = σ√(m/ε) (time).
+
+use std::fmt;
+use toml::{Table, Value};
+
+/// What a key accepts.
+#[derive(Clone, Copy, Debug)]
+pub enum Kind {
+    /// A finite float (integers are accepted and widened).
+    Float,
+    /// A whole number ≥ 0.
+    Count,
+    /// true or false.
+    Bool,
+    /// One of the listed strings.
+    Choice(&'static [&'static str]),
+    /// An array of three floats.
+    Vec3,
+    /// A float, or the string "auto" (derived from other keys).
+    FloatOrAuto,
+    /// A float, or the string "wca" (2^(1/6) σ).
+    FloatOrWca,
+}
+
+/// One scene key: dotted path, default (as TOML), unit, kind and a one-line meaning.
+#[derive(Clone, Copy, Debug)]
+pub struct KeySpec {
+    pub path: &'static str,
+    pub default: &'static str,
+    pub unit: &'static str,
+    pub kind: Kind,
+    pub doc: &'static str,
+}
+
+const fn key(
+    path: &'static str,
+    default: &'static str,
+    unit: &'static str,
+    kind: Kind,
+    doc: &'static str,
+) -> KeySpec {
+    KeySpec {
+        path,
+        default,
+        unit,
+        kind,
+        doc,
+    }
+}
+
+/// Every scene key with its default (the paper's values, Zhou & Schmid; interface.md).
+pub const KEYS: &[KeySpec] = &[
+    key("box.length", "20.0", "σ", Kind::Float, "side L of the periodic cubic box"),
+    key("run.dt", "0.01", "τ", Kind::Float, "time step"),
+    key("run.steps", "20000", "steps", Kind::Count, "production steps (frames and averages)"),
+    key("run.equilibration", "1000", "steps", Kind::Count, "steps before production, excluded from frames and averages"),
+    key("run.seed", "20150623", "-", Kind::Count, "master seed of all noise (counter-based Philox4x32-10)"),
+    key("run.kT", "1.0", "ε", Kind::Float, "temperature k_B T"),
+    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS"),
+    key("solvent.density", "3.0", "σ⁻³", Kind::Float, "number density ρ of solvent beads (bead mass m = 1)"),
+    key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
+    key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
+    key("solvent.conservative", "0.0", "ε/σ", Kind::Float, "Groot-Warren repulsion a (1 - r/r_c); the paper uses none"),
+    key("colloid.enabled", "true", "-", Kind::Bool, "false: pure solvent, no colloid cost at all"),
+    key("colloid.radius", "3.0", "σ", Kind::Float, "R: distance from the centre O to the surface point A"),
+    key("colloid.mass", "\"auto\"", "m", Kind::FloatOrAuto, "M; \"auto\" = ρ(4π/3)R³ (density-matched, 339.29 for R = 3)"),
+    key("colloid.inertia", "\"auto\"", "mσ²", Kind::FloatOrAuto, "I; \"auto\" = (2/5)MR² (solid sphere)"),
+    key("colloid.gamma", "5.0", "m/τ", Kind::Float, "surface friction γ: 0 = full slip, ≳ 20 practically no slip"),
+    key("colloid.coupling", "\"tunable-slip\"", "-", Kind::Choice(&["tunable-slip", "transverse", "central"]), "surface force: tunable-slip (Eqs. 12-13), transverse (10-11), central (8-9)"),
+    key("colloid.weight", "\"squared\"", "-", Kind::Choice(&["squared", "linear"]), "surface weight w(r_iA): squared (1 - r/r_c)² of Eq. 3, or linear (1 - r/r_c) of ESPResSo's planar code"),
+    key("colloid.coupling_cutoff", "1.0", "σ", Kind::Float, "range r_c of the surface coupling, measured from the surface"),
+    key("colloid.torque_arm", "\"surface\"", "-", Kind::Choice(&["surface", "bead"]), "lever arm of the torque: surface (r_A - r_O, Eq. 15) or bead (r_i - r_O, conserves angular momentum)"),
+    key("colloid.external_force", "[0.0, 0.0, 0.0]", "ε/σ", Kind::Vec3, "constant force on the colloid; -F/N_s on every bead balances it"),
+    key("colloid.lj.epsilon", "1.0", "ε", Kind::Float, "ε of the shifted LJ repulsion (Eq. 5)"),
+    key("colloid.lj.sigma", "1.0", "σ", Kind::Float, "σ of the shifted LJ repulsion (Eq. 5)"),
+    key("colloid.lj.offset", "2.0", "σ", Kind::Float, "r₀ of Eq. 5: a bead at r ≤ r₀ is a fatal overlap"),
+    key("colloid.lj.cutoff", "1.0", "σ", Kind::FloatOrWca, "cutoff of r - r₀; 1.0 as printed (force jumps by 24 ε/σ), \"wca\" = 2^(1/6) σ (continuous)"),
+    key("output.every", "10", "steps", Kind::Count, "steps between frames"),
+    key("output.snapshot_every", "0", "steps", Kind::Count, "steps between full solvent snapshots; 0 = none"),
+    key("output.checkpoint_every", "0", "steps", Kind::Count, "steps between restart checkpoints; 0 = only at the end"),
+];
+
+/// A refused scene: one line naming the key, the value and what is allowed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SceneError(pub String);
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+fn err<T>(msg: String) -> Result<T, SceneError> {
+    Err(SceneError(msg))
+}
+
+/// Surface coupling of the colloid (paper Eqs. 8–13).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Coupling {
+    /// Eqs. 12–13: friction on the full relative velocity, three-component noise.
+    TunableSlip,
+    /// Eqs. 10–11: friction and noise projected perpendicular to r̂_iA.
+    Transverse,
+    /// Eqs. 8–9: traditional DPD along r̂_iA.
+    Central,
+}
+
+/// Weight of the surface coupling as a function of the distance from the surface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Weight {
+    /// (1 − r/r_c)², Eq. 3.
+    Squared,
+    /// 1 − r/r_c, ESPResSo's planar tunable-slip code.
+    Linear,
+}
+
+/// Lever arm of the surface torque.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TorqueArm {
+    /// r_A − r_O (paper Eq. 15): |arm| = R.
+    Surface,
+    /// r_i − r_O: total angular momentum is conserved exactly.
+    Bead,
+}
+
+/// Time integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Velocity Verlet with the dissipative force at the half-step velocity (Groot–Warren λ = ½).
+    VelocityVerlet,
+}
+
+/// The colloid's parameters, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColloidSpec {
+    pub radius: f64,
+    pub mass: f64,
+    pub inertia: f64,
+    pub gamma: f64,
+    pub coupling: Coupling,
+    pub weight: Weight,
+    pub coupling_cutoff: f64,
+    pub torque_arm: TorqueArm,
+    pub external_force: [f64; 3],
+    pub lj_epsilon: f64,
+    pub lj_sigma: f64,
+    pub lj_offset: f64,
+    pub lj_cutoff: f64,
+}
+
+impl ColloidSpec {
+    /// Largest centre–bead distance at which any colloid force acts.
+    pub fn range(&self) -> f64 {
+        (self.radius + self.coupling_cutoff).max(self.lj_offset + self.lj_cutoff)
+    }
+}
+
+/// A validated scene: everything a run needs, in reduced units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub box_length: f64,
+    pub dt: f64,
+    pub steps: u64,
+    pub equilibration: u64,
+    pub seed: u64,
+    pub kt: f64,
+    pub integrator: Integrator,
+    pub density: f64,
+    pub solvent_gamma: f64,
+    pub cutoff: f64,
+    pub conservative: f64,
+    pub colloid: Option<ColloidSpec>,
+    pub output_every: u64,
+    pub snapshot_every: u64,
+    pub checkpoint_every: u64,
+    /// The merged TOML table the scene came from (kept for the run directory and the header).
+    pub table: Table,
+}
+
+/// The 2^(1/6) σ cutoff at which the shifted LJ force vanishes (WCA).
+pub const WCA_CUTOFF: f64 = 1.122_462_048_309_373;
+
+impl Scene {
+    /// The built-in scene: the paper's colloid in the paper's solvent.
+    pub fn builtin() -> Scene {
+        Scene::from_table(builtin_table()).expect("the built-in scene is valid")
+    }
+
+    /// Parses a scene file's text and merges it over the built-in scene.
+    ///
+    /// # Errors
+    /// A TOML syntax error, an unknown key, a wrong type or an impossible value.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Scene, SceneError> {
+        let user: Table = text.parse().map_err(|e: toml::de::Error| {
+            let msg = e.message().to_string();
+            SceneError(format!("{origin}: not valid TOML: {}", msg.trim()))
+        })?;
+        let mut table = builtin_table();
+        merge(&mut table, &user, "")?;
+        Scene::from_table(table)
+    }
+
+    /// Applies `--set KEY=VALUE` overrides, then validates again.
+    ///
+    /// # Errors
+    /// A malformed assignment, an unknown key or an invalid value.
+    pub fn with_overrides(&self, sets: &[String]) -> Result<Scene, SceneError> {
+        let mut table = self.table.clone();
+        for s in sets {
+            let (k, v) = parse_assignment(s)?;
+            set_path(&mut table, &k, v)?;
+        }
+        Scene::from_table(table)
+    }
+
+    /// Number of solvent beads: ρ (L³ − V_colloid), V_colloid = (4π/3)R³ when a colloid is present.
+    pub fn n_solvent(&self) -> usize {
+        let mut volume = self.box_length.powi(3);
+        if let Some(c) = &self.colloid {
+            volume -= 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3);
+        }
+        (self.density * volume).round() as usize
+    }
+
+    /// The resolved scene as TOML: every key, with derived values ("auto") replaced by numbers.
+    pub fn to_resolved_toml(&self) -> String {
+        let mut t = self.table.clone();
+        if let Some(c) = &self.colloid {
+            let _ = set_path(&mut t, "colloid.mass", Value::Float(c.mass));
+            let _ = set_path(&mut t, "colloid.inertia", Value::Float(c.inertia));
+        }
+        toml::to_string(&t).unwrap_or_default()
+    }
+
+    /// Validates a merged table (all keys present and known) into a scene.
+    fn from_table(table: Table) -> Result<Scene, SceneError> {
+        for k in KEYS {
+            check_kind(k, get_path(&table, k.path).expect("merged over builtin"))?;
+        }
+        let f = |p: &str| -> f64 { as_f64(get_path(&table, p).unwrap()).unwrap() };
+        let n = |p: &str| -> u64 { get_path(&table, p).unwrap().as_integer().unwrap() as u64 };
+        let s = |p: &str| -> String { get_path(&table, p).unwrap().as_str().unwrap().to_string() };
+        let b = |p: &str| -> bool { get_path(&table, p).unwrap().as_bool().unwrap() };
+
+        let box_length = f("box.length");
+        positive("box.length", box_length, "σ")?;
+        let dt = f("run.dt");
+        positive("run.dt", dt, "τ")?;
+        let kt = f("run.kT");
+        positive("run.kT", kt, "ε")?;
+        let density = f("solvent.density");
+        positive("solvent.density", density, "σ⁻³")?;
+        let solvent_gamma = f("solvent.gamma");
+        non_negative("solvent.gamma", solvent_gamma)?;
+        let cutoff = f("solvent.cutoff");
+        positive("solvent.cutoff", cutoff, "σ")?;
+        if cutoff > box_length / 3.0 {
+            return err(format!(
+                "scene key `solvent.cutoff` = {cutoff}: must be at most box.length/3 = {} (the cell list needs three cells per side; box.length = {box_length})",
+                box_length / 3.0
+            ));
+        }
+        let conservative = f("solvent.conservative");
+        non_negative("solvent.conservative", conservative)?;
+        let output_every = n("output.every");
+        if output_every == 0 {
+            return err("scene key `output.every` = 0: must be a whole number ≥ 1".into());
+        }
+        let integrator = Integrator::VelocityVerlet;
+        let steps = n("run.steps");
+        let n_beads_guess = density * box_length.powi(3);
+        if n_beads_guess > 2.0e8 {
+            return err(format!(
+                "scene key `box.length` = {box_length} with solvent.density = {density}: {n_beads_guess:.3e} beads; at most 2e8 are allowed"
+            ));
+        }
+        if n_beads_guess < 2.0 {
+            return err(format!(
+                "scene key `box.length` = {box_length} with solvent.density = {density}: fewer than 2 solvent beads; make the box or the density larger"
+            ));
+        }
+
+        let colloid = if b("colloid.enabled") {
+            let radius = f("colloid.radius");
+            positive("colloid.radius", radius, "σ")?;
+            let lj_offset = f("colloid.lj.offset");
+            non_negative("colloid.lj.offset", lj_offset)?;
+            if radius <= lj_offset {
+                return err(format!(
+                    "scene key `colloid.radius` = {radius}: must be larger than colloid.lj.offset = {lj_offset} (r₀ is the hard core inside the surface)"
+                ));
+            }
+            let coupling_cutoff = f("colloid.coupling_cutoff");
+            positive("colloid.coupling_cutoff", coupling_cutoff, "σ")?;
+            let lj_cutoff = match get_path(&table, "colloid.lj.cutoff").unwrap() {
+                Value::String(_) => WCA_CUTOFF,
+                v => as_f64(v).unwrap(),
+            };
+            positive("colloid.lj.cutoff", lj_cutoff, "σ")?;
+            let lj_epsilon = f("colloid.lj.epsilon");
+            non_negative("colloid.lj.epsilon", lj_epsilon)?;
+            let lj_sigma = f("colloid.lj.sigma");
+            positive("colloid.lj.sigma", lj_sigma, "σ")?;
+            let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
+            if reach + cutoff >= box_length / 2.0 {
+                return err(format!(
+                    "scene key `colloid.radius` = {radius}: the colloid's reach R + r_c = {reach} plus the solvent cutoff must stay below box.length/2 = {} or it touches its periodic image; make box.length larger than {}",
+                    box_length / 2.0,
+                    2.0 * (reach + cutoff)
+                ));
+            }
+            let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+            let mass = match get_path(&table, "colloid.mass").unwrap() {
+                Value::String(_) => density * volume,
+                v => as_f64(v).unwrap(),
+            };
+            positive("colloid.mass", mass, "m")?;
+            let inertia = match get_path(&table, "colloid.inertia").unwrap() {
+                Value::String(_) => 0.4 * mass * radius * radius,
+                v => as_f64(v).unwrap(),
+            };
+            positive("colloid.inertia", inertia, "mσ²")?;
+            let gamma = f("colloid.gamma");
+            non_negative("colloid.gamma", gamma)?;
+            let coupling = match s("colloid.coupling").as_str() {
+                "transverse" => Coupling::Transverse,
+                "central" => Coupling::Central,
+                _ => Coupling::TunableSlip,
+            };
+            let weight = match s("colloid.weight").as_str() {
+                "linear" => Weight::Linear,
+                _ => Weight::Squared,
+            };
+            let torque_arm = match s("colloid.torque_arm").as_str() {
+                "bead" => TorqueArm::Bead,
+                _ => TorqueArm::Surface,
+            };
+            let arr = get_path(&table, "colloid.external_force")
+                .unwrap()
+                .as_array()
+                .unwrap();
+            let external_force = [
+                as_f64(&arr[0]).unwrap(),
+                as_f64(&arr[1]).unwrap(),
+                as_f64(&arr[2]).unwrap(),
+            ];
+            Some(ColloidSpec {
+                radius,
+                mass,
+                inertia,
+                gamma,
+                coupling,
+                weight,
+                coupling_cutoff,
+                torque_arm,
+                external_force,
+                lj_epsilon,
+                lj_sigma,
+                lj_offset,
+                lj_cutoff,
+            })
+        } else {
+            None
+        };
+        Ok(Scene {
+            box_length,
+            dt,
+            steps,
+            equilibration: n("run.equilibration"),
+            seed: n("run.seed"),
+            kt,
+            integrator,
+            density,
+            solvent_gamma,
+            cutoff,
+            conservative,
+            colloid,
+            output_every,
+            snapshot_every: n("output.snapshot_every"),
+            checkpoint_every: n("output.checkpoint_every"),
+            table,
+        })
+    }
+}
+
+/// The built-in scene as a TOML table (from [`KEYS`]).
+pub fn builtin_table() -> Table {
+    let mut t = Table::new();
+    for k in KEYS {
+        let v: Value = parse_value(k.default).expect("defaults parse");
+        set_path_unchecked(&mut t, k.path, v);
+    }
+    t
+}
+
+/// The built-in scene as commented TOML: every key with its default, unit and meaning.
+pub fn builtin_scene_text() -> String {
+    let mut out = String::from(
+        "# marble built-in scene: the colloid of Zhou & Schmid in their DPD solvent.\n\
+         # Units: σ (length), m (mass), ε (energy), τ = σ√(m/ε) (time). Bead mass m = 1.\n\
+         # Use as a template: marble simulate THIS_FILE.toml, or override keys with --set KEY=VALUE.\n",
+    );
+    let mut table = "";
+    for k in KEYS {
+        let (tab, leaf) = k.path.rsplit_once('.').unwrap();
+        if tab != table {
+            out.push_str(&format!("\n[{tab}]\n"));
+            table = tab;
+        }
+        let line = format!("{leaf} = {}", k.default);
+        out.push_str(&format!("{line:<40} # [{}] {}\n", k.unit, k.doc));
+    }
+    out
+}
+
+fn positive(key: &str, v: f64, unit: &str) -> Result<(), SceneError> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        err(format!(
+            "scene key `{key}` = {v}: must be a finite number > 0 (in {unit})"
+        ))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), SceneError> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        err(format!(
+            "scene key `{key}` = {v}: must be a finite number ≥ 0"
+        ))
+    }
+}
+
+fn as_f64(v: &Value) -> Option<f64> {
+    match v {
+        Value::Float(x) => Some(*x),
+        Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+fn show(v: &Value) -> String {
+    let s = v.to_string();
+    if s.len() > 60 {
+        format!(
+            "{}…",
+            &s[..s.char_indices().nth(57).map(|c| c.0).unwrap_or(s.len())]
+        )
+    } else {
+        s
+    }
+}
+
+fn check_kind(k: &KeySpec, v: &Value) -> Result<(), SceneError> {
+    let bad = |allowed: String| err(format!("scene key `{}` = {}: {allowed}", k.path, show(v)));
+    match k.kind {
+        Kind::Float => match as_f64(v) {
+            Some(x) if x.is_finite() => Ok(()),
+            _ => bad("must be a finite number".into()),
+        },
+        Kind::Count => match v {
+            Value::Integer(i) if *i >= 0 => Ok(()),
+            Value::Float(x) if x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15 => Ok(()),
+            _ => bad("must be a whole number ≥ 0".into()),
+        },
+        Kind::Bool => match v {
+            Value::Boolean(_) => Ok(()),
+            _ => bad("must be true or false".into()),
+        },
+        Kind::Choice(opts) => match v.as_str() {
+            Some(s) if opts.contains(&s) => Ok(()),
+            _ => bad(format!("must be one of {}", quote_list(opts))),
+        },
+        Kind::Vec3 => match v.as_array() {
+            Some(a) if a.len() == 3 && a.iter().all(|x| as_f64(x).is_some_and(f64::is_finite)) => {
+                Ok(())
+            }
+            _ => bad("must be an array of three finite numbers, e.g. [5.0, 0.0, 0.0]".into()),
+        },
+        Kind::FloatOrAuto => match v {
+            Value::String(s) if s == "auto" => Ok(()),
+            _ if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
+            _ => bad("must be a finite number or \"auto\"".into()),
+        },
+        Kind::FloatOrWca => match v {
+            Value::String(s) if s == "wca" => Ok(()),
+            _ if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
+            _ => bad("must be a finite number or \"wca\"".into()),
+        },
+    }
+}
+
+fn quote_list(opts: &[&str]) -> String {
+    opts.iter()
+        .map(|o| format!("\"{o}\""))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Normalises a float given where a count is expected (e.g. `steps = 1e4`) and checks the kind.
+fn normalise(path: &str, v: Value) -> Value {
+    if let Some(k) = KEYS.iter().find(|k| k.path == path) {
+        if let (Kind::Count, Value::Float(x)) = (k.kind, &v) {
+            if x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15 {
+                return Value::Integer(*x as i64);
+            }
+        }
+    }
+    v
+}
+
+fn known_children(prefix: &str) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for k in KEYS {
+        let rest = if prefix.is_empty() {
+            Some(k.path)
+        } else {
+            k.path
+                .strip_prefix(prefix)
+                .and_then(|r| r.strip_prefix('.'))
+        };
+        if let Some(r) = rest {
+            let head = r.split('.').next().unwrap().to_string();
+            if !out.contains(&head) {
+                out.push(head);
+            }
+        }
+    }
+    out
+}
+
+fn is_leaf(path: &str) -> bool {
+    KEYS.iter().any(|k| k.path == path)
+}
+
+fn unknown(path: &str, prefix: &str) -> SceneError {
+    SceneError(format!(
+        "unknown scene key `{path}`: allowed keys here are {}",
+        known_children(prefix).join(", ")
+    ))
+}
+
+/// Merges `user` over `base`, refusing keys that are not in [`KEYS`].
+fn merge(base: &mut Table, user: &Table, prefix: &str) -> Result<(), SceneError> {
+    for (k, v) in user {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        if is_leaf(&path) {
+            set_path_unchecked(base, &path, normalise(&path, v.clone()));
+        } else if known_children(&path).is_empty() {
+            return Err(unknown(&path, prefix));
+        } else if let Value::Table(sub) = v {
+            merge(base, sub, &path)?;
+        } else {
+            return err(format!(
+                "scene key `{path}` = {}: must be a table with keys {}",
+                show(v),
+                known_children(&path).join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn get_path<'a>(t: &'a Table, path: &str) -> Option<&'a Value> {
+    let mut parts = path.split('.').peekable();
+    let mut cur = t;
+    while let Some(p) = parts.next() {
+        let v = cur.get(p)?;
+        if parts.peek().is_none() {
+            return Some(v);
+        }
+        cur = v.as_table()?;
+    }
+    None
+}
+
+fn set_path_unchecked(t: &mut Table, path: &str, v: Value) {
+    let mut parts: Vec<&str> = path.split('.').collect();
+    let leaf = parts.pop().unwrap();
+    let mut cur = t;
+    for p in parts {
+        cur = cur
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(Table::new()))
+            .as_table_mut()
+            .expect("scene tables hold tables");
+    }
+    cur.insert(leaf.to_string(), v);
+}
+
+fn set_path(t: &mut Table, path: &str, v: Value) -> Result<(), SceneError> {
+    if !is_leaf(path) {
+        let prefix = path.rsplit_once('.').map(|p| p.0).unwrap_or("");
+        let prefix = if known_children(prefix).is_empty() {
+            ""
+        } else {
+            prefix
+        };
+        return Err(unknown(path, prefix));
+    }
+    set_path_unchecked(t, path, normalise(path, v));
+    Ok(())
+}
+
+fn parse_value(text: &str) -> Result<Value, String> {
+    let doc = format!("v = {text}");
+    let t: Table = doc
+        .parse()
+        .map_err(|e: toml::de::Error| e.message().to_string())?;
+    Ok(t.get("v").cloned().unwrap())
+}
+
+/// Parses `KEY=VALUE` (VALUE a TOML value; a bare word is taken as a string).
+///
+/// # Errors
+/// No `=`, an empty key.
+pub fn parse_assignment(s: &str) -> Result<(String, Value), SceneError> {
+    let Some((k, v)) = s.split_once('=') else {
+        return err(format!(
+            "--set `{s}`: expected KEY=VALUE with a dotted scene key, e.g. --set colloid.gamma=2.0"
+        ));
+    };
+    let (k, v) = (k.trim(), v.trim());
+    if k.is_empty() {
+        return err(format!("--set `{s}`: the key before `=` is empty"));
+    }
+    if v.is_empty() {
+        return err(format!("--set `{s}`: the value after `=` is empty"));
+    }
+    let value = match parse_value(v) {
+        Ok(x) => x,
+        Err(_)
+            if v.chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') =>
+        {
+            Value::String(v.to_string())
+        }
+        Err(e) => {
+            return err(format!(
+                "--set `{s}`: the value `{v}` is not a TOML value ({})",
+                e.trim()
+            ))
+        }
+    };
+    Ok((k.to_string(), value))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_scene_text_parses_back_to_the_builtin_scene() {
+        let s = Scene::from_toml_str(&builtin_scene_text(), "builtin").unwrap();
+        assert_eq!(s, Scene::builtin());
+        let c = s.colloid.as_ref().unwrap();
+        assert!((c.mass - 339.292).abs() < 1e-3);
+        assert!((c.inertia - 1221.45).abs() < 1e-2);
+    }
+
+    #[test]
+    fn resolved_scene_parses_back_to_itself() {
+        let s = Scene::builtin()
+            .with_overrides(&["colloid.gamma=2".into()])
+            .unwrap();
+        let back = Scene::from_toml_str(&s.to_resolved_toml(), "resolved").unwrap();
+        assert_eq!(back.colloid, s.colloid);
+        assert_eq!(back.steps, s.steps);
+    }
+
+    fn msg(text: &str) -> String {
+        Scene::from_toml_str(text, "scene.toml").unwrap_err().0
+    }
+
+    fn set(s: &str) -> String {
+        Scene::builtin()
+            .with_overrides(&[s.to_string()])
+            .unwrap_err()
+            .0
+    }
+
+    #[test]
+    fn bad_scene_values_are_refused_with_their_exact_messages() {
+        assert_eq!(
+            msg("[solvent]\ndensity = -1.0"),
+            "scene key `solvent.density` = -1: must be a finite number > 0 (in σ⁻³)"
+        );
+        assert_eq!(
+            msg("[run]\ndt = 0"),
+            "scene key `run.dt` = 0: must be a finite number > 0 (in τ)"
+        );
+        assert_eq!(
+            msg("[run]\nsteps = 1.5"),
+            "scene key `run.steps` = 1.5: must be a whole number ≥ 0"
+        );
+        assert_eq!(
+            msg("[solvent]\ndensty = 3.0"),
+            "unknown scene key `solvent.densty`: allowed keys here are density, gamma, cutoff, conservative"
+        );
+        assert_eq!(
+            msg("[solvent]\ndensity = \"three\""),
+            "scene key `solvent.density` = \"three\": must be a finite number"
+        );
+        assert!(msg("[solvent]\ncutoff = 8.0")
+            .starts_with("scene key `solvent.cutoff` = 8: must be at most box.length/3"));
+        assert_eq!(
+            set("colloid.coupling=sideways"),
+            "scene key `colloid.coupling` = \"sideways\": must be one of \"tunable-slip\", \"transverse\", \"central\""
+        );
+        assert_eq!(
+            set("colloid.gama=1"),
+            "unknown scene key `colloid.gama`: allowed keys here are enabled, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force, lj"
+        );
+        assert_eq!(
+            set("colloid.gamma"),
+            "--set `colloid.gamma`: expected KEY=VALUE with a dotted scene key, e.g. --set colloid.gamma=2.0"
+        );
+        assert_eq!(
+            set("colloid.gamma=-1"),
+            "scene key `colloid.gamma` = -1: must be a finite number ≥ 0"
+        );
+        assert_eq!(
+            set("colloid.mass=-5"),
+            "scene key `colloid.mass` = -5: must be a finite number > 0 (in m)"
+        );
+        assert_eq!(
+            set("colloid.radius=1.5"),
+            "scene key `colloid.radius` = 1.5: must be larger than colloid.lj.offset = 2 (r₀ is the hard core inside the surface)"
+        );
+        assert!(
+            set("box.length=9").starts_with("scene key `colloid.radius` = 3: the colloid's reach")
+        );
+        assert_eq!(
+            set("colloid.external_force=[1,2]"),
+            "scene key `colloid.external_force` = [1, 2]: must be an array of three finite numbers, e.g. [5.0, 0.0, 0.0]"
+        );
+        assert!(msg("[run\n").starts_with("scene.toml: not valid TOML"));
+        assert_eq!(
+            set("run.steps=nan"),
+            "scene key `run.steps` = nan: must be a whole number ≥ 0"
+        );
+    }
+
+    #[test]
+    fn set_accepts_toml_values_and_bare_words() {
+        let s = Scene::builtin()
+            .with_overrides(&[
+                "colloid.coupling=central".into(),
+                "colloid.external_force=[5.0,0,0]".into(),
+                "colloid.enabled=false".into(),
+                "run.steps=1e3".into(),
+                "colloid.lj.cutoff=wca".into(),
+            ])
+            .unwrap();
+        assert!(s.colloid.is_none());
+        assert_eq!(s.steps, 1000);
+        let s = Scene::builtin()
+            .with_overrides(&["colloid.lj.cutoff=\"wca\"".into()])
+            .unwrap();
+        assert_eq!(s.colloid.unwrap().lj_cutoff, WCA_CUTOFF);
+    }
+}

@@ -1,0 +1,600 @@
+//! The evolving state and the time step.
+//!
+//! Velocity Verlet with the dissipative forces evaluated at the half-step ("predicted")
+//! velocity, as ESPResSo and LAMMPS `fix nve` do (Groot–Warren λ = ½):
+//!
+//! ```text
+//! v(t+Δt/2) = v(t) + Δt/2 · F(t)/m
+//! r(t+Δt)   = r(t) + Δt · v(t+Δt/2)
+//! F(t+Δt)   = F(r(t+Δt), v(t+Δt/2), noise of step n+1)
+//! v(t+Δt)   = v(t+Δt/2) + Δt/2 · F(t+Δt)/m
+//! ```
+//! The colloid follows the same scheme for translation and rotation (isotropic inertia).
+
+use crate::cells::{gather, CellList};
+use crate::colloid::{self, ColloidParams, ColloidState};
+use crate::philox::NoiseKey;
+use crate::scene::Scene;
+use crate::solvent::{self, BeadView, PairParams, Virial, CHUNK};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    /// A bead reached the colloid's hard core (r ≤ r₀).
+    Overlap { step: u64, bead: u32, distance: f64 },
+    /// The integration became unstable.
+    BlowUp {
+        step: u64,
+        what: String,
+        hint: String,
+    },
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StepError::Overlap { step, bead, distance } => write!(
+                f,
+                "step {step}: solvent bead {bead} entered the colloid's hard core (r = {distance:.4} σ ≤ colloid.lj.offset); reduce run.dt or colloid.external_force, or raise colloid.lj.epsilon"
+            ),
+            StepError::BlowUp { step, what, hint } => write!(f, "step {step}: {what}; {hint}"),
+        }
+    }
+}
+impl std::error::Error for StepError {}
+
+/// Sums over the solvent of one full-step velocity pass.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    /// Σ m v (m σ/τ).
+    pub momentum: [f64; 3],
+    /// Σ m v_a v_b as (xx, yy, zz, xy, xz, yz).
+    pub kinetic: [f64; 6],
+    /// max |v|² (σ²/τ²).
+    pub max_v2: f64,
+}
+
+/// Instantaneous observables (full-step velocities).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observables {
+    /// Solvent kinetic temperature Σ m (v − u)²/(3N_s − 3) (ε).
+    pub temperature: f64,
+    /// Total momentum including the colloid.
+    pub momentum: [f64; 3],
+    /// Solvent mean velocity u.
+    pub solvent_velocity: [f64; 3],
+    /// Pressure tensor (xx, yy, zz, xy, xz, yz) (ε/σ³), valid when the virial was computed.
+    pub pressure: [f64; 6],
+    /// M v²/3 of the colloid (ε).
+    pub colloid_translational: f64,
+    /// I ω²/3 of the colloid (ε).
+    pub colloid_rotational: f64,
+}
+
+/// A simulation: the immutable scene and the mutable state.
+pub struct Simulation {
+    pub scene: Scene,
+    /// Steps done since the start (equilibration included).
+    pub step: u64,
+    pub cells: CellList,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub vz: Vec<f64>,
+    pub fx: Vec<f64>,
+    pub fy: Vec<f64>,
+    pub fz: Vec<f64>,
+    /// Permanent id of each (sorted) bead: keys the noise and orders snapshots.
+    pub id: Vec<u32>,
+    pub colloid: Option<ColloidState>,
+    pub pair: PairParams,
+    pub key: NoiseKey,
+    /// −F_ext/N_s on every bead (zero when there is no external force).
+    pub balance: [f64; 3],
+    /// Pair + colloid virial of the last force evaluation that asked for it.
+    pub virial: Virial,
+    /// Moments of the last full-step velocity pass.
+    pub moments: Moments,
+    perm: Vec<u32>,
+    scratch_f: Vec<f64>,
+    scratch_u: Vec<u32>,
+}
+
+impl Simulation {
+    /// Builds the initial state: uniform beads outside the colloid (no bead inside r < R),
+    /// Maxwell–Boltzmann velocities with zero total momentum, the colloid at the box centre.
+    ///
+    /// # Errors
+    /// The initial forces fail (cannot happen for a validated scene, but is not assumed).
+    pub fn new(scene: &Scene) -> Result<Simulation, StepError> {
+        let n = scene.n_solvent();
+        let l = scene.box_length;
+        let mut rng = StdRng::seed_from_u64(scene.seed ^ 0x6d61_7262_6c65_0001);
+        let colloid = scene.colloid.as_ref().map(|_| ColloidState::at_centre(l));
+        let (mut x, mut y, mut z) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        let centre = 0.5 * l;
+        let excl2 = scene
+            .colloid
+            .as_ref()
+            .map(|c| c.radius * c.radius)
+            .unwrap_or(0.0);
+        while x.len() < n {
+            let p: [f64; 3] = [
+                rng.random::<f64>() * l,
+                rng.random::<f64>() * l,
+                rng.random::<f64>() * l,
+            ];
+            let d2: f64 = p.iter().map(|q| (q - centre) * (q - centre)).sum();
+            if colloid.is_some() && d2 < excl2 {
+                continue;
+            }
+            x.push(p[0]);
+            y.push(p[1]);
+            z.push(p[2]);
+        }
+        let sd = scene.kt.sqrt();
+        let mut gauss = move || -> f64 {
+            let u1: f64 = 1.0 - rng.random::<f64>();
+            let u2: f64 = rng.random::<f64>();
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        };
+        let mut vx: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
+        let mut vy: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
+        let mut vz: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
+        let mut colloid = colloid;
+        let mut total_mass = n as f64;
+        let mut p = [
+            vx.iter().sum::<f64>(),
+            vy.iter().sum::<f64>(),
+            vz.iter().sum::<f64>(),
+        ];
+        if let (Some(c), Some(spec)) = (colloid.as_mut(), scene.colloid.as_ref()) {
+            let sv = (scene.kt / spec.mass).sqrt();
+            let sw = (scene.kt / spec.inertia).sqrt();
+            c.velocity = [sv * gauss(), sv * gauss(), sv * gauss()];
+            c.omega = [sw * gauss(), sw * gauss(), sw * gauss()];
+            total_mass += spec.mass;
+            for a in 0..3 {
+                p[a] += spec.mass * c.velocity[a];
+            }
+        }
+        let v_com = p.map(|q| q / total_mass);
+        vx.iter_mut().for_each(|v| *v -= v_com[0]);
+        vy.iter_mut().for_each(|v| *v -= v_com[1]);
+        vz.iter_mut().for_each(|v| *v -= v_com[2]);
+        if let Some(c) = colloid.as_mut() {
+            for a in 0..3 {
+                c.velocity[a] -= v_com[a];
+            }
+        }
+        let balance = match &scene.colloid {
+            Some(c) if c.external_force != [0.0; 3] => c.external_force.map(|f| -f / n as f64),
+            _ => [0.0; 3],
+        };
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            step: 0,
+            cells: CellList::new(l, scene.cutoff),
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
+            fx: vec![0.0; n],
+            fy: vec![0.0; n],
+            fz: vec![0.0; n],
+            id: (0..n as u32).collect(),
+            colloid,
+            pair: PairParams::new(
+                scene.cutoff,
+                scene.solvent_gamma,
+                scene.conservative,
+                scene.kt,
+                scene.dt,
+            ),
+            key: NoiseKey::new(scene.seed),
+            balance,
+            virial: [0.0; 6],
+            moments: Moments::default(),
+            perm: Vec::new(),
+            scratch_f: Vec::new(),
+            scratch_u: Vec::new(),
+        };
+        sim.sort();
+        sim.compute_forces(true)?;
+        sim.moments = sim.velocity_moments();
+        Ok(sim)
+    }
+
+    /// Number of solvent beads.
+    pub fn n_solvent(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Sorts the beads by cell (spatial locality; contiguous cells for the pair loop).
+    fn sort(&mut self) {
+        self.cells.sort(&self.x, &self.y, &self.z, &mut self.perm);
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.vz,
+        ] {
+            gather(v, &self.perm, &mut self.scratch_f);
+        }
+        gather(&mut self.id, &self.perm, &mut self.scratch_u);
+    }
+
+    /// Forces at the current positions and (half-step) velocities, noise of the current step.
+    /// With `virial`, also the pair and colloid virial (needed only on frame steps).
+    pub fn compute_forces(&mut self, virial: bool) -> Result<(), StepError> {
+        let view = BeadView {
+            x: &self.x,
+            y: &self.y,
+            z: &self.z,
+            vx: &self.vx,
+            vy: &self.vy,
+            vz: &self.vz,
+            id: &self.id,
+        };
+        let step = self.step;
+        let mut vir = if virial {
+            solvent::forces_cells::<true>(
+                &self.cells,
+                &view,
+                &self.pair,
+                &self.key,
+                step,
+                &mut self.fx,
+                &mut self.fy,
+                &mut self.fz,
+            )
+        } else {
+            solvent::forces_cells::<false>(
+                &self.cells,
+                &view,
+                &self.pair,
+                &self.key,
+                step,
+                &mut self.fx,
+                &mut self.fy,
+                &mut self.fz,
+            )
+        };
+        if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
+            let p = ColloidParams {
+                spec,
+                kt: self.scene.kt,
+                dt: self.scene.dt,
+                length: self.scene.box_length,
+            };
+            let out = colloid::forces_cells(
+                &p,
+                c,
+                &self.cells,
+                &self.x,
+                &self.y,
+                &self.z,
+                [&self.vx, &self.vy, &self.vz],
+                &self.id,
+                &self.key,
+                step,
+                [&mut self.fx, &mut self.fy, &mut self.fz],
+            )
+            .map_err(|o| StepError::Overlap {
+                step,
+                bead: o.bead,
+                distance: o.distance,
+            })?;
+            c.force = [0, 1, 2].map(|a| out.force[a] + spec.external_force[a]);
+            c.torque = out.torque;
+            for a in 0..6 {
+                vir[a] += out.virial[a];
+            }
+        }
+        self.virial = vir;
+        Ok(())
+    }
+
+    /// Σ m v, Σ m v v and max v² of the solvent, in fixed chunks (deterministic).
+    fn velocity_moments(&self) -> Moments {
+        let parts: Vec<Moments> = self
+            .vx
+            .par_chunks(CHUNK)
+            .zip(self.vy.par_chunks(CHUNK))
+            .zip(self.vz.par_chunks(CHUNK))
+            .map(|((a, b), c)| moments_of(a, b, c))
+            .collect();
+        reduce_moments(&parts)
+    }
+
+    /// One time step. With `virial`, the new forces include the virial (for a frame).
+    ///
+    /// # Errors
+    /// Overlap with the colloid core, non-finite velocities, or a bead moving more than half a
+    /// cell in one step.
+    pub fn step(&mut self, virial: bool) -> Result<(), StepError> {
+        let dt = self.scene.dt;
+        let h = 0.5 * dt;
+        let l = self.scene.box_length;
+        let bal = self.balance;
+        // Half kick and drift of the solvent (bead mass m = 1).
+        self.vx
+            .par_chunks_mut(CHUNK)
+            .zip(self.vy.par_chunks_mut(CHUNK))
+            .zip(self.vz.par_chunks_mut(CHUNK))
+            .zip(self.x.par_chunks_mut(CHUNK))
+            .zip(self.y.par_chunks_mut(CHUNK))
+            .zip(self.z.par_chunks_mut(CHUNK))
+            .zip(self.fx.par_chunks(CHUNK))
+            .zip(self.fy.par_chunks(CHUNK))
+            .zip(self.fz.par_chunks(CHUNK))
+            .for_each(|((((((((vx, vy), vz), x), y), z), fx), fy), fz)| {
+                for k in 0..vx.len() {
+                    vx[k] += h * (fx[k] + bal[0]);
+                    vy[k] += h * (fy[k] + bal[1]);
+                    vz[k] += h * (fz[k] + bal[2]);
+                    x[k] = wrap(x[k] + dt * vx[k], l);
+                    y[k] = wrap(y[k] + dt * vy[k], l);
+                    z[k] = wrap(z[k] + dt * vz[k], l);
+                }
+            });
+        if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
+            for a in 0..3 {
+                c.velocity[a] += h * c.force[a] / spec.mass;
+                c.omega[a] += h * c.torque[a] / spec.inertia;
+                let moved = c.position[a] + dt * c.velocity[a];
+                let shift = (moved / l).floor();
+                c.image[a] += shift as i64;
+                c.position[a] = moved - shift * l;
+                if c.position[a] >= l {
+                    c.position[a] = 0.0;
+                    c.image[a] += 1;
+                }
+                c.rotation_vector[a] += dt * c.omega[a];
+            }
+            c.orientation = colloid::rotate(&c.orientation, c.omega, dt);
+        }
+        self.step += 1;
+        self.sort();
+        self.compute_forces(virial)?;
+        // Second half kick, with the moments of the new full-step velocities.
+        let parts: Vec<Moments> = self
+            .vx
+            .par_chunks_mut(CHUNK)
+            .zip(self.vy.par_chunks_mut(CHUNK))
+            .zip(self.vz.par_chunks_mut(CHUNK))
+            .zip(self.fx.par_chunks(CHUNK))
+            .zip(self.fy.par_chunks(CHUNK))
+            .zip(self.fz.par_chunks(CHUNK))
+            .map(|(((((vx, vy), vz), fx), fy), fz)| {
+                for k in 0..vx.len() {
+                    vx[k] += h * (fx[k] + bal[0]);
+                    vy[k] += h * (fy[k] + bal[1]);
+                    vz[k] += h * (fz[k] + bal[2]);
+                }
+                moments_of(vx, vy, vz)
+            })
+            .collect();
+        self.moments = reduce_moments(&parts);
+        if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
+            for a in 0..3 {
+                c.velocity[a] += h * c.force[a] / spec.mass;
+                c.omega[a] += h * c.torque[a] / spec.inertia;
+            }
+        }
+        self.check_stability()
+    }
+
+    /// Blow-up detection from quantities the step already has (no extra pass).
+    fn check_stability(&self) -> Result<(), StepError> {
+        let m = &self.moments;
+        let vmax = m.max_v2.sqrt();
+        let limit = 0.5 * self.cells.side;
+        if !vmax.is_finite() || !m.kinetic[0].is_finite() {
+            return Err(StepError::BlowUp {
+                step: self.step,
+                what: "a solvent velocity is not finite".into(),
+                hint: format!(
+                    "reduce run.dt below {} or lower the frictions",
+                    self.scene.dt / 2.0
+                ),
+            });
+        }
+        if vmax * self.scene.dt > limit {
+            return Err(StepError::BlowUp {
+                step: self.step,
+                what: format!(
+                    "a bead moved {:.3} σ in one step, more than half a cell ({limit:.3} σ)",
+                    vmax * self.scene.dt
+                ),
+                hint: format!("reduce run.dt below {:.4}", limit / vmax),
+            });
+        }
+        if let Some(c) = &self.colloid {
+            if !c
+                .velocity
+                .iter()
+                .chain(c.omega.iter())
+                .all(|v| v.is_finite())
+            {
+                return Err(StepError::BlowUp {
+                    step: self.step,
+                    what: "the colloid velocity is not finite".into(),
+                    hint: format!("reduce run.dt below {}", self.scene.dt / 2.0),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Observables of the current full-step state.
+    pub fn observables(&self) -> Observables {
+        let n = self.n_solvent() as f64;
+        let m = &self.moments;
+        let u = m.momentum.map(|p| p / n);
+        let ke2 = m.kinetic[0] + m.kinetic[1] + m.kinetic[2]
+            - n * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+        let temperature = ke2 / (3.0 * n - 3.0);
+        let mut momentum = m.momentum;
+        let mut kin = m.kinetic;
+        let (mut ct, mut cr) = (0.0, 0.0);
+        if let (Some(c), Some(spec)) = (&self.colloid, &self.scene.colloid) {
+            let v = c.velocity;
+            for a in 0..3 {
+                momentum[a] += spec.mass * v[a];
+            }
+            let mv = spec.mass;
+            kin[0] += mv * v[0] * v[0];
+            kin[1] += mv * v[1] * v[1];
+            kin[2] += mv * v[2] * v[2];
+            kin[3] += mv * v[0] * v[1];
+            kin[4] += mv * v[0] * v[2];
+            kin[5] += mv * v[1] * v[2];
+            ct = spec.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / 3.0;
+            let w = c.omega;
+            cr = spec.inertia * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) / 3.0;
+        }
+        let volume = self.scene.box_length.powi(3);
+        let pressure = [0, 1, 2, 3, 4, 5].map(|k| (kin[k] + self.virial[k]) / volume);
+        Observables {
+            temperature,
+            momentum,
+            solvent_velocity: u,
+            pressure,
+            colloid_translational: ct,
+            colloid_rotational: cr,
+        }
+    }
+
+    /// The frame record of the current state (fields of [`crate::frames::frame_fields`]).
+    pub fn frame_values(&self) -> Vec<f64> {
+        let o = self.observables();
+        let mut v = vec![self.step as f64 * self.scene.dt, o.temperature];
+        v.extend_from_slice(&o.momentum);
+        v.extend_from_slice(&o.pressure);
+        if let Some(c) = &self.colloid {
+            v.extend_from_slice(&c.unwrapped(self.scene.box_length));
+            v.extend_from_slice(&c.velocity);
+            v.extend_from_slice(&c.omega);
+            v.extend_from_slice(&c.rotation_vector);
+            let q = c.orientation.quaternion();
+            v.extend_from_slice(&[q.w, q.i, q.j, q.k]);
+            v.extend_from_slice(&c.force);
+            v.extend_from_slice(&c.torque);
+            v.extend_from_slice(&o.solvent_velocity);
+        }
+        v
+    }
+
+    /// Snapshot record: step, t, colloid centre, then per bead in id order (f32).
+    pub fn snapshot_record(&self) -> Vec<u8> {
+        let n = self.n_solvent();
+        let mut by_id = vec![[0f32; 6]; n];
+        for k in 0..n {
+            by_id[self.id[k] as usize] = [
+                self.x[k] as f32,
+                self.y[k] as f32,
+                self.z[k] as f32,
+                self.vx[k] as f32,
+                self.vy[k] as f32,
+                self.vz[k] as f32,
+            ];
+        }
+        let mut b = Vec::with_capacity(40 + 24 * n);
+        b.extend_from_slice(&self.step.to_le_bytes());
+        b.extend_from_slice(&(self.step as f64 * self.scene.dt).to_le_bytes());
+        let c = self
+            .colloid
+            .as_ref()
+            .map(|c| c.unwrapped(self.scene.box_length))
+            .unwrap_or([0.0; 3]);
+        for q in c {
+            b.extend_from_slice(&q.to_le_bytes());
+        }
+        for row in by_id {
+            for q in row {
+                b.extend_from_slice(&q.to_le_bytes());
+            }
+        }
+        b
+    }
+}
+
+#[inline]
+fn wrap(x: f64, l: f64) -> f64 {
+    if x >= l {
+        let y = x - l;
+        if y >= l {
+            y - l * (y / l).floor()
+        } else {
+            y
+        }
+    } else if x < 0.0 {
+        let y = x + l;
+        if y >= l {
+            0.0
+        } else if y < 0.0 {
+            let z = y - l * (y / l).floor();
+            if z >= l {
+                0.0
+            } else {
+                z
+            }
+        } else {
+            y
+        }
+    } else {
+        x
+    }
+}
+
+fn moments_of(vx: &[f64], vy: &[f64], vz: &[f64]) -> Moments {
+    let mut m = Moments::default();
+    for k in 0..vx.len() {
+        let (a, b, c) = (vx[k], vy[k], vz[k]);
+        m.momentum[0] += a;
+        m.momentum[1] += b;
+        m.momentum[2] += c;
+        m.kinetic[0] += a * a;
+        m.kinetic[1] += b * b;
+        m.kinetic[2] += c * c;
+        m.kinetic[3] += a * b;
+        m.kinetic[4] += a * c;
+        m.kinetic[5] += b * c;
+        let v2 = a * a + b * b + c * c;
+        // NaN-propagating max, so a non-finite velocity is seen.
+        if !(v2 <= m.max_v2) {
+            m.max_v2 = v2;
+        }
+    }
+    m
+}
+
+fn reduce_moments(parts: &[Moments]) -> Moments {
+    let mut t = Moments::default();
+    for p in parts {
+        for a in 0..3 {
+            t.momentum[a] += p.momentum[a];
+        }
+        for a in 0..6 {
+            t.kinetic[a] += p.kinetic[a];
+        }
+        if !(p.max_v2 <= t.max_v2) {
+            t.max_v2 = p.max_v2;
+        }
+    }
+    t
+}

@@ -1,0 +1,190 @@
+//! Solvent pair forces (paper Eqs. 1–4, plus the optional Groot–Warren conservative force).
+//!
+//! F_ij = [a w_R(r) − γ w_D(r) (v_ij·r̂_ij) + σ w_R(r) θ_ij/√Δt] r̂_ij,
+//! w_D = w_R² = (1 − r/r_c)² for r < r_c, σ² = 2 k_B T γ.
+//!
+//! Symbols and units: r_ij = r_i − r_j (σ), v_ij = v_i − v_j (σ/τ), γ (m/τ), k_B T (ε),
+//! a (ε/σ), Δt (τ), θ_ij = θ_ji a unit-variance number from Philox keyed by (seed, step, min id,
+//! max id). The fast kernel uses a full neighbour search (each pair evaluated from both sides):
+//! every bead's force is a sum in a fixed order, so the result is independent of thread count,
+//! and F_ij = −F_ji holds bit for bit because r_ji = −r_ij and θ_ji = θ_ij exactly.
+
+use crate::cells::CellList;
+use crate::philox::NoiseKey;
+use rayon::prelude::*;
+
+/// The solvent's pair parameters, with the derived noise amplitude.
+#[derive(Clone, Copy, Debug)]
+pub struct PairParams {
+    /// Cutoff r_c (σ).
+    pub cutoff: f64,
+    /// Friction γ (m/τ).
+    pub gamma: f64,
+    /// Conservative amplitude a (ε/σ).
+    pub conservative: f64,
+    /// σ/√Δt = √(2 k_B T γ / Δt).
+    pub noise: f64,
+}
+
+impl PairParams {
+    pub fn new(cutoff: f64, gamma: f64, conservative: f64, kt: f64, dt: f64) -> PairParams {
+        PairParams {
+            cutoff,
+            gamma,
+            conservative,
+            noise: (2.0 * kt * gamma / dt).sqrt(),
+        }
+    }
+
+    /// The scalar force along r̂_ij for a pair at distance r with v_ij·r̂_ij = `vdot` and noise θ.
+    #[inline(always)]
+    pub fn magnitude(&self, r: f64, vdot: f64, theta: f64) -> f64 {
+        let w_r = 1.0 - r / self.cutoff;
+        let w_d = w_r * w_r;
+        self.conservative * w_r - self.gamma * w_d * vdot + self.noise * w_r * theta
+    }
+}
+
+/// Positions, velocities and ids of the beads (structure of arrays).
+pub struct BeadView<'a> {
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub z: &'a [f64],
+    pub vx: &'a [f64],
+    pub vy: &'a [f64],
+    pub vz: &'a [f64],
+    pub id: &'a [u32],
+}
+
+/// Beads per parallel work item. Fixed, so per-chunk partial sums do not depend on threads.
+pub const CHUNK: usize = 512;
+
+/// Virial Σ_pairs r_ij ⊗ F_ij as (xx, yy, zz, xy, xz, yz).
+pub type Virial = [f64; 6];
+
+/// Fast solvent forces through the cell list. Writes the forces (overwriting) and, when
+/// `VIRIAL`, returns the pair virial; otherwise zeros.
+pub fn forces_cells<const VIRIAL: bool>(
+    cells: &CellList,
+    b: &BeadView,
+    p: &PairParams,
+    key: &NoiseKey,
+    step: u64,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    fz: &mut [f64],
+) -> Virial {
+    let rc2 = p.cutoff * p.cutoff;
+    let partial: Vec<Virial> = fx
+        .par_chunks_mut(CHUNK)
+        .zip(fy.par_chunks_mut(CHUNK))
+        .zip(fz.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(k, ((ox, oy), oz))| {
+            let base = k * CHUNK;
+            let mut vir = [0.0; 6];
+            let mut current = u32::MAX;
+            let mut st = Default::default();
+            for o in 0..ox.len() {
+                let i = base + o;
+                let c = cells.cell_of[i];
+                if c != current {
+                    st = cells.stencil(c as usize);
+                    current = c;
+                }
+                let (xi, yi, zi) = (b.x[i], b.y[i], b.z[i]);
+                let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
+                let idi = b.id[i];
+                let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
+                for s in 0..27 {
+                    let (lo, hi) = st.ranges[s];
+                    let [sx, sy, sz] = st.shifts[s];
+                    let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
+                    for j in lo as usize..hi as usize {
+                        let dx = xs - b.x[j];
+                        let dy = ys - b.y[j];
+                        let dz = zs - b.z[j];
+                        let r2 = dx * dx + dy * dy + dz * dz;
+                        if r2 >= rc2 || j == i {
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let inv_r = 1.0 / r;
+                        let vdot =
+                            ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
+                                * inv_r;
+                        let theta = key.pair(step, idi, b.id[j]);
+                        let f = p.magnitude(r, vdot, theta) * inv_r;
+                        let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+                        fxi += gx;
+                        fyi += gy;
+                        fzi += gz;
+                        if VIRIAL {
+                            vir[0] += 0.5 * dx * gx;
+                            vir[1] += 0.5 * dy * gy;
+                            vir[2] += 0.5 * dz * gz;
+                            vir[3] += 0.5 * dx * gy;
+                            vir[4] += 0.5 * dx * gz;
+                            vir[5] += 0.5 * dy * gz;
+                        }
+                    }
+                }
+                ox[o] = fxi;
+                oy[o] = fyi;
+                oz[o] = fzi;
+            }
+            vir
+        })
+        .collect();
+    let mut total = [0.0; 6];
+    for v in &partial {
+        for a in 0..6 {
+            total[a] += v[a];
+        }
+    }
+    total
+}
+
+/// Plain all-pairs reference (O(N²), minimum image), for testing the fast kernel.
+/// Written for clarity, not speed: each pair once, Newton's third law applied explicitly.
+pub fn forces_all_pairs(
+    length: f64,
+    b: &BeadView,
+    p: &PairParams,
+    key: &NoiseKey,
+    step: u64,
+) -> (Vec<[f64; 3]>, Virial) {
+    let n = b.x.len();
+    let mut f = vec![[0.0; 3]; n];
+    let mut vir = [0.0; 6];
+    let image = |d: f64| d - length * (d / length).round();
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = [
+                image(b.x[i] - b.x[j]),
+                image(b.y[i] - b.y[j]),
+                image(b.z[i] - b.z[j]),
+            ];
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if r >= p.cutoff {
+                continue;
+            }
+            let e = [d[0] / r, d[1] / r, d[2] / r];
+            let v = [b.vx[i] - b.vx[j], b.vy[i] - b.vy[j], b.vz[i] - b.vz[j]];
+            let vdot = v[0] * e[0] + v[1] * e[1] + v[2] * e[2];
+            let m = p.magnitude(r, vdot, key.pair(step, b.id[i], b.id[j]));
+            for a in 0..3 {
+                f[i][a] += m * e[a];
+                f[j][a] -= m * e[a];
+            }
+            let g = [m * e[0], m * e[1], m * e[2]];
+            vir[0] += d[0] * g[0];
+            vir[1] += d[1] * g[1];
+            vir[2] += d[2] * g[2];
+            vir[3] += d[0] * g[1];
+            vir[4] += d[0] * g[2];
+            vir[5] += d[1] * g[2];
+        }
+    }
+    (f, vir)
+}
