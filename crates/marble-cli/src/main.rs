@@ -149,8 +149,7 @@ fn load_scene(args: &SceneArgs) -> Result<Scene, Failure> {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| bad_input(format!("{}: cannot read scene file: {e}", p.display())))?;
-            Scene::from_toml_str(&text, &p.display().to_string())
-                .map_err(|e| bad_input(format!("{}: {e}", p.display())))?
+            Scene::from_toml_str(&text).map_err(|e| bad_input(format!("{}: {e}", p.display())))?
         }
         None => Scene::builtin(),
     };

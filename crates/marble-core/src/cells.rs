@@ -128,7 +128,7 @@ impl CellList {
 }
 
 /// Gathers `v[perm[k]]` into place k (applies a sort permutation to one array).
-pub fn gather<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+pub fn gather<T: Copy + Send + Sync>(v: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
     scratch.clear();
     scratch.extend_from_slice(v);
     v.par_chunks_mut(4096).enumerate().for_each(|(k, out)| {

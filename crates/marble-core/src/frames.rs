@@ -109,7 +109,7 @@ impl Header {
     /// A header for a snapshots file: step (u64), t, colloid x y z (f64), then per bead in id
     /// order x y z vx vy vz (f32).
     pub fn snapshots(n_solvent: u64, colloid: bool, scene: &str) -> Header {
-        let fields = ["step", "t", "cx", "cy", "cz", "beads:x,y,z,vx,vy,vz:f32"]
+        let fields = ["step", "t", "cx", "cy", "cz", "beads(x;y;z;vx;vy;vz):f32"]
             .map(String::from)
             .to_vec();
         Header::new(
@@ -229,7 +229,7 @@ impl TrajectoryReader {
         let corrupt = |what: String| FormatError(format!("{name}: corrupt header: {what}"));
         if (header_bytes as u64) > len
             || (header_bytes as u64) > MAX_HEADER_BYTES
-            || header_bytes % 8 != 0
+            || !header_bytes.is_multiple_of(8)
             || header_bytes < 48
         {
             return Err(corrupt(format!(

@@ -19,6 +19,9 @@
 //!
 //! This crate prints nothing; the `marble` binary owns all output.
 
+// Kernels index several parallel arrays by the same loop variable and take many slices.
+#![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+
 pub mod cells;
 pub mod colloid;
 pub mod frames;

@@ -155,7 +155,7 @@ pub fn run(
     let mut t_trans = BlockAverage::new(block);
     let mut t_rot = BlockAverage::new(block);
     let mut momentum_max = 0.0f64;
-    let wants = |s: u64, every: u64| every > 0 && s >= equil && (s - equil) % every == 0;
+    let wants = |s: u64, every: u64| every > 0 && s >= equil && (s - equil).is_multiple_of(every);
     let record = |sim: &Simulation, w: &Option<FrameWriter>| {
         let s = sim.step;
         if let Some(w) = w {

@@ -200,10 +200,10 @@ impl Scene {
     ///
     /// # Errors
     /// A TOML syntax error, an unknown key, a wrong type or an impossible value.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Scene, SceneError> {
+    pub fn from_toml_str(text: &str) -> Result<Scene, SceneError> {
         let user: Table = text.parse().map_err(|e: toml::de::Error| {
             let msg = e.message().to_string();
-            SceneError(format!("{origin}: not valid TOML: {}", msg.trim()))
+            SceneError(format!("not valid TOML: {}", msg.trim()))
         })?;
         let mut table = builtin_table();
         merge(&mut table, &user, "")?;
@@ -667,7 +667,7 @@ mod tests {
 
     #[test]
     fn builtin_scene_text_parses_back_to_the_builtin_scene() {
-        let s = Scene::from_toml_str(&builtin_scene_text(), "builtin").unwrap();
+        let s = Scene::from_toml_str(&builtin_scene_text()).unwrap();
         assert_eq!(s, Scene::builtin());
         let c = s.colloid.as_ref().unwrap();
         assert!((c.mass - 339.292).abs() < 1e-3);
@@ -679,13 +679,13 @@ mod tests {
         let s = Scene::builtin()
             .with_overrides(&["colloid.gamma=2".into()])
             .unwrap();
-        let back = Scene::from_toml_str(&s.to_resolved_toml(), "resolved").unwrap();
+        let back = Scene::from_toml_str(&s.to_resolved_toml()).unwrap();
         assert_eq!(back.colloid, s.colloid);
         assert_eq!(back.steps, s.steps);
     }
 
     fn msg(text: &str) -> String {
-        Scene::from_toml_str(text, "scene.toml").unwrap_err().0
+        Scene::from_toml_str(text).unwrap_err().0
     }
 
     fn set(s: &str) -> String {
@@ -750,7 +750,7 @@ mod tests {
             set("colloid.external_force=[1,2]"),
             "scene key `colloid.external_force` = [1, 2]: must be an array of three finite numbers, e.g. [5.0, 0.0, 0.0]"
         );
-        assert!(msg("[run\n").starts_with("scene.toml: not valid TOML"));
+        assert!(msg("[run\n").starts_with("not valid TOML"));
         assert_eq!(
             set("run.steps=nan"),
             "scene key `run.steps` = nan: must be a whole number ≥ 0"

@@ -576,7 +576,7 @@ fn moments_of(vx: &[f64], vy: &[f64], vz: &[f64]) -> Moments {
         m.kinetic[5] += b * c;
         let v2 = a * a + b * b + c * c;
         // NaN-propagating max, so a non-finite velocity is seen.
-        if !(v2 <= m.max_v2) {
+        if v2.is_nan() || v2 > m.max_v2 {
             m.max_v2 = v2;
         }
     }
@@ -592,7 +592,7 @@ fn reduce_moments(parts: &[Moments]) -> Moments {
         for a in 0..6 {
             t.kinetic[a] += p.kinetic[a];
         }
-        if !(p.max_v2 <= t.max_v2) {
+        if p.max_v2.is_nan() || p.max_v2 > t.max_v2 {
             t.max_v2 = p.max_v2;
         }
     }

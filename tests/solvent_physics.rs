@@ -1,0 +1,170 @@
+//! Physical laws of the pure DPD solvent (paper Eqs. 1–4), checked on small systems.
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+use common::*;
+use marble_core::solvent::{forces_all_pairs, forces_cells, BeadView};
+
+const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
+
+/// The cell-list kernel equals the plain all-pairs reference (forces and virial), noise
+/// included, on the same state and step.
+#[test]
+fn cell_list_forces_match_all_pairs_reference() {
+    for extra in [&[][..], &["solvent.conservative=25.0"][..]] {
+        let mut sets = SOLVENT.to_vec();
+        sets.extend_from_slice(extra);
+        let sc = scene(&sets);
+        let sim = run_steps(&sc, 20, 2);
+        let view = BeadView {
+            x: &sim.x,
+            y: &sim.y,
+            z: &sim.z,
+            vx: &sim.vx,
+            vy: &sim.vy,
+            vz: &sim.vz,
+            id: &sim.id,
+        };
+        let (mut fx, mut fy, mut fz) = (
+            vec![0.0; sim.x.len()],
+            vec![0.0; sim.x.len()],
+            vec![0.0; sim.x.len()],
+        );
+        let vir = forces_cells::<true>(
+            &sim.cells, &view, &sim.pair, &sim.key, sim.step, &mut fx, &mut fy, &mut fz,
+        );
+        let (f_ref, vir_ref) =
+            forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
+        let scale = f_ref
+            .iter()
+            .flat_map(|f| f.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut worst = 0.0f64;
+        for i in 0..fx.len() {
+            for (a, f) in [&fx, &fy, &fz].iter().enumerate() {
+                worst = worst.max((f[i] - f_ref[i][a]).abs());
+            }
+        }
+        assert!(
+            worst <= 1e-12 * scale,
+            "largest force difference {worst:e} (scale {scale})"
+        );
+        for a in 0..6 {
+            assert!(
+                (vir[a] - vir_ref[a]).abs() <= 1e-12 * vir_ref[a].abs().max(scale),
+                "virial {a}: {} vs {}",
+                vir[a],
+                vir_ref[a]
+            );
+        }
+    }
+}
+
+/// Newton's third law with symmetric pair noise: the total momentum stays at its initial
+/// round-off level (≤ 1e-10 per particle) over 1000 steps.
+#[test]
+fn dpd_conserves_total_momentum() {
+    let sc = scene(SOLVENT);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let worst = pool.install(|| {
+        let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
+        let mut worst = 0.0f64;
+        for _ in 0..1000 {
+            sim.step(false).unwrap();
+            for p in sim.observables().momentum {
+                worst = worst.max(p.abs());
+            }
+        }
+        worst / sim.n_solvent() as f64
+    });
+    println!("largest |P_a|/N over 1000 steps: {worst:.3e}");
+    assert!(worst < 1e-10, "momentum per particle {worst:e}");
+}
+
+/// Kinetic temperature at dt = 0.01 (L = 10, 3000 beads) is within 1 % of kT.
+/// Velocity Verlet with the half-step dissipative force has a small known bias: LAMMPS
+/// (`../shared/bench/lammps/RESULTS.md`, same scheme) measures T = 1.00786 ± 0.00040. The test
+/// prints marble's value and its standard error (block averages) for comparison.
+#[test]
+fn thermostat_reaches_target_temperature() {
+    let sc = scene(SOLVENT);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let temps = pool.install(|| {
+        let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
+        for _ in 0..1000 {
+            sim.step(false).unwrap();
+        }
+        (0..20000)
+            .map(|_| {
+                sim.step(false).unwrap();
+                sim.observables().temperature
+            })
+            .collect::<Vec<f64>>()
+    });
+    let (t, err) = block_mean(&temps, 20);
+    println!(
+        "T_kin = {t:.5} ± {err:.5} at dt = 0.01 (LAMMPS: 1.00786 ± 0.00040); bias {:+.3} %",
+        100.0 * (t - 1.0)
+    );
+    assert!((t - 1.0).abs() < 0.01, "T = {t} ± {err}");
+    // Same scheme as LAMMPS fix nve + dpd/tstat: agree within 4 combined standard errors.
+    let comb = (err * err + 0.0004f64 * 0.0004).sqrt();
+    assert!(
+        (t - 1.00786).abs() < 4.0 * comb,
+        "T = {t} ± {err} differs from LAMMPS 1.00786 ± 0.0004"
+    );
+}
+
+/// The velocity distribution stays Maxwell–Boltzmann: Kolmogorov–Smirnov test of every
+/// velocity component against a Gaussian of variance kT/m (critical value at α = 0.001:
+/// 1.95/√n), on three snapshots 2 τ apart after equilibration.
+#[test]
+fn velocities_follow_maxwell_boltzmann() {
+    let sc = scene(SOLVENT);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut samples = pool.install(|| {
+        let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
+        let mut v = Vec::new();
+        for _ in 0..3 {
+            for _ in 0..200 {
+                sim.step(false).unwrap();
+            }
+            v.extend_from_slice(&sim.vx);
+            v.extend_from_slice(&sim.vy);
+            v.extend_from_slice(&sim.vz);
+        }
+        v
+    });
+    samples.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = samples.len() as f64;
+    let sd = 1.0f64; // √(kT/m)
+    let mut d = 0.0f64;
+    for (k, v) in samples.iter().enumerate() {
+        let cdf = 0.5 * (1.0 + erf(v / (sd * std::f64::consts::SQRT_2)));
+        d = d
+            .max((cdf - k as f64 / n).abs())
+            .max((cdf - (k + 1) as f64 / n).abs());
+    }
+    let crit = 1.95 / n.sqrt();
+    println!("KS statistic D = {d:.5}, critical {crit:.5} (n = {n})");
+    assert!(d < crit, "KS D = {d} ≥ {crit}");
+    // And a distribution that is not Maxwell–Boltzmann at this temperature must fail it.
+    let mut d_wrong = 0.0f64;
+    for (k, v) in samples.iter().enumerate() {
+        let cdf = 0.5 * (1.0 + erf(v / (1.05 * std::f64::consts::SQRT_2)));
+        d_wrong = d_wrong.max((cdf - k as f64 / n).abs());
+    }
+    assert!(
+        d_wrong > crit,
+        "the test cannot tell kT = 1.1025 from kT = 1: D = {d_wrong}"
+    );
+}

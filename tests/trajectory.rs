@@ -1,0 +1,156 @@
+//! The frames file: determinism across thread counts, round trip, damaged files.
+
+mod common;
+use common::*;
+use marble_core::frames::{TrajectoryReader, FRAMES_FILE, SNAPSHOTS_FILE};
+use marble_core::run::{run, RunConfig};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("marble-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_in(dir: &std::path::Path, sets: &[&str], threads: usize) {
+    let sc = scene(sets);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let cfg = RunConfig {
+        out_dir: Some(dir.to_path_buf()),
+        stop: None,
+        threads,
+    };
+    pool.install(|| run(&sc, &cfg, &mut |_| {})).unwrap();
+}
+
+const SHORT: &[&str] = &[
+    "box.length=12.0",
+    "run.steps=300",
+    "run.equilibration=20",
+    "output.every=10",
+    "output.snapshot_every=100",
+    "colloid.external_force=[1.0,0,0]",
+];
+
+/// Same scene and seed on 1 and 2 threads (and 3, an odd split) give identical frame-file and
+/// snapshot bytes: the determinism contract of marble-core.
+#[test]
+fn trajectory_is_bit_identical_for_any_thread_count() {
+    let dirs: Vec<PathBuf> = [1usize, 2, 3]
+        .iter()
+        .map(|t| tmp(&format!("threads{t}")))
+        .collect();
+    for (d, t) in dirs.iter().zip([1usize, 2, 3]) {
+        run_in(d, SHORT, t);
+    }
+    let a = std::fs::read(dirs[0].join(FRAMES_FILE)).unwrap();
+    assert!(a.len() > 1000);
+    for d in &dirs[1..] {
+        assert_eq!(
+            a,
+            std::fs::read(d.join(FRAMES_FILE)).unwrap(),
+            "frames differ for {}",
+            d.display()
+        );
+        assert_eq!(
+            std::fs::read(dirs[0].join(SNAPSHOTS_FILE)).unwrap(),
+            std::fs::read(d.join(SNAPSHOTS_FILE)).unwrap()
+        );
+    }
+    // A different seed gives a different trajectory (the comparison can fail).
+    let other = tmp("seed");
+    let mut sets = SHORT.to_vec();
+    sets.push("run.seed=5");
+    run_in(&other, &sets, 2);
+    assert_ne!(a, std::fs::read(other.join(FRAMES_FILE)).unwrap());
+    for d in dirs.iter().chain([&other]) {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// Written frames read back: header, field names, scene, count, and values that match the
+/// run's summary (last frame's step; momentum at round-off).
+#[test]
+fn frames_round_trip_through_the_reader() {
+    let d = tmp("roundtrip");
+    run_in(&d, SHORT, 2);
+    let mut r = TrajectoryReader::open(&d.join(FRAMES_FILE)).unwrap();
+    assert_eq!(r.n_records, 31);
+    assert_eq!(r.trailing_bytes, 0);
+    assert!(r.header.colloid);
+    assert_eq!(r.header.fields.len(), 37);
+    assert!(r.header.scene.contains("external_force"));
+    let frames: Vec<_> = r.frames().unwrap().collect();
+    assert_eq!(frames.len(), 31);
+    assert_eq!(frames[0].step, 20);
+    assert_eq!(frames[30].step, 320);
+    assert_eq!(r.frame(30).unwrap(), frames[30]);
+    let t = r.field("t").unwrap();
+    assert!((frames[1].values[t] - 0.3).abs() < 1e-12);
+    let px = r.field("px").unwrap();
+    assert!(frames.iter().all(|f| f.values[px].abs() < 1e-9));
+    // The colloid drifts along the force: x increases on average.
+    let x = r.field("x").unwrap();
+    assert!(frames[30].values[x].is_finite());
+    let mut s = TrajectoryReader::open(&d.join(SNAPSHOTS_FILE)).unwrap();
+    assert_eq!(s.n_records, 4);
+    let snap = s.snapshot(3).unwrap();
+    assert_eq!(snap.step, 320);
+    assert_eq!(snap.beads.len() as u64, s.header.n_solvent);
+    assert!(snap.beads.iter().all(|b| b[0] >= 0.0 && b[0] <= 12.0));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A file cut mid-record (a killed run) yields every complete frame and reports the rest;
+/// wrong magic, unknown version and impossible header sizes give one-line errors naming the
+/// file, without large allocations.
+#[test]
+fn damaged_trajectory_files_are_read_or_refused_cleanly() {
+    let d = tmp("damaged");
+    run_in(&d, SHORT, 2);
+    let path = d.join(FRAMES_FILE);
+    let bytes = std::fs::read(&path).unwrap();
+    let r = TrajectoryReader::open(&path).unwrap();
+    let (hb, rb) = (
+        r.header.header_bytes as usize,
+        r.header.record_bytes as usize,
+    );
+    let cut = d.join("cut.mtrj");
+    std::fs::write(&cut, &bytes[..hb + 7 * rb + 13]).unwrap();
+    let r = TrajectoryReader::open(&cut).unwrap();
+    assert_eq!(r.n_records, 7);
+    assert_eq!(r.trailing_bytes, 13);
+    assert_eq!(r.frames().unwrap().count(), 7);
+
+    let write_err = |name: &str, b: &[u8]| -> String {
+        let p = d.join(name);
+        std::fs::write(&p, b).unwrap();
+        TrajectoryReader::open(&p).err().expect("must be refused").0
+    };
+    let mut bad = bytes.clone();
+    bad[0] = b'X';
+    let e = write_err("magic.mtrj", &bad);
+    assert!(e.contains("magic.mtrj: not a marble trajectory"), "{e}");
+    let mut bad = bytes.clone();
+    bad[8..12].copy_from_slice(&7u32.to_le_bytes());
+    let e = write_err("version.mtrj", &bad);
+    assert!(
+        e.contains("version.mtrj: trajectory format version 7 is not supported"),
+        "{e}"
+    );
+    let mut bad = bytes.clone();
+    bad[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = write_err("header.mtrj", &bad);
+    assert!(e.contains("header.mtrj: corrupt header"), "{e}");
+    let mut bad = bytes.clone();
+    bad[40..44].copy_from_slice(&(u32::MAX - 8).to_le_bytes());
+    let e = write_err("scene.mtrj", &bad);
+    assert!(e.contains("scene.mtrj: corrupt header"), "{e}");
+    let e = write_err("short.mtrj", &bytes[..20]);
+    assert!(e.contains("short.mtrj: not a marble trajectory"), "{e}");
+    assert!(!e.contains('\n'));
+    let _ = std::fs::remove_dir_all(&d);
+}
