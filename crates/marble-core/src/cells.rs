@@ -22,11 +22,15 @@ pub struct CellList {
     pub cell_of: Vec<u32>,
 }
 
-/// Sorted-neighbour stencil of one cell: 27 index ranges with the periodic shift of each.
+/// Sorted-neighbour stencil of one cell: the index ranges of its 27 neighbouring cells (itself
+/// included) with the periodic shift of each. The three cells along z of one (x, y) column are
+/// contiguous in the sorted array, so they are merged into one range where they share a shift:
+/// 9 ranges in the interior, up to 18 at a z face.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Stencil {
-    pub ranges: [(u32, u32); 27],
-    pub shifts: [[f64; 3]; 27],
+    pub len: usize,
+    pub ranges: [(u32, u32); 18],
+    pub shifts: [[f64; 3]; 18],
 }
 
 impl CellList {
@@ -92,8 +96,8 @@ impl CellList {
         }
     }
 
-    /// The 27 neighbour ranges of cell `c` (itself included) and the shift to add to a
-    /// neighbour's position so that it is the nearest periodic image.
+    /// The neighbour ranges of cell `c` (itself included) and the shift to subtract from the
+    /// bead's position so that each neighbour is the nearest periodic image.
     pub fn stencil(&self, c: usize) -> Stencil {
         let n = self.n as isize;
         let cz = (c % self.n) as isize;
@@ -108,18 +112,32 @@ impl CellList {
                 (v as usize, 0.0)
             }
         };
+        // z segments: (first cell, last cell, shift) with contiguous indices.
+        let mut zseg: [(usize, usize, f64); 2] = [(0, 0, 0.0); 2];
+        let nz;
+        if cz == 0 {
+            zseg[0] = (self.n - 1, self.n - 1, -self.length);
+            zseg[1] = (0, 1, 0.0);
+            nz = 2;
+        } else if cz == n - 1 {
+            zseg[0] = ((cz - 1) as usize, cz as usize, 0.0);
+            zseg[1] = (0, 0, self.length);
+            nz = 2;
+        } else {
+            zseg[0] = ((cz - 1) as usize, (cz + 1) as usize, 0.0);
+            nz = 1;
+        }
         let mut s = Stencil::default();
-        let mut k = 0;
         for dx in -1..=1 {
             let (nx, sx) = wrap(cx + dx);
             for dy in -1..=1 {
                 let (ny, sy) = wrap(cy + dy);
-                for dz in -1..=1 {
-                    let (nz, sz) = wrap(cz + dz);
-                    let nc = self.index(nx, ny, nz);
-                    s.ranges[k] = (self.start[nc], self.start[nc + 1]);
-                    s.shifts[k] = [sx, sy, sz];
-                    k += 1;
+                for &(z0, z1, sz) in &zseg[..nz] {
+                    let lo = self.start[self.index(nx, ny, z0)];
+                    let hi = self.start[self.index(nx, ny, z1) + 1];
+                    s.ranges[s.len] = (lo, hi);
+                    s.shifts[s.len] = [sx, sy, sz];
+                    s.len += 1;
                 }
             }
         }

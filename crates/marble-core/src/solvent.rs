@@ -80,7 +80,7 @@ pub fn forces_cells<const VIRIAL: bool>(
         .zip(fy.par_chunks_mut(CHUNK))
         .zip(fz.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(k, ((ox, oy), oz))| {
+        .map_init(Neighbours::default, |nb, (k, ((ox, oy), oz))| {
             let base = k * CHUNK;
             let mut vir = [0.0; 6];
             let mut current = u32::MAX;
@@ -92,41 +92,30 @@ pub fn forces_cells<const VIRIAL: bool>(
                     st = cells.stencil(c as usize);
                     current = c;
                 }
-                let (xi, yi, zi) = (b.x[i], b.y[i], b.z[i]);
+                nb.collect(i, &st, b, rc2);
                 let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
                 let idi = b.id[i];
                 let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
-                for s in 0..27 {
-                    let (lo, hi) = st.ranges[s];
-                    let [sx, sy, sz] = st.shifts[s];
-                    let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
-                    for j in lo as usize..hi as usize {
-                        let dx = xs - b.x[j];
-                        let dy = ys - b.y[j];
-                        let dz = zs - b.z[j];
-                        let r2 = dx * dx + dy * dy + dz * dz;
-                        if r2 >= rc2 || j == i {
-                            continue;
-                        }
-                        let r = r2.sqrt();
-                        let inv_r = 1.0 / r;
-                        let vdot =
-                            ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
-                                * inv_r;
-                        let theta = key.pair(step, idi, b.id[j]);
-                        let f = p.magnitude(r, vdot, theta) * inv_r;
-                        let (gx, gy, gz) = (f * dx, f * dy, f * dz);
-                        fxi += gx;
-                        fyi += gy;
-                        fzi += gz;
-                        if VIRIAL {
-                            vir[0] += 0.5 * dx * gx;
-                            vir[1] += 0.5 * dy * gy;
-                            vir[2] += 0.5 * dz * gz;
-                            vir[3] += 0.5 * dx * gy;
-                            vir[4] += 0.5 * dx * gz;
-                            vir[5] += 0.5 * dy * gz;
-                        }
+                nb.draw_noise(key, step, idi, b.id);
+                for q in 0..nb.len {
+                    let j = nb.j[q] as usize;
+                    let [dx, dy, dz, r2] = nb.d[q];
+                    let r = r2.sqrt();
+                    let inv_r = 1.0 / r;
+                    let vdot = ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
+                        * inv_r;
+                    let f = p.magnitude(r, vdot, nb.theta[q]) * inv_r;
+                    let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+                    fxi += gx;
+                    fyi += gy;
+                    fzi += gz;
+                    if VIRIAL {
+                        vir[0] += 0.5 * dx * gx;
+                        vir[1] += 0.5 * dy * gy;
+                        vir[2] += 0.5 * dz * gz;
+                        vir[3] += 0.5 * dx * gy;
+                        vir[4] += 0.5 * dx * gz;
+                        vir[5] += 0.5 * dy * gz;
                     }
                 }
                 ox[o] = fxi;
@@ -143,6 +132,56 @@ pub fn forces_cells<const VIRIAL: bool>(
         }
     }
     total
+}
+
+/// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
+/// (candidates are written unconditionally and kept by advancing the count).
+#[derive(Default)]
+struct Neighbours {
+    len: usize,
+    j: Vec<u32>,
+    d: Vec<[f64; 4]>,
+    theta: Vec<f64>,
+}
+
+impl Neighbours {
+    /// θ_ij for every neighbour, in a separate loop the compiler can vectorise.
+    #[inline(always)]
+    fn draw_noise(&mut self, key: &NoiseKey, step: u64, idi: u32, id: &[u32]) {
+        if self.theta.len() < self.len {
+            self.theta.resize(self.j.len(), 0.0);
+        }
+        for q in 0..self.len {
+            self.theta[q] = key.pair(step, idi, id[self.j[q] as usize]);
+        }
+    }
+
+    #[inline(always)]
+    fn collect(&mut self, i: usize, st: &crate::cells::Stencil, b: &BeadView, rc2: f64) {
+        self.len = 0;
+        let (xi, yi, zi) = (b.x[i], b.y[i], b.z[i]);
+        for s in 0..st.len {
+            let (lo, hi) = st.ranges[s];
+            let need = self.len + (hi - lo) as usize;
+            if self.j.len() < need {
+                self.j.resize(need.next_power_of_two(), 0);
+                self.d.resize(need.next_power_of_two(), [0.0; 4]);
+            }
+            let [sx, sy, sz] = st.shifts[s];
+            let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
+            let mut n = self.len;
+            for j in lo as usize..hi as usize {
+                let dx = xs - b.x[j];
+                let dy = ys - b.y[j];
+                let dz = zs - b.z[j];
+                let r2 = dx * dx + dy * dy + dz * dz;
+                self.j[n] = j as u32;
+                self.d[n] = [dx, dy, dz, r2];
+                n += ((r2 < rc2) & (j != i)) as usize;
+            }
+            self.len = n;
+        }
+    }
 }
 
 /// Plain all-pairs reference (O(N²), minimum image), for testing the fast kernel.
