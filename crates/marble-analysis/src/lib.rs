@@ -1,1 +1,587 @@
+//! marble-analysis: from colloid trajectories to diffusion coefficients, theory comparisons,
+//! tables and figures (paper section 3).
+//!
+//! Numerics take plain slices ([`correlation`], [`diffusion`], [`theory`]); only [`table`]
+//! touches polars and only [`plot`] touches plotters. This crate prints nothing.
 
+pub mod correlation;
+pub mod diffusion;
+pub mod input;
+pub mod plot;
+pub mod table;
+pub mod theory;
+
+use correlation::{running_integral, vector_autocorrelation};
+use diffusion::{block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options};
+use input::Trajectory;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// The paper's solvent viscosity η_s = 1.23 m/(στ), used until a measured one is given.
+pub const PAPER_VISCOSITY: f64 = 1.23;
+
+/// Settings of one analysis.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub options: Options,
+    /// Solvent shear viscosity for theory (m/(στ)).
+    pub eta: f64,
+    /// Where η came from (for the report).
+    pub eta_source: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            options: Options::default(),
+            eta: PAPER_VISCOSITY,
+            eta_source: "paper (Zhou & Schmid): 1.23 ± 0.01".into(),
+        }
+    }
+}
+
+/// Everything measured for one trajectory.
+struct RunResult {
+    gk: f64,
+    gk_blocks: Vec<f64>,
+    msd: f64,
+    msd_blocks: Vec<f64>,
+    drag: Option<Estimate>,
+    cv: Vec<f64>,
+    cw: Option<Vec<f64>>,
+    d_running: Vec<f64>,
+    msd_curve: Vec<f64>,
+    msd_fit: (f64, f64, f64, f64),
+}
+
+fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
+    let dt = tr.dt;
+    let v = [tr.v[0].as_slice(), tr.v[1].as_slice(), tr.v[2].as_slice()];
+    let r = [tr.r[0].as_slice(), tr.r[1].as_slice(), tr.r[2].as_slice()];
+    let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff);
+    let fit = msd_fit(r, dt, o.msd_t_min);
+    let gk_blocks = block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff).1);
+    let msd_blocks = block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min).d);
+    let u =
+        tr.u.as_ref()
+            .map(|u| [u[0].as_slice(), u[1].as_slice(), u[2].as_slice()]);
+    let drag = drag(
+        v,
+        u,
+        tr.params.external_force,
+        tr.params.kt,
+        dt,
+        o.drag_transient,
+        o.blocks,
+    );
+    let centred = |c: &[f64]| -> Vec<f64> {
+        let m = c.iter().sum::<f64>() / c.len() as f64;
+        c.iter().map(|x| x - m).collect()
+    };
+    let vc: Vec<Vec<f64>> = v.iter().map(|c| centred(c)).collect();
+    let acf = vector_autocorrelation(&vc.iter().map(|c| c.as_slice()).collect::<Vec<_>>());
+    let cv: Vec<f64> = acf.iter().map(|a| a / acf[0]).collect();
+    let cw = tr.w.as_ref().map(|w| {
+        let wc: Vec<Vec<f64>> = w.iter().map(|c| centred(c)).collect();
+        let a = vector_autocorrelation(&wc.iter().map(|c| c.as_slice()).collect::<Vec<_>>());
+        a.iter().map(|x| x / a[0]).collect()
+    });
+    RunResult {
+        gk,
+        gk_blocks,
+        msd: fit.d,
+        msd_blocks,
+        drag,
+        cv,
+        cw,
+        d_running,
+        msd_fit: (fit.d, fit.intercept, fit.t_range.0, fit.t_range.1),
+        msd_curve: fit.msd,
+    }
+}
+
+/// Group estimate: mean over runs; error from the spread between runs (≥ 2 runs, as the paper
+/// does with three) or else from blocks within the single run.
+fn combine(values: &[f64], blocks: &[f64]) -> (Estimate, &'static str) {
+    if values.len() >= 2 {
+        (mean_and_stderr(values), "runs")
+    } else {
+        let v = values.first().copied().unwrap_or(f64::NAN);
+        (
+            Estimate {
+                value: v,
+                stderr: mean_and_stderr(blocks).stderr,
+            },
+            "blocks",
+        )
+    }
+}
+
+fn est_json(e: &Estimate, method: &str) -> Value {
+    json!({"value": e.value, "stderr": e.stderr, "error_from": method})
+}
+
+/// A group's summary, kept for figures across groups.
+struct GroupSummary {
+    gamma: f64,
+    box_length: f64,
+    gk: Estimate,
+    msd: Estimate,
+    drag: Option<Estimate>,
+}
+
+/// Averages curves of several runs, truncated to the shortest.
+fn mean_curve(curves: &[&Vec<f64>]) -> Vec<f64> {
+    let n = curves.iter().map(|c| c.len()).min().unwrap_or(0);
+    (0..n)
+        .map(|k| curves.iter().map(|c| c[k]).sum::<f64>() / curves.len() as f64)
+        .collect()
+}
+
+/// Log-spaced bin averages of (t, y) for t > 0 — the readable form of a noisy tail on log axes.
+fn log_bins(dt: f64, y: &[f64], per_decade: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut k = 1usize;
+    while k < y.len() {
+        let end = ((k as f64 * 10f64.powf(1.0 / per_decade)).ceil() as usize)
+            .max(k + 1)
+            .min(y.len());
+        let m = y[k..end].iter().sum::<f64>() / (end - k) as f64;
+        let tm = dt * (k + end - 1) as f64 / 2.0;
+        out.push((tm, m));
+        k = end;
+    }
+    out
+}
+
+/// Rows of a curve up to lag `max` (half the run), thinned to at most 20 000 rows.
+fn rows(dt: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = (y.len() / 2).max(1).min(y.len());
+    let stride = n.div_ceil(20_000).max(1);
+    let idx: Vec<usize> = (0..n).step_by(stride).collect();
+    (
+        idx.iter().map(|&k| k as f64 * dt).collect(),
+        idx.iter().map(|&k| y[k]).collect(),
+    )
+}
+
+/// Analyses trajectories: groups them by parameters, computes the three D's with errors,
+/// compares with theory, writes `analysis.json`, the tables and the figures into `out`.
+/// Returns the JSON.
+///
+/// # Errors
+/// An output file cannot be written.
+pub fn analyze(
+    trajectories: &[Trajectory],
+    settings: &Settings,
+    out: &Path,
+) -> Result<Value, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut keys: Vec<String> = Vec::new();
+    for t in trajectories {
+        let k = t.params.group_key();
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let eta = settings.eta;
+    let mut groups_json = Vec::new();
+    let mut summaries = Vec::new();
+    let (mut vacf_rows, mut msd_rows, mut gk_rows): (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 3]>) =
+        (Vec::new(), Vec::new(), Vec::new());
+    let mut vacf_panels: (Vec<plot::Curve>, Vec<plot::Curve>) = (Vec::new(), Vec::new());
+    let mut msd_curves = Vec::new();
+    for (g, key) in keys.iter().enumerate() {
+        let members: Vec<&Trajectory> = trajectories
+            .iter()
+            .filter(|t| &t.params.group_key() == key)
+            .collect();
+        let p = members[0].params.clone();
+        let dt = members[0].dt;
+        let results: Vec<RunResult> = members
+            .iter()
+            .map(|t| analyse_run(t, &settings.options))
+            .collect();
+        let gk_vals: Vec<f64> = results.iter().map(|r| r.gk).collect();
+        let msd_vals: Vec<f64> = results.iter().map(|r| r.msd).collect();
+        let (gk, gk_from) = combine(&gk_vals, &results[0].gk_blocks);
+        let (msd, msd_from) = combine(&msd_vals, &results[0].msd_blocks);
+        let drags: Vec<Estimate> = results.iter().filter_map(|r| r.drag).collect();
+        let drag_est = if drags.len() >= 2 {
+            Some((
+                mean_and_stderr(&drags.iter().map(|d| d.value).collect::<Vec<_>>()),
+                "runs",
+            ))
+        } else {
+            drags.first().map(|d| (*d, "blocks"))
+        };
+        let hasimoto = theory::hasimoto(p.kt, eta, p.radius, p.box_length);
+        let mut diffusion = json!({
+            "green_kubo": est_json(&gk, gk_from),
+            "msd": est_json(&msd, msd_from),
+        });
+        if let Some((d, from)) = &drag_est {
+            diffusion["drag"] = est_json(d, from);
+        }
+        // Effective slip length from the most precise available estimate.
+        let best = drag_est.map(|d| d.0).unwrap_or(gk);
+        let slip =
+            theory::slip_length_from_diffusion(p.kt, eta, p.radius, p.box_length, best.value);
+        let comparisons: Vec<Value> = [
+            ("green_kubo", Some(gk)),
+            ("msd", Some(msd)),
+            ("drag", drag_est.map(|d| d.0)),
+        ]
+        .iter()
+        .filter_map(|(name, e)| {
+            let e = (*e)?;
+            let s = e.stderr?;
+            Some(json!({"method": name, "deviation_sigma": (e.value - hasimoto) / s}))
+        })
+        .collect();
+        groups_json.push(json!({
+            "inputs": members.iter().map(|t| t.source.clone()).collect::<Vec<_>>(),
+            "params": {"gamma": p.gamma, "box_length": p.box_length, "radius": p.radius, "kT": p.kt, "mass": p.mass,
+                        "inertia": p.inertia, "coupling": p.coupling, "external_force": p.external_force, "frame_dt": dt},
+            "diffusion": diffusion,
+            "hasimoto": {"value": hasimoto, "eta": eta, "eta_source": settings.eta_source,
+                          "next_term": theory::hasimoto_with_next_term(p.kt, eta, p.radius, p.box_length),
+                          "full_slip": theory::diffusion_with_slip(p.kt, eta, p.radius, p.box_length, f64::INFINITY)},
+            "comparison_with_hasimoto": comparisons,
+            "slip_length": if slip.is_finite() { json!(slip) } else { json!("infinite") },
+            "rotational_diffusion_no_slip": theory::rotational_diffusion(p.kt, eta, p.radius, p.box_length, 0.0),
+            "msd_fit": {"t_min": results[0].msd_fit.2, "t_max": results[0].msd_fit.3},
+            "green_kubo_window": [settings.options.gk_cutoff, 2.0 * settings.options.gk_cutoff],
+        }));
+        summaries.push(GroupSummary {
+            gamma: p.gamma,
+            box_length: p.box_length,
+            gk,
+            msd,
+            drag: drag_est.map(|d| d.0),
+        });
+        // Curves averaged over the group's runs.
+        let cv = mean_curve(&results.iter().map(|r| &r.cv).collect::<Vec<_>>());
+        let cws: Vec<&Vec<f64>> = results.iter().filter_map(|r| r.cw.as_ref()).collect();
+        let cw = if cws.len() == results.len() {
+            mean_curve(&cws)
+        } else {
+            vec![f64::NAN; cv.len()]
+        };
+        let msd_c = mean_curve(&results.iter().map(|r| &r.msd_curve).collect::<Vec<_>>());
+        let d_run = mean_curve(&results.iter().map(|r| &r.d_running).collect::<Vec<_>>());
+        let (t, cvr) = rows(dt, &cv);
+        let (_, cwr) = rows(dt, &cw);
+        for k in 0..t.len() {
+            vacf_rows.push([g as f64, t[k], cvr[k], cwr[k]]);
+        }
+        let (t, m) = rows(dt, &msd_c);
+        for k in 0..t.len() {
+            msd_rows.push([g as f64, t[k], m[k]]);
+        }
+        let (t, d) = rows(dt, &d_run);
+        for k in 0..t.len() {
+            gk_rows.push([g as f64, t[k], d[k]]);
+        }
+        let label = format!("γ = {}, L = {}", p.gamma, p.box_length);
+        let half = cv.len() / 2;
+        vacf_panels.0.push(plot::Curve {
+            label: format!("{label} (simulation)"),
+            points: log_bins(dt, &cv[..half], 12.0),
+            markers: true,
+            dashed: false,
+        });
+        if cw.iter().all(|x| x.is_finite()) {
+            vacf_panels.1.push(plot::Curve {
+                label: format!("{label} (simulation)"),
+                points: log_bins(dt, &cw[..half], 12.0),
+                markers: true,
+                dashed: false,
+            });
+        }
+        if g == 0 {
+            let ts: Vec<f64> = (0..60)
+                .map(|k| 10f64.powf(-1.0 + 4.0 * k as f64 / 59.0))
+                .collect();
+            let rho_m = p.density;
+            vacf_panels.0.push(plot::Curve {
+                label: "t^(-3/2) tail, Alder-Wainwright".into(),
+                points: ts
+                    .iter()
+                    .map(|&t| {
+                        (
+                            t,
+                            theory::translational_tail(p.mass, rho_m, eta, gk.value, t),
+                        )
+                    })
+                    .collect(),
+                markers: false,
+                dashed: true,
+            });
+            vacf_panels.1.push(plot::Curve {
+                label: "t^(-5/2) tail (no slip)".into(),
+                points: ts
+                    .iter()
+                    .map(|&t| (t, theory::rotational_tail(p.inertia, rho_m, eta, t)))
+                    .collect(),
+                markers: false,
+                dashed: true,
+            });
+        }
+        let fit = results[0].msd_fit;
+        let tmax = (dt * (msd_c.len() / 2) as f64).min(fit.3 * 2.0);
+        let shown: Vec<(f64, f64)> = msd_c
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| (k as f64 * dt, m))
+            .filter(|(t, _)| *t <= tmax)
+            .collect();
+        let stride = (shown.len() / 400).max(1);
+        msd_curves.push(plot::Curve {
+            label: format!("{label} (simulation)"),
+            points: shown.iter().step_by(stride).copied().collect(),
+            markers: true,
+            dashed: false,
+        });
+        msd_curves.push(plot::Curve {
+            label: format!("fit t > {:.0} τ: D = {:.5}", fit.2, msd.value),
+            points: vec![
+                (fit.2, fit.1 + 6.0 * msd.value * fit.2),
+                (tmax, fit.1 + 6.0 * msd.value * tmax),
+            ],
+            markers: false,
+            dashed: false,
+        });
+    }
+    // Tables.
+    let col = |rows: &[[f64; 4]], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
+    let col3 = |rows: &[[f64; 3]], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
+    table::write_table(
+        out,
+        "vacf",
+        &[
+            ("group", col(&vacf_rows, 0)),
+            ("t", col(&vacf_rows, 1)),
+            ("cv", col(&vacf_rows, 2)),
+            ("cw", col(&vacf_rows, 3)),
+        ],
+    )?;
+    table::write_table(
+        out,
+        "msd",
+        &[
+            ("group", col3(&msd_rows, 0)),
+            ("t", col3(&msd_rows, 1)),
+            ("msd", col3(&msd_rows, 2)),
+        ],
+    )?;
+    table::write_table(
+        out,
+        "green_kubo",
+        &[
+            ("group", col3(&gk_rows, 0)),
+            ("t", col3(&gk_rows, 1)),
+            ("d_running", col3(&gk_rows, 2)),
+        ],
+    )?;
+    let num = |f: &dyn Fn(&GroupSummary) -> f64| summaries.iter().map(f).collect::<Vec<f64>>();
+    let or_nan = |e: Option<f64>| e.unwrap_or(f64::NAN);
+    table::write_mixed_table(
+        out,
+        "summary",
+        &[(
+            "inputs",
+            groups_json
+                .iter()
+                .map(|g| {
+                    g["inputs"]
+                        .as_array()
+                        .map(|a| {
+                            a.iter()
+                                .filter_map(|s| s.as_str())
+                                .collect::<Vec<_>>()
+                                .join(";")
+                        })
+                        .unwrap_or_default()
+                })
+                .collect(),
+        )],
+        &[
+            ("group", (0..summaries.len()).map(|g| g as f64).collect()),
+            ("gamma", num(&|s| s.gamma)),
+            ("box_length", num(&|s| s.box_length)),
+            ("d_green_kubo", num(&|s| s.gk.value)),
+            ("d_green_kubo_stderr", num(&|s| or_nan(s.gk.stderr))),
+            ("d_msd", num(&|s| s.msd.value)),
+            ("d_msd_stderr", num(&|s| or_nan(s.msd.stderr))),
+            (
+                "d_drag",
+                num(&|s| s.drag.map(|d| d.value).unwrap_or(f64::NAN)),
+            ),
+            (
+                "d_drag_stderr",
+                num(&|s| or_nan(s.drag.and_then(|d| d.stderr))),
+            ),
+            (
+                "d_hasimoto",
+                groups_json
+                    .iter()
+                    .map(|g| g["hasimoto"]["value"].as_f64().unwrap_or(f64::NAN))
+                    .collect(),
+            ),
+        ],
+    )?;
+    // Figures.
+    plot::loglog_panels(
+        &out.join("vacf.svg"),
+        "Velocity autocorrelation of the colloid (paper Fig. 2)",
+        &[
+            ("t / τ", "C_v(t) = <v(0)·v(t)>/<v²>", vacf_panels.0),
+            ("t / τ", "C_ω(t) = <ω(0)·ω(t)>/<ω²>", vacf_panels.1),
+        ],
+    )?;
+    plot::linear(
+        &out.join("msd.svg"),
+        "Mean squared displacement (paper Fig. 3)",
+        "t / τ",
+        "<Δr²> / σ²",
+        &msd_curves,
+        &[],
+    )?;
+    figures_across_groups(out, &summaries, trajectories, eta)?;
+    let result = json!({
+        "groups": groups_json,
+        "settings": {"eta": eta, "eta_source": settings.eta_source, "msd_t_min": settings.options.msd_t_min,
+                      "gk_cutoff": settings.options.gk_cutoff, "drag_transient": settings.options.drag_transient, "blocks": settings.options.blocks},
+    });
+    let path = out.join("analysis.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&result).unwrap() + "\n")
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(result)
+}
+
+fn series(label: &str, pts: Vec<(f64, Estimate)>) -> plot::ErrorSeries {
+    plot::ErrorSeries {
+        label: label.into(),
+        points: pts
+            .into_iter()
+            .map(|(x, e)| (x, e.value, e.stderr.unwrap_or(0.0)))
+            .collect(),
+    }
+}
+
+/// Fig. 4 (D against γ) and Fig. 5 (D against 1/L) when the groups differ in γ or L.
+fn figures_across_groups(
+    out: &Path,
+    s: &[GroupSummary],
+    trs: &[Trajectory],
+    eta: f64,
+) -> Result<(), String> {
+    let p = &trs[0].params;
+    let mut gammas: Vec<f64> = s.iter().map(|g| g.gamma).collect();
+    gammas.sort_by(f64::total_cmp);
+    gammas.dedup();
+    let mut lengths: Vec<f64> = s.iter().map(|g| g.box_length).collect();
+    lengths.sort_by(f64::total_cmp);
+    lengths.dedup();
+    if gammas.len() > 1 {
+        // At the most common box size.
+        let l = *lengths
+            .iter()
+            .max_by_key(|l| s.iter().filter(|g| g.box_length == **l).count())
+            .unwrap();
+        let at: Vec<&GroupSummary> = s.iter().filter(|g| g.box_length == l).collect();
+        let span = gammas.last().unwrap() - gammas[0];
+        let shift = 0.01 * span;
+        let errors = vec![
+            series(
+                "Green-Kubo (vacf)",
+                at.iter().map(|g| (g.gamma - shift, g.gk)).collect(),
+            ),
+            series("MSD", at.iter().map(|g| (g.gamma + shift, g.msd)).collect()),
+            series(
+                "constant force (drag)",
+                at.iter()
+                    .filter_map(|g| g.drag.map(|d| (g.gamma, d)))
+                    .collect(),
+            ),
+        ];
+        let (x0, x1) = (gammas[0], *gammas.last().unwrap());
+        let no_slip = theory::hasimoto(p.kt, eta, p.radius, l);
+        let full = theory::diffusion_with_slip(p.kt, eta, p.radius, l, f64::INFINITY);
+        let curves = vec![
+            plot::Curve {
+                label: format!("no slip, Hasimoto (η = {eta})"),
+                points: vec![(x0, no_slip), (x1, no_slip)],
+                markers: false,
+                dashed: true,
+            },
+            plot::Curve {
+                label: "perfect slip".into(),
+                points: vec![(x0, full), (x1, full)],
+                markers: false,
+                dashed: true,
+            },
+        ];
+        plot::linear(
+            &out.join("diffusion_vs_gamma.svg"),
+            &format!("Colloid diffusion against surface friction, L = {l} (paper Fig. 4)"),
+            "γ / (m/τ)",
+            "D / (σ²/τ)",
+            &curves,
+            &errors,
+        )?;
+    }
+    if lengths.len() > 1 {
+        let g0 = *gammas
+            .iter()
+            .max_by_key(|g| s.iter().filter(|x| x.gamma == **g).count())
+            .unwrap();
+        let at: Vec<&GroupSummary> = s.iter().filter(|g| g.gamma == g0).collect();
+        let errors = vec![
+            series(
+                "constant force (drag)",
+                at.iter()
+                    .filter_map(|g| g.drag.map(|d| (1.0 / g.box_length, d)))
+                    .collect(),
+            ),
+            series(
+                "Green-Kubo (vacf)",
+                at.iter()
+                    .map(|g| (1.0 / g.box_length * 0.99, g.gk))
+                    .collect(),
+            ),
+            series(
+                "MSD",
+                at.iter()
+                    .map(|g| (1.0 / g.box_length * 1.01, g.msd))
+                    .collect(),
+            ),
+        ];
+        let (a, b) = (1.0 / lengths.last().unwrap() * 0.8, 1.0 / lengths[0] * 1.1);
+        let curve: Vec<(f64, f64)> = (0..50)
+            .map(|k| a + (b - a) * k as f64 / 49.0)
+            .map(|x| (x, theory::hasimoto(p.kt, eta, p.radius, 1.0 / x)))
+            .collect();
+        let curves = vec![plot::Curve {
+            label: format!("Hasimoto, Eq. 22 (η = {eta})"),
+            points: curve,
+            markers: false,
+            dashed: false,
+        }];
+        plot::linear(
+            &out.join("diffusion_vs_box.svg"),
+            &format!("Finite-size effect, γ = {g0} (paper Fig. 5)"),
+            "1/L / σ⁻¹",
+            "D / (σ²/τ)",
+            &curves,
+            &errors,
+        )?;
+    }
+    Ok(())
+}
+
+/// Helper for tests and the CLI: the running integral re-exported for table consumers.
+pub fn green_kubo_running(acf: &[f64], dt: f64) -> Vec<f64> {
+    running_integral(acf, dt).iter().map(|x| x / 3.0).collect()
+}

@@ -49,6 +49,34 @@ enum Command {
     },
     /// Print the built-in scene as TOML, every key with its default, unit and meaning.
     Scene,
+    /// Diffusion three ways (Green–Kubo, MSD, drag) with errors, Hasimoto, tables and figures.
+    Analyze {
+        /// Run directories or colloid tables (.csv, .parquet); inputs with equal parameters form
+        /// one group of independent runs.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "marble-analysis")]
+        out: PathBuf,
+        /// Parameters of table inputs as scene keys, e.g. --set colloid.gamma=5 --set box.length=20.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Solvent viscosity η (m/(στ)) for theory; default the paper's 1.23.
+        #[arg(long)]
+        eta: Option<f64>,
+        /// Start of the MSD fit (τ).
+        #[arg(long, default_value_t = 25.0)]
+        msd_t_min: f64,
+        /// Green–Kubo cut-off t_c (τ): D averages the running integral over [t_c, 2 t_c].
+        #[arg(long, default_value_t = 25.0)]
+        gk_cutoff: f64,
+        /// Discarded start of a driven run before the drift is averaged (τ).
+        #[arg(long, default_value_t = 25.0)]
+        drag_transient: f64,
+        /// Blocks for the within-run error of a single run.
+        #[arg(long, default_value_t = 5)]
+        blocks: usize,
+    },
     /// Throughput of whole steps (no frames written); the last line is particle-steps/s.
     Bench {
         #[command(flatten)]
@@ -134,6 +162,27 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate { scene, out, quiet } => simulate(&scene, &out, quiet),
+        Command::Analyze {
+            inputs,
+            out,
+            sets,
+            eta,
+            msd_t_min,
+            gk_cutoff,
+            drag_transient,
+            blocks,
+        } => analyze(
+            &inputs,
+            &out,
+            &sets,
+            eta,
+            marble_analysis::diffusion::Options {
+                msd_t_min,
+                gk_cutoff,
+                drag_transient,
+                blocks,
+            },
+        ),
         Command::Bench {
             scene,
             steps,
@@ -318,5 +367,82 @@ fn bench(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitCo
         );
     }
     println!("{pss:.6e}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn positive_arg(name: &str, v: f64) -> Result<(), Failure> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(bad_input(format!(
+            "{name} {v}: must be a finite number > 0"
+        )))
+    }
+}
+
+fn analyze(
+    inputs: &[PathBuf],
+    out: &Path,
+    sets: &[String],
+    eta: Option<f64>,
+    options: marble_analysis::diffusion::Options,
+) -> Result<ExitCode, Failure> {
+    positive_arg("--msd-t-min", options.msd_t_min)?;
+    positive_arg("--gk-cutoff", options.gk_cutoff)?;
+    if !(options.drag_transient >= 0.0 && options.drag_transient.is_finite()) {
+        return Err(bad_input(format!(
+            "--drag-transient {}: must be a finite number ≥ 0",
+            options.drag_transient
+        )));
+    }
+    if options.blocks < 2 {
+        return Err(bad_input(format!(
+            "--blocks {}: must be at least 2",
+            options.blocks
+        )));
+    }
+    let mut settings = marble_analysis::Settings {
+        options,
+        ..Default::default()
+    };
+    if let Some(e) = eta {
+        positive_arg("--eta", e)?;
+        settings.eta = e;
+        settings.eta_source = "--eta".into();
+    }
+    let mut trajectories = Vec::new();
+    for p in inputs {
+        let t = marble_analysis::input::load(p, sets).map_err(bad_input)?;
+        for w in &t.warnings {
+            eprintln!("marble: warning: {w}");
+        }
+        trajectories.push(t);
+    }
+    let result =
+        marble_analysis::analyze(&trajectories, &settings, out).map_err(|e| Failure(1, e))?;
+    println!("analysis directory: {}", out.display());
+    println!("η = {} ({})", settings.eta, settings.eta_source);
+    let fmt = |e: &serde_json::Value| -> String {
+        match (e["value"].as_f64(), e["stderr"].as_f64()) {
+            (Some(v), Some(s)) => format!("{v:.5} ± {s:.5}"),
+            (Some(v), None) => format!("{v:.5} (no error)"),
+            _ => "-".into(),
+        }
+    };
+    for g in result["groups"].as_array().into_iter().flatten() {
+        let p = &g["params"];
+        let d = &g["diffusion"];
+        println!(
+            "γ = {}, L = {}, {} run(s): D_GK = {}, D_MSD = {}, D_drag = {}, Hasimoto (no slip) = {:.5}, slip length = {}",
+            p["gamma"],
+            p["box_length"],
+            g["inputs"].as_array().map(|a| a.len()).unwrap_or(0),
+            fmt(&d["green_kubo"]),
+            fmt(&d["msd"]),
+            fmt(&d["drag"]),
+            g["hasimoto"]["value"].as_f64().unwrap_or(f64::NAN),
+            g["slip_length"]
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,322 @@
+//! Diffusion coefficients three ways (paper section 3): Green–Kubo (Eq. 18), mean squared
+//! displacement (Eq. 19) and constant-force drag (Eqs. 20–21), each with an error estimate.
+//!
+//! Units: positions σ, velocities σ/τ, times τ, D σ²/τ, forces ε/σ, kT ε.
+
+use crate::correlation::{mean_squared_displacement, running_integral, vector_autocorrelation};
+use faer::prelude::*;
+use faer::Mat;
+
+/// A value with its standard error (None when it cannot be estimated, e.g. one short block).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    pub value: f64,
+    pub stderr: Option<f64>,
+}
+
+/// Mean and standard error of the mean of independent values (None for fewer than two).
+pub fn mean_and_stderr(x: &[f64]) -> Estimate {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n.max(1) as f64;
+    if n < 2 {
+        return Estimate {
+            value: mean,
+            stderr: None,
+        };
+    }
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    Estimate {
+        value: mean,
+        stderr: Some((var / n as f64).sqrt()),
+    }
+}
+
+/// Options of the estimators.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Start of the MSD fit window (τ); the paper fits t > 25 τ.
+    pub msd_t_min: f64,
+    /// Green–Kubo cut-off t_c (τ): D is the mean of the running integral over [t_c, 2 t_c].
+    pub gk_cutoff: f64,
+    /// Part of a driven run discarded before the drift is averaged (τ).
+    pub drag_transient: f64,
+    /// Number of blocks for the within-run error.
+    pub blocks: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            msd_t_min: 25.0,
+            gk_cutoff: 25.0,
+            drag_transient: 25.0,
+            blocks: 5,
+        }
+    }
+}
+
+/// Green–Kubo (Eq. 18): the running integral D(t) = (1/3) ∫₀ᵗ ⟨v(0)·v(t')⟩ dt' of the velocity
+/// fluctuations (the mean drift of a driven run removed), and D = mean of D(t) over
+/// [t_c, 2 t_c]. Why a plateau window: the integrand has a t^(−3/2) tail and ever larger noise,
+/// so a single endpoint is noisy; averaging over a window of the plateau halves that noise.
+/// If the series is shorter than 4 t_c the window is the middle third of the available lags.
+pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64) -> (Vec<f64>, f64) {
+    let centred: Vec<Vec<f64>> = v
+        .iter()
+        .map(|c| {
+            let m = c.iter().sum::<f64>() / c.len().max(1) as f64;
+            c.iter().map(|x| x - m).collect()
+        })
+        .collect();
+    let refs: Vec<&[f64]> = centred.iter().map(|c| c.as_slice()).collect();
+    let acf = vector_autocorrelation(&refs);
+    let running: Vec<f64> = running_integral(&acf, dt).iter().map(|x| x / 3.0).collect();
+    let (lo, hi) = window(running.len(), dt, t_c, 2.0 * t_c);
+    let value = running[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
+    (running, value)
+}
+
+/// Lag index window [a, b) for times [t0, t1], falling back to the middle third of the
+/// usable lags (the first half of the series) when the series is too short.
+fn window(n: usize, dt: f64, t0: f64, t1: f64) -> (usize, usize) {
+    let usable = (n / 2).max(1);
+    let a = (t0 / dt).round() as usize;
+    let b = (t1 / dt).round() as usize + 1;
+    if b <= usable && a < b {
+        (a, b)
+    } else {
+        let a = usable / 3;
+        let b = (2 * usable / 3).max(a + 1).min(n);
+        (a.min(b - 1), b)
+    }
+}
+
+/// Result of the MSD fit.
+#[derive(Clone, Debug)]
+pub struct MsdFit {
+    pub msd: Vec<f64>,
+    /// D from the slope: MSD = a + 6 D t.
+    pub d: f64,
+    pub intercept: f64,
+    /// Fit window (τ).
+    pub t_range: (f64, f64),
+}
+
+/// MSD (Eq. 19) of the unwrapped positions minus the mean drift (driven runs), and D from a
+/// least-squares straight line MSD = a + 6 D t (faer QR) over [t_min, t_max], t_max =
+/// t_min + max(t_min, T/10), at most T/2 (the MSD at longer lags averages few windows).
+pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64) -> MsdFit {
+    let n = r[0].len();
+    let detrended: Vec<Vec<f64>> = r
+        .iter()
+        .map(|c| {
+            let drift = if n > 1 {
+                (c[n - 1] - c[0]) / (n - 1) as f64
+            } else {
+                0.0
+            };
+            c.iter()
+                .enumerate()
+                .map(|(k, x)| x - c[0] - drift * k as f64)
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&[f64]> = detrended.iter().map(|c| c.as_slice()).collect();
+    let msd = mean_squared_displacement(&refs);
+    let total = dt * n.saturating_sub(1) as f64;
+    let t_max = (t_min + t_min.max(total / 10.0)).min(total / 2.0);
+    let (lo, hi) = window(n, dt, t_min, t_max);
+    let hi = hi.max(lo + 2).min(n);
+    let lo = lo.min(hi.saturating_sub(2));
+    let (d, intercept) = line_fit(
+        &(lo..hi).map(|m| m as f64 * dt).collect::<Vec<_>>(),
+        &msd[lo..hi],
+    );
+    MsdFit {
+        msd,
+        d: d / 6.0,
+        intercept,
+        t_range: (lo as f64 * dt, (hi - 1) as f64 * dt),
+    }
+}
+
+/// Least-squares straight line y = a + s x by QR (faer); returns (s, a).
+pub fn line_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len();
+    if n < 2 {
+        return (0.0, y.first().copied().unwrap_or(0.0));
+    }
+    let x0 = x.iter().sum::<f64>() / n as f64;
+    let a = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { 1.0 } else { x[i] - x0 });
+    let b = Mat::<f64>::from_fn(n, 1, |i, _| y[i]);
+    let sol = a.qr().solve_lstsq(&b);
+    let slope = sol[(1, 0)];
+    (slope, sol[(0, 0)] - slope * x0)
+}
+
+/// Constant-force drag (Eqs. 20–21): D = kT v_rel·F̂/|F| with v_rel the colloid velocity
+/// relative to the solvent's mean velocity, averaged after the transient. Returns the estimate
+/// with a block-averaging error, or None without a force.
+pub fn drag(
+    v: [&[f64]; 3],
+    u: Option<[&[f64]; 3]>,
+    force: [f64; 3],
+    kt: f64,
+    dt: f64,
+    transient: f64,
+    blocks: usize,
+) -> Option<Estimate> {
+    let f = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
+    if f == 0.0 {
+        return None;
+    }
+    let e = force.map(|q| q / f);
+    let n = v[0].len();
+    let start = ((transient / dt).round() as usize).min(n.saturating_sub(1));
+    let proj: Vec<f64> = (start..n)
+        .map(|k| {
+            (0..3)
+                .map(|a| (v[a][k] - u.map(|u| u[a][k]).unwrap_or(0.0)) * e[a])
+                .sum::<f64>()
+        })
+        .collect();
+    let mean = proj.iter().sum::<f64>() / proj.len().max(1) as f64;
+    let per_block = block_values(&proj, blocks, |s| s.iter().sum::<f64>() / s.len() as f64);
+    let err = mean_and_stderr(&per_block).stderr;
+    Some(Estimate {
+        value: kt * mean / f,
+        stderr: err.map(|e| kt * e / f),
+    })
+}
+
+/// Applies `estimator` to `blocks` equal consecutive blocks of a series.
+pub fn block_values<F: Fn(&[f64]) -> f64>(x: &[f64], blocks: usize, estimator: F) -> Vec<f64> {
+    let b = x.len() / blocks.max(1);
+    if b == 0 {
+        return Vec::new();
+    }
+    (0..blocks)
+        .map(|k| estimator(&x[k * b..(k + 1) * b]))
+        .collect()
+}
+
+/// Within-run error of a multi-component estimator by blocks: the run is cut into `blocks`
+/// consecutive pieces and the estimator applied to each.
+pub fn block_estimate<F: Fn([&[f64]; 3]) -> f64>(
+    x: [&[f64]; 3],
+    blocks: usize,
+    estimator: F,
+) -> Vec<f64> {
+    let n = x[0].len();
+    let b = n / blocks.max(1);
+    if b < 4 {
+        return Vec::new();
+    }
+    (0..blocks)
+        .map(|k| {
+            estimator([
+                &x[0][k * b..(k + 1) * b],
+                &x[1][k * b..(k + 1) * b],
+                &x[2][k * b..(k + 1) * b],
+            ])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic Gaussian stream (splitmix64 + Box–Muller) for synthetic processes.
+    struct Gauss(u64);
+    impl Gauss {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn next(&mut self) -> f64 {
+            let (u1, u2) = (1.0 - self.uniform(), self.uniform());
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        }
+    }
+
+    /// An exact Ornstein–Uhlenbeck velocity: ⟨v_a(0)v_a(t)⟩ = (kT/M) e^(−t/τ_v), so
+    /// D = (kT/M) τ_v exactly; positions are the exact integral of v.
+    fn ou(n: usize, dt: f64, tau: f64, s2: f64, seed: u64) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
+        let mut g = Gauss(seed);
+        let a = (-dt / tau).exp();
+        let b = (s2 * (1.0 - a * a)).sqrt();
+        let mut v: [Vec<f64>; 3] = Default::default();
+        let mut r: [Vec<f64>; 3] = Default::default();
+        for c in 0..3 {
+            let mut x = s2.sqrt() * g.next();
+            let mut pos = 0.0;
+            for _ in 0..n {
+                v[c].push(x);
+                r[c].push(pos);
+                let xn = a * x + b * g.next();
+                pos += 0.5 * dt * (x + xn);
+                x = xn;
+            }
+        }
+        (v, r)
+    }
+
+    /// Green–Kubo and MSD recover D = (kT/M) τ_v of synthetic OU processes within 3 standard
+    /// errors from the scatter of 8 independent realisations. Exact value: ⟨v²⟩/3 · τ_v.
+    #[test]
+    fn green_kubo_and_msd_recover_ornstein_uhlenbeck_diffusion() {
+        let (dt, tau, s2) = (0.1, 2.0, 0.01);
+        let exact = s2 * tau;
+        let (mut gk, mut ms) = (Vec::new(), Vec::new());
+        for seed in 0..8 {
+            let (v, r) = ou(100_000, dt, tau, s2, seed + 1);
+            let (_, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau);
+            gk.push(d);
+            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau);
+            ms.push(fit.d);
+        }
+        let g = mean_and_stderr(&gk);
+        let m = mean_and_stderr(&ms);
+        // The OU MSD is 6D[t − τ(1 − e^(−t/τ))]: the slope at t ≫ τ is 6D.
+        assert!(
+            (g.value - exact).abs() < 3.0 * g.stderr.unwrap(),
+            "GK {g:?} vs {exact}"
+        );
+        assert!(
+            (m.value - exact).abs() < 3.0 * m.stderr.unwrap(),
+            "MSD {m:?} vs {exact}"
+        );
+        assert!(g.stderr.unwrap() < 0.05 * exact && m.stderr.unwrap() < 0.05 * exact);
+    }
+
+    #[test]
+    fn drag_of_a_constant_drift_is_kt_v_over_f() {
+        let v = vec![0.02; 1000];
+        let z = vec![0.0; 1000];
+        let u = vec![-0.001; 1000];
+        let e = drag(
+            [&v, &z, &z],
+            Some([&u, &z, &z]),
+            [2.0, 0.0, 0.0],
+            1.0,
+            0.1,
+            5.0,
+            5,
+        )
+        .unwrap();
+        assert!((e.value - 0.021 / 2.0).abs() < 1e-12);
+        assert!(drag([&v, &z, &z], None, [0.0; 3], 1.0, 0.1, 5.0, 5).is_none());
+    }
+
+    #[test]
+    fn line_fit_recovers_a_line() {
+        let x: Vec<f64> = (0..50).map(|k| k as f64 * 0.3 + 100.0).collect();
+        let y: Vec<f64> = x.iter().map(|x| 2.5 * x - 7.0).collect();
+        let (s, a) = line_fit(&x, &y);
+        assert!((s - 2.5).abs() < 1e-10 && (a + 7.0).abs() < 1e-8);
+    }
+}

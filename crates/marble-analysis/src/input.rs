@@ -1,0 +1,226 @@
+//! Inputs of the analysis: run directories (frames.mtrj + resolved scene) and colloid
+//! trajectory tables (CSV or Parquet, columns of interface.md) from marble or other engines.
+
+use crate::table;
+use marble_core::frames::{TrajectoryReader, FRAMES_FILE};
+use marble_core::scene::{Coupling, Scene};
+use std::path::Path;
+
+/// Physical parameters a trajectory was made with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    pub gamma: f64,
+    pub box_length: f64,
+    pub radius: f64,
+    pub kt: f64,
+    pub mass: f64,
+    pub inertia: f64,
+    pub density: f64,
+    pub coupling: String,
+    pub external_force: [f64; 3],
+}
+
+impl Params {
+    /// From a (resolved) scene with a colloid.
+    ///
+    /// # Errors
+    /// The scene has no colloid.
+    pub fn from_scene(s: &Scene, origin: &str) -> Result<Params, String> {
+        let c = s.colloid.as_ref().ok_or_else(|| {
+            format!(
+                "{origin}: the run has no colloid (colloid.enabled = false); nothing to analyse"
+            )
+        })?;
+        Ok(Params {
+            gamma: c.gamma,
+            box_length: s.box_length,
+            radius: c.radius,
+            kt: s.kt,
+            mass: c.mass,
+            inertia: c.inertia,
+            density: s.density,
+            coupling: match c.coupling {
+                Coupling::TunableSlip => "tunable-slip",
+                Coupling::Transverse => "transverse",
+                Coupling::Central => "central",
+            }
+            .into(),
+            external_force: c.external_force,
+        })
+    }
+
+    /// Key of the group of independent runs this belongs to (the external force is not part of
+    /// it: a driven run also gives Green–Kubo and MSD from its fluctuations).
+    pub fn group_key(&self) -> String {
+        format!(
+            "gamma={} L={} R={} kT={} M={} coupling={}",
+            self.gamma, self.box_length, self.radius, self.kt, self.mass, self.coupling
+        )
+    }
+}
+
+/// One colloid trajectory at equal time spacing.
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    pub source: String,
+    pub params: Params,
+    /// Frame spacing (τ).
+    pub dt: f64,
+    pub t: Vec<f64>,
+    pub r: [Vec<f64>; 3],
+    pub v: [Vec<f64>; 3],
+    pub w: Option<[Vec<f64>; 3]>,
+    pub f: Option<[Vec<f64>; 3]>,
+    pub u: Option<[Vec<f64>; 3]>,
+    /// Notes for the user (e.g. a truncated frames file).
+    pub warnings: Vec<String>,
+}
+
+/// Loads a run directory or a table. `overrides` are scene keys (`colloid.gamma=5`, …) that
+/// describe a table's parameters (for a run directory they are ignored: its scene is known).
+///
+/// # Errors
+/// A missing or unreadable input, missing columns, unequal spacing, too few frames.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Trajectory, String> {
+    let name = path.display().to_string();
+    if path.is_dir() {
+        return load_run(path);
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext != "csv" && ext != "parquet" {
+        return Err(format!(
+            "{name}: not a run directory, .csv or .parquet table"
+        ));
+    }
+    let scene = Scene::builtin()
+        .with_overrides(overrides)
+        .map_err(|e| format!("{name}: {e}"))?;
+    let params = Params::from_scene(&scene, &name)?;
+    let cols = table::read_columns(path)?;
+    let get = |k: &str| cols.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    let need = |k: &str| {
+        get(k).ok_or_else(|| format!("{name}: missing column `{k}` (required: t, x, y, z, vx, vy, vz; optional: wx wy wz, fx fy fz, ux uy uz)"))
+    };
+    let triple =
+        |a: &str, b: &str, c: &str| -> Option<[Vec<f64>; 3]> { Some([get(a)?, get(b)?, get(c)?]) };
+    let t = need("t")?;
+    let r = [need("x")?, need("y")?, need("z")?];
+    let v = [need("vx")?, need("vy")?, need("vz")?];
+    finish(
+        name,
+        params,
+        t,
+        r,
+        v,
+        triple("wx", "wy", "wz"),
+        triple("fx", "fy", "fz"),
+        triple("ux", "uy", "uz"),
+        Vec::new(),
+    )
+}
+
+fn load_run(dir: &Path) -> Result<Trajectory, String> {
+    let path = dir.join(FRAMES_FILE);
+    let name = dir.display().to_string();
+    let reader = TrajectoryReader::open(&path).map_err(|e| e.0)?;
+    let scene = Scene::from_toml_str(&reader.header.scene)
+        .map_err(|e| format!("{}: scene in the header: {e}", path.display()))?;
+    let params = Params::from_scene(&scene, &name)?;
+    let mut warnings = Vec::new();
+    if reader.trailing_bytes > 0 {
+        warnings.push(format!("{}: {} complete frames and {} trailing bytes of a cut record (run stopped mid-write); using the complete frames", path.display(), reader.n_records, reader.trailing_bytes));
+    }
+    let idx = |k: &str| {
+        reader
+            .field(k)
+            .ok_or_else(|| format!("{}: frames lack field `{k}`", path.display()))
+    };
+    let ti = idx("t")?;
+    let ri = [idx("x")?, idx("y")?, idx("z")?];
+    let vi = [idx("vx")?, idx("vy")?, idx("vz")?];
+    let wi = [idx("wx")?, idx("wy")?, idx("wz")?];
+    let fi = [idx("fx")?, idx("fy")?, idx("fz")?];
+    let ui = [idx("ux")?, idx("uy")?, idx("uz")?];
+    let n = reader.n_records as usize;
+    let mut t = Vec::with_capacity(n);
+    let mk = || -> [Vec<f64>; 3] {
+        [
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        ]
+    };
+    let (mut r, mut v, mut w, mut f, mut u) = (mk(), mk(), mk(), mk(), mk());
+    for fr in reader.frames().map_err(|e| e.0)? {
+        t.push(fr.values[ti]);
+        for a in 0..3 {
+            r[a].push(fr.values[ri[a]]);
+            v[a].push(fr.values[vi[a]]);
+            w[a].push(fr.values[wi[a]]);
+            f[a].push(fr.values[fi[a]]);
+            u[a].push(fr.values[ui[a]]);
+        }
+    }
+    finish(name, params, t, r, v, Some(w), Some(f), Some(u), warnings)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    source: String,
+    params: Params,
+    t: Vec<f64>,
+    r: [Vec<f64>; 3],
+    v: [Vec<f64>; 3],
+    w: Option<[Vec<f64>; 3]>,
+    f: Option<[Vec<f64>; 3]>,
+    u: Option<[Vec<f64>; 3]>,
+    warnings: Vec<String>,
+) -> Result<Trajectory, String> {
+    if t.len() < 8 {
+        return Err(format!(
+            "{source}: {} frames; at least 8 are needed",
+            t.len()
+        ));
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(format!(
+            "{source}: time column does not increase (t from {} to {})",
+            t[0],
+            t[t.len() - 1]
+        ));
+    }
+    for k in 1..t.len() {
+        if ((t[k] - t[k - 1]) - dt).abs() > 1e-6 * dt.max(1.0) {
+            return Err(format!("{source}: rows are not at equal time spacing (t[{}] = {}, t[{k}] = {}, expected spacing {dt})", k - 1, t[k - 1], t[k]));
+        }
+    }
+    let all = [&r, &v]
+        .into_iter()
+        .chain(w.iter())
+        .chain(f.iter())
+        .chain(u.iter());
+    for arr in all {
+        for c in arr.iter() {
+            if let Some(k) = c.iter().position(|x| !x.is_finite()) {
+                return Err(format!("{source}: non-finite value in row {k}"));
+            }
+        }
+    }
+    Ok(Trajectory {
+        source,
+        params,
+        dt,
+        t,
+        r,
+        v,
+        w,
+        f,
+        u,
+        warnings,
+    })
+}

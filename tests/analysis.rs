@@ -1,0 +1,154 @@
+//! marble-analysis end to end: groups, tables, figures and analysis.json.
+
+use marble_analysis::input::{Params, Trajectory};
+use marble_analysis::{analyze, Settings};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("marble-analysis-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Exact Ornstein–Uhlenbeck colloid (velocity relaxation τ_v, ⟨v_a²⟩ = kT/M) with a drift
+/// `drift` added to the velocity (a driven run): D = (kT/M) τ_v.
+fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory {
+    let (dt, tau, s2) = (0.5, 2.0, 0.01);
+    let mut state = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+    let mut uni = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut gauss = move || {
+        let (a, b) = (1.0 - uni(), uni());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    };
+    let a = (-dt / tau as f64).exp();
+    let b = (s2 * (1.0 - a * a)).sqrt();
+    let drift = force * s2 * tau; // v = D F / kT with kT = 1
+    let mut r: [Vec<f64>; 3] = Default::default();
+    let mut v: [Vec<f64>; 3] = Default::default();
+    for c in 0..3 {
+        let (mut x, mut pos) = (s2.sqrt() * gauss(), 0.0);
+        for _ in 0..n {
+            let vel = x + if c == 0 { drift } else { 0.0 };
+            v[c].push(vel);
+            r[c].push(pos);
+            let xn = a * x + b * gauss();
+            pos += 0.5 * dt * (x + xn) + if c == 0 { drift * dt } else { 0.0 };
+            x = xn;
+        }
+    }
+    let w = [v[1].clone(), v[2].clone(), v[0].clone()];
+    let zero = vec![0.0; n];
+    Trajectory {
+        source: format!("synthetic-{gamma}-{l}-{seed}"),
+        params: Params {
+            gamma,
+            box_length: l,
+            radius: 3.0,
+            kt: 1.0,
+            mass: 100.0,
+            inertia: 360.0,
+            density: 3.0,
+            coupling: "tunable-slip".into(),
+            external_force: [force, 0.0, 0.0],
+        },
+        dt,
+        t: (0..n).map(|k| k as f64 * dt).collect(),
+        r,
+        v,
+        w: Some(w),
+        f: None,
+        u: Some([zero.clone(), zero.clone(), zero]),
+        warnings: Vec::new(),
+    }
+}
+
+/// Three independent runs per group, two γ and two L: all four figures are written as valid
+/// SVG with their series, the tables have the interface's columns, and the three methods
+/// recover the synthetic D = 0.02 within 3 standard errors.
+#[test]
+fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
+    let mut trs = Vec::new();
+    for (g, l) in [(5.0, 20.0), (1.0, 20.0), (5.0, 30.0)] {
+        for seed in 0..3 {
+            trs.push(synthetic(
+                g,
+                l,
+                0.5,
+                seed + 10 * g as u64 + l as u64,
+                40_000,
+            ));
+        }
+    }
+    let out = tmp("figs");
+    let result = analyze(&trs, &Settings::default(), &out).unwrap();
+    let groups = result["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 3);
+    for g in groups {
+        assert_eq!(g["inputs"].as_array().unwrap().len(), 3);
+        for m in ["green_kubo", "msd", "drag"] {
+            let v = g["diffusion"][m]["value"].as_f64().unwrap();
+            let s = g["diffusion"][m]["stderr"].as_f64().unwrap();
+            assert!((v - 0.02).abs() < 3.0 * s, "{m}: {v} ± {s} vs 0.02");
+            assert_eq!(g["diffusion"][m]["error_from"], "runs");
+        }
+        assert!(g["hasimoto"]["value"].as_f64().unwrap() > 0.0);
+        for k in ["gamma", "box_length", "radius", "kT"] {
+            assert!(g["params"][k].is_number());
+        }
+    }
+    for (file, series) in [
+        (
+            "vacf.svg",
+            vec![
+                "t^(-3/2) tail",
+                "t^(-5/2) tail",
+                "γ = 5, L = 20 (simulation)",
+            ],
+        ),
+        (
+            "msd.svg",
+            vec!["fit t &gt; 25 τ", "γ = 1, L = 20 (simulation)"],
+        ),
+        (
+            "diffusion_vs_gamma.svg",
+            vec![
+                "Green-Kubo (vacf)",
+                "MSD",
+                "constant force (drag)",
+                "no slip, Hasimoto",
+                "perfect slip",
+            ],
+        ),
+        (
+            "diffusion_vs_box.svg",
+            vec!["Hasimoto, Eq. 22", "constant force (drag)"],
+        ),
+    ] {
+        let svg = std::fs::read_to_string(out.join(file)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{file} is not an SVG document"
+        );
+        assert!(svg.contains("<text"), "{file}: no text elements");
+        for s in series {
+            assert!(svg.contains(s), "{file}: series {s:?} missing");
+        }
+    }
+    for (stem, cols) in [
+        ("vacf", "group,t,cv,cw"),
+        ("msd", "group,t,msd"),
+        ("green_kubo", "group,t,d_running"),
+    ] {
+        let csv = std::fs::read_to_string(out.join(format!("{stem}.csv"))).unwrap();
+        assert_eq!(csv.lines().next().unwrap(), cols);
+        assert!(out.join(format!("{stem}.parquet")).exists());
+    }
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 4);
+    let _ = std::fs::remove_dir_all(&out);
+}
