@@ -154,3 +154,57 @@ fn damaged_trajectory_files_are_read_or_refused_cleanly() {
     assert!(!e.contains('\n'));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+fn records(path: &std::path::Path) -> Vec<u8> {
+    let r = TrajectoryReader::open(path).unwrap();
+    let b = std::fs::read(path).unwrap();
+    b[r.header.header_bytes as usize..].to_vec()
+}
+
+/// A run of 2N steps and a run of N steps resumed for N more give bit-identical frames and
+/// snapshots (the counter-based noise and the checkpoint hold the whole state).
+#[test]
+fn resumed_run_gives_identical_frames() {
+    let full = tmp("full");
+    let half = tmp("half");
+    let long: Vec<&str> = [SHORT, &["run.steps=600", "output.checkpoint_every=170"]].concat();
+    run_in(&full, &long, 2);
+    run_in(&half, SHORT, 1);
+    let cfg = RunConfig {
+        out_dir: Some(half.clone()),
+        stop: None,
+        threads: 2,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (scene, _) = pool
+        .install(|| marble_core::run::resume(&["run.steps=600".into()], &cfg, &mut |_| {}))
+        .unwrap();
+    assert_eq!(scene.steps, 600);
+    assert_eq!(
+        records(&full.join(FRAMES_FILE)),
+        records(&half.join(FRAMES_FILE))
+    );
+    assert_eq!(
+        records(&full.join(SNAPSHOTS_FILE)),
+        records(&half.join(SNAPSHOTS_FILE))
+    );
+    assert_eq!(
+        TrajectoryReader::open(&half.join(FRAMES_FILE))
+            .unwrap()
+            .n_records,
+        61
+    );
+    // A forbidden change is refused.
+    let e = marble_core::run::resume(&["colloid.gamma=1".into()], &cfg, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("only run.steps and output.checkpoint_every may change"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&full);
+    let _ = std::fs::remove_dir_all(&half);
+}

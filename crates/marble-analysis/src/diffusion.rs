@@ -56,15 +56,20 @@ impl Default for Options {
 }
 
 /// Green–Kubo (Eq. 18): the running integral D(t) = (1/3) ∫₀ᵗ ⟨v(0)·v(t')⟩ dt' of the velocity
-/// fluctuations (the mean drift of a driven run removed), and D = mean of D(t) over
+/// (of its fluctuations about the mean drift when `driven`: an equilibrium run keeps its mean,
+/// which is itself a fluctuation that belongs to the integral), and D = mean of D(t) over
 /// [t_c, 2 t_c]. Why a plateau window: the integrand has a t^(−3/2) tail and ever larger noise,
 /// so a single endpoint is noisy; averaging over a window of the plateau halves that noise.
 /// If the series is shorter than 4 t_c the window is the middle third of the available lags.
-pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64) -> (Vec<f64>, f64) {
+pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool) -> (Vec<f64>, f64) {
     let centred: Vec<Vec<f64>> = v
         .iter()
         .map(|c| {
-            let m = c.iter().sum::<f64>() / c.len().max(1) as f64;
+            let m = if driven {
+                c.iter().sum::<f64>() / c.len().max(1) as f64
+            } else {
+                0.0
+            };
             c.iter().map(|x| x - m).collect()
         })
         .collect();
@@ -102,15 +107,15 @@ pub struct MsdFit {
     pub t_range: (f64, f64),
 }
 
-/// MSD (Eq. 19) of the unwrapped positions minus the mean drift (driven runs), and D from a
+/// MSD (Eq. 19) of the unwrapped positions (minus the mean drift when `driven`), and D from a
 /// least-squares straight line MSD = a + 6 D t (faer QR) over [t_min, t_max], t_max =
 /// t_min + max(t_min, T/10), at most T/2 (the MSD at longer lags averages few windows).
-pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64) -> MsdFit {
+pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool) -> MsdFit {
     let n = r[0].len();
     let detrended: Vec<Vec<f64>> = r
         .iter()
         .map(|c| {
-            let drift = if n > 1 {
+            let drift = if driven && n > 1 {
                 (c[n - 1] - c[0]) / (n - 1) as f64
             } else {
                 0.0
@@ -274,9 +279,9 @@ mod tests {
         let (mut gk, mut ms) = (Vec::new(), Vec::new());
         for seed in 0..8 {
             let (v, r) = ou(100_000, dt, tau, s2, seed + 1);
-            let (_, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau);
+            let (_, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau, false);
             gk.push(d);
-            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau);
+            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau, false);
             ms.push(fit.d);
         }
         let g = mean_and_stderr(&gk);

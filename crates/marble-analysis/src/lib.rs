@@ -58,10 +58,11 @@ fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
     let dt = tr.dt;
     let v = [tr.v[0].as_slice(), tr.v[1].as_slice(), tr.v[2].as_slice()];
     let r = [tr.r[0].as_slice(), tr.r[1].as_slice(), tr.r[2].as_slice()];
-    let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff);
-    let fit = msd_fit(r, dt, o.msd_t_min);
-    let gk_blocks = block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff).1);
-    let msd_blocks = block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min).d);
+    let driven = tr.params.external_force != [0.0; 3];
+    let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff, driven);
+    let fit = msd_fit(r, dt, o.msd_t_min, driven);
+    let gk_blocks = block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff, driven).1);
+    let msd_blocks = block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min, driven).d);
     let u =
         tr.u.as_ref()
             .map(|u| [u[0].as_slice(), u[1].as_slice(), u[2].as_slice()]);
@@ -75,7 +76,11 @@ fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
         o.blocks,
     );
     let centred = |c: &[f64]| -> Vec<f64> {
-        let m = c.iter().sum::<f64>() / c.len() as f64;
+        let m = if driven {
+            c.iter().sum::<f64>() / c.len() as f64
+        } else {
+            0.0
+        };
         c.iter().map(|x| x - m).collect()
     };
     let vc: Vec<Vec<f64>> = v.iter().map(|c| centred(c)).collect();

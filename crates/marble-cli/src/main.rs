@@ -46,6 +46,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Continue the run in DIR from its checkpoint (e.g. with --set run.steps=N, larger).
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
     },
     /// Print the built-in scene as TOML, every key with its default, unit and meaning.
     Scene,
@@ -161,7 +164,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             print!("{}", builtin_scene_text());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Simulate { scene, out, quiet } => simulate(&scene, &out, quiet),
+        Command::Simulate {
+            scene,
+            out,
+            quiet,
+            resume,
+        } => simulate(&scene, &out, quiet, resume.as_deref()),
         Command::Analyze {
             inputs,
             out,
@@ -223,8 +231,43 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
         .map_err(|e| Failure(1, format!("cannot start {n} threads: {e}")))
 }
 
-fn simulate(args: &SceneArgs, out: &Path, quiet: bool) -> Result<ExitCode, Failure> {
-    let scene = load_scene(args)?;
+fn simulate(
+    args: &SceneArgs,
+    out: &Path,
+    quiet: bool,
+    resume: Option<&Path>,
+) -> Result<ExitCode, Failure> {
+    if resume.is_some() && args.scene.is_some() {
+        return Err(bad_input(
+            "--resume DIR takes its scene from DIR/scene.toml; give no SCENE file",
+        ));
+    }
+    let out = resume.unwrap_or(out);
+    if resume.is_some() {
+        for s in &args.sets {
+            let key = s.split('=').next().unwrap_or("").trim();
+            if key != "run.steps" && key != "output.checkpoint_every" {
+                return Err(bad_input(format!("--resume with --set {key}: only run.steps and output.checkpoint_every may change when a run continues")));
+            }
+        }
+    }
+    let scene = match resume {
+        Some(dir) => {
+            let sp = dir.join("scene.toml");
+            let text = std::fs::read_to_string(&sp).map_err(|e| {
+                bad_input(format!(
+                    "{}: cannot read: {e} (is {} a run directory?)",
+                    sp.display(),
+                    dir.display()
+                ))
+            })?;
+            Scene::from_toml_str(&text)
+                .map_err(|e| bad_input(format!("{}: {e}", sp.display())))?
+                .with_overrides(&args.sets)
+                .map_err(|e| bad_input(e.to_string()))?
+        }
+        None => load_scene(args)?,
+    };
     let pool = pool(args.threads)?;
     let stop = Arc::new(AtomicBool::new(false));
     let sigint = Arc::new(AtomicBool::new(false));
@@ -273,8 +316,13 @@ fn simulate(args: &SceneArgs, out: &Path, quiet: bool) -> Result<ExitCode, Failu
             out.display()
         );
     }
-    let result =
-        pool.install(|| run::run(&scene, &cfg, &mut |p: Progress| bar.set_position(p.done)));
+    let result = pool.install(|| match resume {
+        Some(_) => run::resume(&args.sets, &cfg, &mut |p: Progress| {
+            bar.set_position(p.done)
+        })
+        .map(|r| r.1),
+        None => run::run(&scene, &cfg, &mut |p: Progress| bar.set_position(p.done)),
+    });
     bar.finish_and_clear();
     let summary = result.map_err(|e| {
         Failure(

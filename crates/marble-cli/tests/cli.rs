@@ -181,3 +181,83 @@ fn bench_last_line_is_a_bare_number() {
     let j: serde_json::Value = serde_json::from_str(stdout.lines().next().unwrap()).unwrap();
     assert!(j["particle_steps_per_second"].as_f64().unwrap() > 0.0);
 }
+
+/// SIGTERM mid-run: the run finishes its step, flushes the frames, writes a checkpoint and
+/// exits with 143; the frames are readable, and `--resume` completes the run with frames
+/// identical to an uninterrupted run.
+#[test]
+fn sigterm_leaves_readable_frames_and_a_resumable_checkpoint() {
+    let d = tmp("sigterm");
+    let (a, b) = (d.join("killed"), d.join("whole"));
+    let args = [
+        "--set",
+        "box.length=11",
+        "--set",
+        "run.steps=30000",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "output.every=5",
+    ];
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
+        .arg("simulate")
+        .arg("--quiet")
+        .args(args)
+        .arg("--out")
+        .arg(&a)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let frames = a.join("frames.mtrj");
+    let t0 = std::time::Instant::now();
+    while std::fs::metadata(&frames).map(|m| m.len()).unwrap_or(0) < 20_000 {
+        assert!(t0.elapsed().as_secs() < 60, "run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .arg("-TERM")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(143),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = marble_core::frames::TrajectoryReader::open(&frames).unwrap();
+    assert_eq!(r.trailing_bytes, 0);
+    let n_killed = r.n_records;
+    assert!(n_killed > 10 && n_killed < 6001, "{n_killed} frames");
+    assert!(a.join("checkpoint.bin").exists());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+    // Resume to a shorter total than planned, and compare with an uninterrupted run of it.
+    let steps = format!("run.steps={}", (n_killed - 1) * 5 + 500);
+    let (code, _, stderr) = marble(&[
+        "simulate",
+        "--quiet",
+        "--resume",
+        a.to_str().unwrap(),
+        "--set",
+        &steps,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let mut whole_args: Vec<&str> = vec!["simulate", "--quiet"];
+    whole_args.extend_from_slice(&args);
+    whole_args.extend_from_slice(&["--set", &steps, "--out", b.to_str().unwrap()]);
+    let (code, _, stderr) = marble(&whole_args);
+    assert_eq!(code, 0, "{stderr}");
+    let rec = |p: PathBuf| {
+        let r = marble_core::frames::TrajectoryReader::open(&p).unwrap();
+        std::fs::read(&p).unwrap()[r.header.header_bytes as usize..].to_vec()
+    };
+    let (ra, rb) = (rec(a.join("frames.mtrj")), rec(b.join("frames.mtrj")));
+    assert_eq!(ra.len(), rb.len());
+    assert!(ra == rb, "resumed frames differ from the uninterrupted run");
+    let _ = std::fs::remove_dir_all(&d);
+}

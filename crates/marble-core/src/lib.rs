@@ -23,6 +23,7 @@
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
 pub mod cells;
+pub mod checkpoint;
 pub mod colloid;
 pub mod frames;
 pub mod philox;

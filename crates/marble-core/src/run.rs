@@ -1,5 +1,6 @@
 //! Running a scene: equilibration, production with streamed frames, statistics, summary.
 
+use crate::checkpoint::{self, RunState};
 use crate::frames::{encode_frame, FrameWriter, Header, FRAMES_FILE, SNAPSHOTS_FILE};
 use crate::scene::Scene;
 use crate::sim::{Simulation, StepError};
@@ -121,67 +122,169 @@ pub fn run(
     cfg: &RunConfig,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Summary, RunError> {
+    drive(scene, cfg, progress, false)
+}
+
+/// Continues the run in `cfg.out_dir` from its checkpoint. `sets` may change only `run.steps`
+/// and `output.checkpoint_every`: everything else must stay as the run was started.
+///
+/// # Errors
+/// No run directory or checkpoint, a forbidden change, or the errors of [`run`].
+pub fn resume(
+    sets: &[String],
+    cfg: &RunConfig,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(Scene, Summary), RunError> {
+    let dir = cfg
+        .out_dir
+        .as_ref()
+        .ok_or_else(|| RunError::Io("resume needs a run directory".into()))?;
+    let sp = dir.join("scene.toml");
+    let text = std::fs::read_to_string(&sp).map_err(|e| {
+        RunError::Io(format!(
+            "{}: cannot read: {e} (is {} a run directory?)",
+            sp.display(),
+            dir.display()
+        ))
+    })?;
+    let base =
+        Scene::from_toml_str(&text).map_err(|e| RunError::Io(format!("{}: {e}", sp.display())))?;
+    for s in sets {
+        let key = s.split('=').next().unwrap_or("").trim();
+        if key != "run.steps" && key != "output.checkpoint_every" {
+            return Err(RunError::Io(format!("--resume with --set {key}: only run.steps and output.checkpoint_every may change when a run continues")));
+        }
+    }
+    let scene = base
+        .with_overrides(sets)
+        .map_err(|e| RunError::Io(e.to_string()))?;
+    let summary = drive(&scene, cfg, progress, true)?;
+    Ok((scene, summary))
+}
+
+fn truncate_records(path: &Path, header: &Header, records: u64) -> Result<(), RunError> {
+    let len = header.header_bytes as u64 + records * header.record_bytes as u64;
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| io(path, e))?;
+    let have = f.metadata().map_err(|e| io(path, e))?.len();
+    if have < len {
+        return Err(RunError::Io(format!(
+            "{}: holds fewer frames than the checkpoint ({have} < {len} bytes); cannot resume",
+            path.display()
+        )));
+    }
+    f.set_len(len).map_err(|e| io(path, e))
+}
+
+fn drive(
+    scene: &Scene,
+    cfg: &RunConfig,
+    progress: &mut dyn FnMut(Progress),
+    resuming: bool,
+) -> Result<Summary, RunError> {
     let started = Instant::now();
     let mut sim = Simulation::new(scene).map_err(RunError::Step)?;
     let n = sim.n_solvent() as u64;
     let resolved = scene.to_resolved_toml();
+    let equil = scene.equilibration;
+    let total = equil + scene.steps;
+    let block = (scene.steps / 40).max(1);
+    let mut blocks = [
+        BlockAverage::new(block),
+        BlockAverage::new(block),
+        BlockAverage::new(block),
+    ];
+    let mut state = RunState::default();
+    let frames_header = Header::frames(n, scene.colloid.is_some(), &resolved);
+    let snap_header = Header::snapshots(n, scene.colloid.is_some(), &resolved);
+    if resuming {
+        let dir = cfg.out_dir.as_ref().unwrap();
+        state = checkpoint::read(dir, &mut sim).map_err(RunError::Io)?;
+        for (b, saved) in blocks.iter_mut().zip(&state.blocks) {
+            *b = BlockAverage {
+                block: saved.0,
+                sum: saved.1,
+                count: saved.2,
+                means: saved.3.clone(),
+            };
+        }
+        if sim.step > total {
+            return Err(RunError::Io(format!("{}: the checkpoint is at step {}, beyond run.equilibration + run.steps = {total}; raise run.steps", dir.display(), sim.step)));
+        }
+        truncate_records(&dir.join(FRAMES_FILE), &frames_header, state.frames_written)?;
+        if scene.snapshot_every > 0 {
+            truncate_records(
+                &dir.join(SNAPSHOTS_FILE),
+                &snap_header,
+                state.snapshots_written,
+            )?;
+        }
+        std::fs::write(dir.join("scene.toml"), &resolved).map_err(|e| io(dir, e))?;
+    }
     let writer = match &cfg.out_dir {
         Some(dir) => {
             std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-            let sp = dir.join("scene.toml");
-            std::fs::write(&sp, &resolved).map_err(|e| io(&sp, e))?;
-            let mut files = vec![(
-                dir.join(FRAMES_FILE),
-                Header::frames(n, scene.colloid.is_some(), &resolved),
-                false,
-            )];
+            if !resuming {
+                let sp = dir.join("scene.toml");
+                std::fs::write(&sp, &resolved).map_err(|e| io(&sp, e))?;
+                let _ = std::fs::remove_file(dir.join(checkpoint::CHECKPOINT_FILE));
+            }
+            let mut files = vec![(dir.join(FRAMES_FILE), frames_header.clone(), resuming)];
             if scene.snapshot_every > 0 {
-                files.push((
-                    dir.join(SNAPSHOTS_FILE),
-                    Header::snapshots(n, scene.colloid.is_some(), &resolved),
-                    false,
-                ));
-            } else {
+                files.push((dir.join(SNAPSHOTS_FILE), snap_header.clone(), resuming));
+            } else if !resuming {
                 let _ = std::fs::remove_file(dir.join(SNAPSHOTS_FILE));
             }
             Some(FrameWriter::create(files).map_err(|e| io(dir, e))?)
         }
         None => None,
     };
-    let equil = scene.equilibration;
-    let total = equil + scene.steps;
-    let block = (scene.steps / 40).max(1);
-    let mut t_solvent = BlockAverage::new(block);
-    let mut t_trans = BlockAverage::new(block);
-    let mut t_rot = BlockAverage::new(block);
-    let mut momentum_max = 0.0f64;
     let wants = |s: u64, every: u64| every > 0 && s >= equil && (s - equil).is_multiple_of(every);
-    let record = |sim: &Simulation, w: &Option<FrameWriter>| {
+    let record = |sim: &Simulation, w: &Option<FrameWriter>, st: &mut RunState| {
         let s = sim.step;
         if let Some(w) = w {
             if wants(s, scene.output_every) {
                 w.write(0, encode_frame(s, &sim.frame_values()));
+                st.frames_written += 1;
             }
             if wants(s, scene.snapshot_every) {
                 w.write(1, sim.snapshot_record());
+                st.snapshots_written += 1;
             }
         }
     };
-    let mut stats = |sim: &Simulation| {
+    let stats = |sim: &Simulation, blocks: &mut [BlockAverage; 3], st: &mut RunState| {
         let o = sim.observables();
-        t_solvent.push(o.temperature);
+        blocks[0].push(o.temperature);
         if sim.colloid.is_some() {
-            t_trans.push(o.colloid_translational);
-            t_rot.push(o.colloid_rotational);
+            blocks[1].push(o.colloid_translational);
+            blocks[2].push(o.colloid_rotational);
         }
         for p in o.momentum {
-            momentum_max = momentum_max.max(p.abs());
+            st.momentum_max = st.momentum_max.max(p.abs());
         }
     };
+    let save = |sim: &Simulation,
+                w: &Option<FrameWriter>,
+                st: &mut RunState,
+                blocks: &[BlockAverage; 3]|
+     -> Result<(), RunError> {
+        if let (Some(dir), Some(w)) = (&cfg.out_dir, w) {
+            w.flush();
+            st.blocks = blocks
+                .iter()
+                .map(|b| (b.block, b.sum, b.count, b.means.clone()))
+                .collect();
+            checkpoint::write(dir, sim, st).map_err(RunError::Io)?;
+        }
+        Ok(())
+    };
     // The initial state is production step 0 when there is no equilibration.
-    if equil == 0 {
-        record(&sim, &writer);
-        stats(&sim);
+    if equil == 0 && !resuming {
+        record(&sim, &writer, &mut state);
+        stats(&sim, &mut blocks, &mut state);
     }
     let mut interrupted = false;
     let mut failure = None;
@@ -199,10 +302,16 @@ pub fn run(
         }
         done += 1;
         if sim.step >= equil {
-            record(&sim, &writer);
-            stats(&sim);
+            record(&sim, &writer, &mut state);
+            stats(&sim, &mut blocks, &mut state);
         }
-        if sim.step % 50 == 0 || sim.step == total {
+        if scene.checkpoint_every > 0
+            && sim.step.is_multiple_of(scene.checkpoint_every)
+            && sim.step < total
+        {
+            save(&sim, &writer, &mut state, &blocks)?;
+        }
+        if sim.step.is_multiple_of(50) || sim.step == total {
             progress(Progress {
                 done: sim.step,
                 total,
@@ -210,6 +319,11 @@ pub fn run(
         }
     }
     let loop_seconds = loop_start.elapsed().as_secs_f64();
+    // A failed step leaves the last good checkpoint in place; a finished or interrupted run
+    // checkpoints its final state so that it can be continued.
+    if failure.is_none() {
+        save(&sim, &writer, &mut state, &blocks)?;
+    }
     if let Some(w) = writer {
         w.finish().map_err(RunError::Io)?;
     }
@@ -218,13 +332,13 @@ pub fn run(
     } else {
         0.0
     };
-    let ts = t_solvent.result();
+    let ts = blocks[0].result();
     let mut temps = serde_json::json!({
         "solvent": {"mean": ts.0, "stderr": ts.1},
     });
     if scene.colloid.is_some() {
-        let a = t_trans.result();
-        let b = t_rot.result();
+        let a = blocks[1].result();
+        let b = blocks[2].result();
         temps["colloid_translational"] = serde_json::json!({"mean": a.0, "stderr": a.1});
         temps["colloid_rotational"] = serde_json::json!({"mean": b.0, "stderr": b.1});
     }
@@ -238,10 +352,12 @@ pub fn run(
         "wall_seconds": started.elapsed().as_secs_f64(),
         "particle_steps_per_second": pss,
         "temperature": temps,
-        "momentum_max_abs": momentum_max,
+        "momentum_max_abs": state.momentum_max,
         "interrupted": interrupted,
+        "resumed": resuming,
         "error": failure.as_ref().map(|e| e.to_string()),
         "frames_file": FRAMES_FILE,
+        "frames": state.frames_written,
     });
     if let Some(dir) = &cfg.out_dir {
         let p = dir.join("summary.json");

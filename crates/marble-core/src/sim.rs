@@ -221,6 +221,12 @@ impl Simulation {
         self.x.len()
     }
 
+    /// Rebuilds the cell list of restored arrays (already in sorted order, so the stable sort
+    /// is the identity and the state is unchanged bit for bit).
+    pub fn rebuild_cells(&mut self) {
+        self.sort();
+    }
+
     /// Sorts the beads by cell (spatial locality; contiguous cells for the pair loop).
     fn sort(&mut self) {
         self.cells.sort(&self.x, &self.y, &self.z, &mut self.perm);
