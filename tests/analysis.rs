@@ -13,7 +13,7 @@ fn tmp(name: &str) -> PathBuf {
 /// Exact Ornstein–Uhlenbeck colloid (velocity relaxation τ_v, ⟨v_a²⟩ = kT/M) with a drift
 /// `drift` added to the velocity (a driven run): D = (kT/M) τ_v.
 fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory {
-    let (dt, tau, s2) = (0.5, 2.0, 0.01);
+    let (dt, tau, s2): (f64, f64, f64) = (0.5, 2.0, 0.01);
     let mut state = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
     let mut uni = move || {
         state ^= state << 13;
@@ -25,7 +25,7 @@ fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory 
         let (a, b) = (1.0 - uni(), uni());
         (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
     };
-    let a = (-dt / tau as f64).exp();
+    let a = (-dt / tau).exp();
     let b = (s2 * (1.0 - a * a)).sqrt();
     let drift = force * s2 * tau; // v = D F / kT with kT = 1
     let mut r: [Vec<f64>; 3] = Default::default();

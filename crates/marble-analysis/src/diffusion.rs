@@ -108,8 +108,9 @@ pub struct MsdFit {
 }
 
 /// MSD (Eq. 19) of the unwrapped positions (minus the mean drift when `driven`), and D from a
-/// least-squares straight line MSD = a + 6 D t (faer QR) over [t_min, t_max], t_max =
-/// t_min + max(t_min, T/10), at most T/2 (the MSD at longer lags averages few windows).
+/// least-squares straight line MSD = a + 6 D t (faer QR) over [t_min, t_max], t_max = 4 t_min,
+/// at most T/2 (the statistical error of the MSD grows with the lag, so a short window just
+/// past the ballistic regime is the most precise).
 pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool) -> MsdFit {
     let n = r[0].len();
     let detrended: Vec<Vec<f64>> = r
@@ -129,7 +130,7 @@ pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool) -> MsdFit {
     let refs: Vec<&[f64]> = detrended.iter().map(|c| c.as_slice()).collect();
     let msd = mean_squared_displacement(&refs);
     let total = dt * n.saturating_sub(1) as f64;
-    let t_max = (t_min + t_min.max(total / 10.0)).min(total / 2.0);
+    let t_max = (4.0 * t_min).min(total / 2.0);
     let (lo, hi) = window(n, dt, t_min, t_max);
     let hi = hi.max(lo + 2).min(n);
     let lo = lo.min(hi.saturating_sub(2));
@@ -295,6 +296,7 @@ mod tests {
             (m.value - exact).abs() < 3.0 * m.stderr.unwrap(),
             "MSD {m:?} vs {exact}"
         );
+        println!("GK {g:?} MSD {m:?} exact {exact}");
         assert!(g.stderr.unwrap() < 0.05 * exact && m.stderr.unwrap() < 0.05 * exact);
     }
 

@@ -224,3 +224,36 @@ fn finish(
         warnings,
     })
 }
+
+/// Writes a run's colloid trajectory as a table with the interface's columns
+/// (t, x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, ux, uy, uz), CSV or Parquet.
+///
+/// # Errors
+/// The run cannot be read or the file written.
+pub fn export_colloid_table(run_dir: &Path, out: &Path, parquet: bool) -> Result<usize, String> {
+    let t = load_run(run_dir)?;
+    let mut cols: Vec<(&str, Vec<f64>)> = vec![("t", t.t.clone())];
+    let names = [
+        ["x", "y", "z"],
+        ["vx", "vy", "vz"],
+        ["wx", "wy", "wz"],
+        ["fx", "fy", "fz"],
+        ["ux", "uy", "uz"],
+    ];
+    let arrays = [
+        Some(&t.r),
+        Some(&t.v),
+        t.w.as_ref(),
+        t.f.as_ref(),
+        t.u.as_ref(),
+    ];
+    for (n, a) in names.iter().zip(arrays) {
+        if let Some(a) = a {
+            for k in 0..3 {
+                cols.push((n[k], a[k].clone()));
+            }
+        }
+    }
+    table::write_single(out, &cols, parquet)?;
+    Ok(t.t.len())
+}

@@ -192,8 +192,9 @@ pub fn analyze(
     let eta = settings.eta;
     let mut groups_json = Vec::new();
     let mut summaries = Vec::new();
-    let (mut vacf_rows, mut msd_rows, mut gk_rows): (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 3]>) =
-        (Vec::new(), Vec::new(), Vec::new());
+    let mut vacf_rows: Vec<[f64; 4]> = Vec::new();
+    let mut msd_rows: Vec<[f64; 3]> = Vec::new();
+    let mut gk_rows: Vec<[f64; 3]> = Vec::new();
     let mut vacf_panels: (Vec<plot::Curve>, Vec<plot::Curve>) = (Vec::new(), Vec::new());
     let mut msd_curves = Vec::new();
     for (g, key) in keys.iter().enumerate() {

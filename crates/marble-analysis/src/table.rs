@@ -114,3 +114,33 @@ pub fn read_columns(path: &Path) -> Result<Vec<(String, Vec<f64>)>, String> {
     }
     Ok(out)
 }
+
+/// Writes named f64 columns to one file, CSV or Parquet by `parquet`.
+///
+/// # Errors
+/// A file that cannot be written.
+pub fn write_single(
+    path: &Path,
+    columns: &[(&str, Vec<f64>)],
+    parquet: bool,
+) -> Result<(), String> {
+    let height = columns.first().map(|c| c.1.len()).unwrap_or(0);
+    let cols: Vec<Column> = columns
+        .iter()
+        .map(|(n, v)| Column::new((*n).into(), v.as_slice()))
+        .collect();
+    let mut df = DataFrame::new(height, cols).map_err(|e| format!("{}: {e}", path.display()))?;
+    let f = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if parquet {
+        ParquetWriter::new(f)
+            .finish(&mut df)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    } else {
+        let mut f = f;
+        CsvWriter::new(&mut f)
+            .include_header(true)
+            .finish(&mut df)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}

@@ -52,6 +52,17 @@ enum Command {
     },
     /// Print the built-in scene as TOML, every key with its default, unit and meaning.
     Scene,
+    /// Export a run: snapshots as GSD (HOOMD) or extended XYZ, the colloid table as CSV or Parquet.
+    Export {
+        /// Run directory.
+        run_dir: PathBuf,
+        /// xyz, gsd (need output.snapshot_every > 0), csv or parquet (the colloid table).
+        #[arg(long, value_parser = ["xyz", "gsd", "csv", "parquet"])]
+        format: String,
+        /// Output file (default: RUN_DIR/trajectory.<format> or RUN_DIR/colloid.<format>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Diffusion three ways (Green–Kubo, MSD, drag) with errors, Hasimoto, tables and figures.
     Analyze {
         /// Run directories or colloid tables (.csv, .parquet); inputs with equal parameters form
@@ -164,6 +175,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             print!("{}", builtin_scene_text());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Export {
+            run_dir,
+            format,
+            out,
+        } => export(&run_dir, &format, out),
         Command::Simulate {
             scene,
             out,
@@ -491,6 +507,55 @@ fn analyze(
             g["hasimoto"]["value"].as_f64().unwrap_or(f64::NAN),
             g["slip_length"]
         );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn export(run_dir: &Path, format: &str, out: Option<PathBuf>) -> Result<ExitCode, Failure> {
+    if !run_dir.join(marble_core::frames::FRAMES_FILE).exists() {
+        return Err(bad_input(format!(
+            "{}: not a run directory (no {})",
+            run_dir.display(),
+            marble_core::frames::FRAMES_FILE
+        )));
+    }
+    match format {
+        "csv" | "parquet" => {
+            let path = out.unwrap_or_else(|| run_dir.join(format!("colloid.{format}")));
+            let n =
+                marble_analysis::input::export_colloid_table(run_dir, &path, format == "parquet")
+                    .map_err(bad_input)?;
+            println!("wrote {n} rows to {}", path.display());
+        }
+        _ => {
+            let snap = run_dir.join(marble_core::frames::SNAPSHOTS_FILE);
+            if !snap.exists() {
+                return Err(bad_input(format!(
+                    "{}: no snapshots in this run; {format} needs output.snapshot_every > 0 (rerun with --set output.snapshot_every=1000)",
+                    run_dir.display()
+                )));
+            }
+            let mut r =
+                marble_core::frames::TrajectoryReader::open(&snap).map_err(|e| bad_input(e.0))?;
+            let scene = Scene::from_toml_str(&r.header.scene)
+                .map_err(|e| bad_input(format!("{}: {e}", snap.display())))?;
+            let info = marble_core::export::ExportInfo {
+                box_length: scene.box_length,
+                colloid_radius: scene.colloid.as_ref().map(|c| c.radius),
+                colloid_mass: scene.colloid.as_ref().map(|c| c.mass).unwrap_or(0.0),
+            };
+            let mut snaps = Vec::new();
+            for k in 0..r.n_records {
+                snaps.push(r.snapshot(k).map_err(|e| bad_input(e.0))?);
+            }
+            let path = out.unwrap_or_else(|| run_dir.join(format!("trajectory.{format}")));
+            if format == "gsd" {
+                marble_core::export::write_gsd(&path, &snaps, &info).map_err(|e| Failure(1, e))?;
+            } else {
+                marble_core::export::write_xyz(&path, &snaps, &info).map_err(|e| Failure(1, e))?;
+            }
+            println!("wrote {} frames to {}", snaps.len(), path.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

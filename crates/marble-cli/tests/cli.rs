@@ -1,5 +1,6 @@
 //! The `marble` binary end to end: documented failures give one line and a non-zero exit code;
 //! a small run writes the run directory of interface.md.
+#![allow(clippy::needless_range_loop)]
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -199,7 +200,7 @@ fn sigterm_leaves_readable_frames_and_a_resumable_checkpoint() {
         "--set",
         "output.every=5",
     ];
-    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
+    let child = Command::new(env!("CARGO_BIN_EXE_marble"))
         .arg("simulate")
         .arg("--quiet")
         .args(args)
@@ -259,5 +260,176 @@ fn sigterm_leaves_readable_frames_and_a_resumable_checkpoint() {
     let (ra, rb) = (rec(a.join("frames.mtrj")), rec(b.join("frames.mtrj")));
     assert_eq!(ra.len(), rb.len());
     assert!(ra == rb, "resumed frames differ from the uninterrupted run");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A minimal GSD reader written from the file-layer specification, independent of the writer:
+/// returns (name → (N, M, type, bytes)) for one frame.
+fn gsd_frame(
+    path: &std::path::Path,
+    frame: u64,
+) -> std::collections::HashMap<String, (u64, u32, u8, Vec<u8>)> {
+    let b = std::fs::read(path).unwrap();
+    let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+    assert_eq!(u64_at(0), 0x65DF65DF65DF65DF, "GSD magic");
+    let (index_loc, index_n, names_loc, names_n) = (
+        u64_at(8) as usize,
+        u64_at(16) as usize,
+        u64_at(24) as usize,
+        u64_at(32) as usize,
+    );
+    let version = u32::from_le_bytes(b[44..48].try_into().unwrap());
+    assert_eq!(version >> 16, 2);
+    assert_eq!(&b[112..117], b"hoomd");
+    let names: Vec<String> = b[names_loc..names_loc + 64 * names_n]
+        .split(|c| *c == 0)
+        .filter(|s| !s.is_empty())
+        .map(|s| String::from_utf8(s.to_vec()).unwrap())
+        .collect();
+    let mut out = std::collections::HashMap::new();
+    for k in 0..index_n {
+        let o = index_loc + 32 * k;
+        let loc = u64_at(o + 16) as usize;
+        if loc == 0 {
+            break;
+        }
+        let (f, n) = (u64_at(o), u64_at(o + 8));
+        let m = u32::from_le_bytes(b[o + 24..o + 28].try_into().unwrap());
+        let id = u16::from_le_bytes(b[o + 28..o + 30].try_into().unwrap()) as usize;
+        let ty = b[o + 30];
+        let size = [0usize, 1, 2, 4, 8, 1, 2, 4, 8, 4, 8][ty as usize];
+        if f == frame {
+            out.insert(
+                names[id].clone(),
+                (
+                    n,
+                    m,
+                    ty,
+                    b[loc..loc + size * (n as usize) * m as usize].to_vec(),
+                ),
+            );
+        }
+    }
+    out
+}
+
+/// Every export format round-trips: GSD read back by an independent reader (and by the `gsd`
+/// Python package when installed — .ci/run installs it and sets MARBLE_REQUIRE_GSD=1), XYZ
+/// frame structure, and the CSV / Parquet colloid tables analysed to the same D as the run.
+#[test]
+fn export_formats_round_trip() {
+    let d = tmp("export");
+    let run = d.join("run");
+    let (code, _, stderr) = marble(&[
+        "simulate",
+        "--quiet",
+        "--set",
+        "box.length=11",
+        "--set",
+        "run.steps=400",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "output.snapshot_every=100",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    for f in ["xyz", "gsd", "csv", "parquet"] {
+        let (code, _, stderr) = marble(&["export", run.to_str().unwrap(), "--format", f]);
+        assert_eq!(code, 0, "{f}: {stderr}");
+    }
+    let mut snaps =
+        marble_core::frames::TrajectoryReader::open(&run.join("snapshots.mtrj")).unwrap();
+    let last = snaps.snapshot(4).unwrap();
+    let gsd = run.join("trajectory.gsd");
+    let fr = gsd_frame(&gsd, 4);
+    let n_beads = last.beads.len();
+    assert_eq!(
+        u32::from_le_bytes(fr["particles/N"].3[..4].try_into().unwrap()) as usize,
+        n_beads + 1
+    );
+    assert_eq!(
+        u64::from_le_bytes(fr["configuration/step"].3[..8].try_into().unwrap()),
+        400
+    );
+    let pos = &fr["particles/position"];
+    assert_eq!((pos.0 as usize, pos.1, pos.2), (n_beads + 1, 3, 9));
+    let p0: Vec<f32> = pos.3[..12]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    for a in 0..3 {
+        assert_eq!(
+            p0[a],
+            last.beads[0][a] - 5.5,
+            "GSD positions are centred on the origin"
+        );
+    }
+    let diam = &fr["particles/diameter"].3;
+    assert_eq!(
+        f32::from_le_bytes(diam[diam.len() - 4..].try_into().unwrap()),
+        6.0
+    );
+    let py = "import gsd.hoomd,sys\nt=gsd.hoomd.open(sys.argv[1],'r')\nf=t[-1]\nprint(len(t),f.particles.N,''.join(f.particles.types),f.configuration.step,f.particles.diameter[-1],f.particles.typeid[-1])";
+    match Command::new("python3")
+        .args(["-c", py, gsd.to_str().unwrap()])
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            assert_eq!(
+                String::from_utf8_lossy(&o.stdout).trim(),
+                format!("5 {} SC 400 6.0 1", n_beads + 1)
+            );
+        }
+        other => {
+            assert!(
+                std::env::var("MARBLE_REQUIRE_GSD").is_err(),
+                "python gsd reader unavailable: {other:?}"
+            );
+            eprintln!(
+                "note: python package gsd not installed; checked with the built-in reader only"
+            );
+        }
+    }
+    let xyz = std::fs::read_to_string(run.join("trajectory.xyz")).unwrap();
+    let lines: Vec<&str> = xyz.lines().collect();
+    assert_eq!(lines.len(), 5 * (n_beads + 3));
+    assert!(lines[1].starts_with("Lattice=\"11 0 0 0 11 0 0 0 11\""));
+    assert!(lines[n_beads + 2].starts_with("C ") && lines[n_beads + 2].ends_with(" 3"));
+    // Tables analysed as "another engine's" trajectories give the run's own numbers.
+    let analyse = |input: &str, extra: &[&str]| -> serde_json::Value {
+        let out = d.join(format!("an-{}", input.replace('/', "_")));
+        let mut args = vec![
+            "analyze",
+            input,
+            "--out",
+            out.to_str().unwrap(),
+            "--msd-t-min",
+            "0.5",
+            "--gk-cutoff",
+            "0.5",
+        ];
+        args.extend_from_slice(extra);
+        let (code, _, stderr) = marble(&args);
+        assert_eq!(code, 0, "{stderr}");
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis.json")).unwrap()).unwrap()
+    };
+    let base = analyse(run.to_str().unwrap(), &[]);
+    for t in ["colloid.csv", "colloid.parquet"] {
+        let p = run.join(t);
+        let a = analyse(p.to_str().unwrap(), &["--set", "box.length=11"]);
+        for m in ["green_kubo", "msd"] {
+            let (x, y) = (
+                a["groups"][0]["diffusion"][m]["value"].as_f64().unwrap(),
+                base["groups"][0]["diffusion"][m]["value"].as_f64().unwrap(),
+            );
+            assert!((x - y).abs() <= 1e-9 * y.abs(), "{t} {m}: {x} vs {y}");
+        }
+    }
+    // A run without snapshots cannot give GSD, and says how to get them.
+    let (code, _, stderr) = marble(&["export", d.to_str().unwrap(), "--format", "gsd"]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("not a run directory"), "{stderr}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -25,6 +25,7 @@
 pub mod cells;
 pub mod checkpoint;
 pub mod colloid;
+pub mod export;
 pub mod frames;
 pub mod philox;
 pub mod run;
