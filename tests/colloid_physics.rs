@@ -317,3 +317,25 @@ fn bead_inside_hard_core_is_a_fatal_overlap() {
         other => panic!("expected an overlap, got {other:?}"),
     }
 }
+
+/// Large unwrapped coordinates lose no precision: the colloid is integrated in wrapped
+/// coordinates with integer image counts, so a colloid that has crossed the box 10¹² times
+/// follows exactly the same trajectory, offset by exactly 10¹² L.
+#[test]
+fn unwrapped_colloid_position_is_exact_for_large_image_counts() {
+    let sc = scene(SMALL);
+    let mut a = Simulation::new(&sc).unwrap();
+    let mut b = Simulation::new(&sc).unwrap();
+    b.colloid.as_mut().unwrap().image = [1_000_000_000_000, -1_000_000_000_000, 7];
+    for _ in 0..200 {
+        a.step(false).unwrap();
+        b.step(false).unwrap();
+    }
+    let (ca, cb) = (a.colloid.unwrap(), b.colloid.unwrap());
+    assert_eq!(ca.position, cb.position);
+    assert_eq!(ca.velocity, cb.velocity);
+    let off = [1_000_000_000_000i64, -1_000_000_000_000, 7];
+    for k in 0..3 {
+        assert_eq!(cb.image[k] - ca.image[k], off[k]);
+    }
+}

@@ -433,3 +433,61 @@ fn export_formats_round_trip() {
     assert!(stderr.contains("not a run directory"), "{stderr}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A blow-up stops the run with one line naming the step, what failed and a hint (exit 1);
+/// the frames written so far stay readable and the last good checkpoint is kept.
+#[test]
+fn blow_up_stops_with_one_line_and_keeps_frames_and_checkpoint() {
+    let d = tmp("blowup");
+    let out = d.join("run");
+    let (code, _, stderr) = marble(&[
+        "simulate",
+        "--quiet",
+        "--set",
+        "box.length=12",
+        "--set",
+        "run.seed=3",
+        "--set",
+        "run.dt=0.06",
+        "--set",
+        "colloid.lj.cutoff=wca",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "run.steps=2000",
+        "--set",
+        "output.checkpoint_every=100",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.starts_with("marble: step ") && stderr.contains("reduce run.dt below"),
+        "{stderr}"
+    );
+    let step: u64 = stderr["marble: step ".len()..]
+        .split(':')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        step > 100,
+        "fails too early to test the checkpoint: {stderr}"
+    );
+    let r = marble_core::frames::TrajectoryReader::open(&out.join("frames.mtrj")).unwrap();
+    assert_eq!(r.trailing_bytes, 0);
+    assert_eq!(r.n_records, step / 10);
+    assert!(
+        out.join("checkpoint.bin").exists(),
+        "last good checkpoint kept"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["error"]
+        .as_str()
+        .unwrap()
+        .starts_with(&format!("step {step}")));
+    let _ = std::fs::remove_dir_all(&d);
+}

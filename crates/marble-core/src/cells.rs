@@ -34,9 +34,12 @@ pub struct Stencil {
 }
 
 impl CellList {
-    /// Cells of side at least `min_side` in a box of side `length` (needs length/min_side ≥ 3).
-    pub fn new(length: f64, min_side: f64) -> CellList {
-        let n = ((length / min_side).floor() as usize).max(3);
+    /// Cells of side at least `min_side` in a box of side `length` (needs length/min_side ≥ 3),
+    /// at most about 2 cells per bead (a tiny cutoff must not allocate a huge empty grid;
+    /// larger cells are always correct, only slower).
+    pub fn new(length: f64, min_side: f64, n_beads: usize) -> CellList {
+        let cap = ((2.0 * n_beads.max(14) as f64).cbrt().floor() as usize).max(3);
+        let n = ((length / min_side).floor().min(1e6) as usize).clamp(3, cap.max(3));
         CellList {
             n,
             side: length / n as f64,

@@ -183,7 +183,7 @@ impl Simulation {
         let mut sim = Simulation {
             scene: scene.clone(),
             step: 0,
-            cells: CellList::new(l, scene.cutoff),
+            cells: CellList::new(l, scene.cutoff, n),
             x,
             y,
             z,
@@ -408,7 +408,7 @@ impl Simulation {
     fn check_stability(&self) -> Result<(), StepError> {
         let m = &self.moments;
         let vmax = m.max_v2.sqrt();
-        let limit = 0.5 * self.cells.side;
+        let limit = self.cells.side;
         if !vmax.is_finite() || !m.kinetic[0].is_finite() {
             return Err(StepError::BlowUp {
                 step: self.step,
@@ -423,7 +423,7 @@ impl Simulation {
             return Err(StepError::BlowUp {
                 step: self.step,
                 what: format!(
-                    "a bead moved {:.3} σ in one step, more than half a cell ({limit:.3} σ)",
+                    "a bead moved {:.3} σ in one step, more than a cell ({limit:.3} σ)",
                     vmax * self.scene.dt
                 ),
                 hint: format!("reduce run.dt below {:.4}", limit / vmax),
