@@ -150,5 +150,17 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
     }
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(summary.lines().count(), 4);
+    // MARBLE_KEEP_FIGURES=DIR keeps the figures for a look (rsvg-convert -o x.png x.svg).
+    if let Ok(keep) = std::env::var("MARBLE_KEEP_FIGURES") {
+        let _ = std::fs::create_dir_all(&keep);
+        for f in [
+            "vacf.svg",
+            "msd.svg",
+            "diffusion_vs_gamma.svg",
+            "diffusion_vs_box.svg",
+        ] {
+            let _ = std::fs::copy(out.join(f), std::path::Path::new(&keep).join(f));
+        }
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -190,6 +190,8 @@ pub fn linear(
                 .flat_map(|&(x, y, s)| [(x, y - s), (x, y + s)])
         }));
     let ((x0, x1), (y0, y1)) = bounds(pts, false);
+    // Headroom above the data for the legend, so that it never hides a point.
+    let y1 = y1 + 0.35 * (y1 - y0);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(15)

@@ -1,1 +1,99 @@
-fn main() {}
+//! Criterion benchmarks of the kernels on the paper's L = 20 system (24 000 beads):
+//! cell sort, solvent pair forces, colloid shell, and a whole step.
+//! `cargo bench -p marble-core` (whole-run throughput: `marble bench`).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use marble_core::colloid::{self, ColloidParams};
+use marble_core::scene::Scene;
+use marble_core::sim::Simulation;
+use marble_core::solvent::{forces_cells, BeadView};
+use std::hint::black_box;
+
+fn setup(colloid: bool) -> Simulation {
+    let sets = if colloid {
+        vec![]
+    } else {
+        vec!["colloid.enabled=false".to_string()]
+    };
+    let sc = Scene::builtin().with_overrides(&sets).unwrap();
+    let mut sim = Simulation::new(&sc).unwrap();
+    for _ in 0..20 {
+        sim.step(false).unwrap();
+    }
+    sim
+}
+
+fn kernels(c: &mut Criterion) {
+    let mut sim = setup(true);
+    let n = sim.n_solvent();
+    c.bench_function("cell_sort_24k", |b| {
+        let mut perm = Vec::new();
+        let mut cells = sim.cells.clone();
+        b.iter(|| cells.sort(black_box(&sim.x), &sim.y, &sim.z, &mut perm))
+    });
+    c.bench_function("solvent_pair_forces_24k", |b| {
+        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        b.iter(|| {
+            let view = BeadView {
+                x: &sim.x,
+                y: &sim.y,
+                z: &sim.z,
+                vx: &sim.vx,
+                vy: &sim.vy,
+                vz: &sim.vz,
+                id: &sim.id,
+            };
+            forces_cells::<false>(
+                &sim.cells,
+                &view,
+                &sim.pair,
+                &sim.key,
+                black_box(sim.step),
+                &mut fx,
+                &mut fy,
+                &mut fz,
+            )
+        })
+    });
+    c.bench_function("colloid_shell_forces", |b| {
+        let spec = sim.scene.colloid.clone().unwrap();
+        let p = ColloidParams {
+            spec: &spec,
+            kt: 1.0,
+            dt: 0.01,
+            length: 20.0,
+        };
+        let state = sim.colloid.clone().unwrap();
+        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        b.iter(|| {
+            colloid::forces_cells(
+                &p,
+                &state,
+                &sim.cells,
+                &sim.x,
+                &sim.y,
+                &sim.z,
+                [&sim.vx, &sim.vy, &sim.vz],
+                &sim.id,
+                &sim.key,
+                black_box(7),
+                [&mut fx, &mut fy, &mut fz],
+            )
+            .unwrap()
+        })
+    });
+    c.bench_function("whole_step_colloid_24k", |b| {
+        b.iter(|| sim.step(false).unwrap())
+    });
+    let mut solvent = setup(false);
+    c.bench_function("whole_step_solvent_24k", |b| {
+        b.iter(|| solvent.step(false).unwrap())
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = kernels
+}
+criterion_main!(benches);
