@@ -10,6 +10,7 @@ pub mod input;
 pub mod plot;
 pub mod table;
 pub mod theory;
+pub mod viscosity;
 
 use correlation::{running_integral, vector_autocorrelation};
 use diffusion::{block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options};

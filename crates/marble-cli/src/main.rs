@@ -52,6 +52,28 @@ enum Command {
     },
     /// Print the built-in scene as TOML, every key with its default, unit and meaning.
     Scene,
+    /// Measure the solvent's shear viscosity two ways (periodic shear at two amplitudes,
+    /// Green–Kubo on the pressure tensor); writes DIR/viscosity.json.
+    Viscosity {
+        /// Output directory.
+        #[arg(long, default_value = "marble-viscosity")]
+        out: PathBuf,
+        /// Scene overrides (the defaults: pure solvent, box.length = 10, 20000 steps per run).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Shear force amplitudes A (ε/σ); two or more check linear response.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.05, 0.1])]
+        amplitudes: Vec<f64>,
+        /// Green–Kubo cut-off t_c (τ): η averages the running integral over [t_c, 2 t_c].
+        #[arg(long, default_value_t = 1.0)]
+        gk_cutoff: f64,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Export a run: snapshots as GSD (HOOMD) or extended XYZ, the colloid table as CSV or Parquet.
     Export {
         /// Run directory.
@@ -78,6 +100,9 @@ enum Command {
         /// Solvent viscosity η (m/(στ)) for theory; default the paper's 1.23.
         #[arg(long)]
         eta: Option<f64>,
+        /// Take η from a `marble viscosity` result (DIR/viscosity.json).
+        #[arg(long, value_name = "FILE", conflicts_with = "eta")]
+        viscosity: Option<PathBuf>,
         /// Start of the MSD fit (τ).
         #[arg(long, default_value_t = 25.0)]
         msd_t_min: f64,
@@ -175,6 +200,14 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             print!("{}", builtin_scene_text());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Viscosity {
+            out,
+            sets,
+            threads,
+            amplitudes,
+            gk_cutoff,
+            quiet,
+        } => viscosity(&out, &sets, threads, &amplitudes, gk_cutoff, quiet),
         Command::Export {
             run_dir,
             format,
@@ -191,6 +224,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             out,
             sets,
             eta,
+            viscosity,
             msd_t_min,
             gk_cutoff,
             drag_transient,
@@ -199,7 +233,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             &inputs,
             &out,
             &sets,
-            eta,
+            eta.map(|e| (e, "--eta".to_string()))
+                .map(Ok)
+                .or_else(|| viscosity.map(|p| read_viscosity(&p)))
+                .transpose()?,
             marble_analysis::diffusion::Options {
                 msd_t_min,
                 gk_cutoff,
@@ -444,11 +481,39 @@ fn positive_arg(name: &str, v: f64) -> Result<(), Failure> {
     }
 }
 
+/// η from a `marble viscosity` result.
+fn read_viscosity(path: &Path) -> Result<(f64, String), Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad_input(format!("{}: cannot read: {e}", path.display())))?;
+    let j: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| bad_input(format!("{}: not JSON: {e}", path.display())))?;
+    let v = j["eta"]["value"]
+        .as_f64()
+        .filter(|v| *v > 0.0 && v.is_finite());
+    let v = v.ok_or_else(|| {
+        bad_input(format!(
+            "{}: no positive eta.value (a marble viscosity result is expected)",
+            path.display()
+        ))
+    })?;
+    let s = j["eta"]["stderr"]
+        .as_f64()
+        .map(|s| format!(" ± {s:.4}"))
+        .unwrap_or_default();
+    Ok((
+        v,
+        format!(
+            "measured by marble viscosity: {v:.4}{s} ({})",
+            path.display()
+        ),
+    ))
+}
+
 fn analyze(
     inputs: &[PathBuf],
     out: &Path,
     sets: &[String],
-    eta: Option<f64>,
+    eta: Option<(f64, String)>,
     options: marble_analysis::diffusion::Options,
 ) -> Result<ExitCode, Failure> {
     positive_arg("--msd-t-min", options.msd_t_min)?;
@@ -469,10 +534,10 @@ fn analyze(
         options,
         ..Default::default()
     };
-    if let Some(e) = eta {
+    if let Some((e, source)) = eta {
         positive_arg("--eta", e)?;
         settings.eta = e;
-        settings.eta_source = "--eta".into();
+        settings.eta_source = source;
     }
     let mut trajectories = Vec::new();
     for p in inputs {
@@ -557,5 +622,110 @@ fn export(run_dir: &Path, format: &str, out: Option<PathBuf>) -> Result<ExitCode
             println!("wrote {} frames to {}", snaps.len(), path.display());
         }
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn viscosity(
+    out: &Path,
+    sets: &[String],
+    threads: Option<usize>,
+    amplitudes: &[f64],
+    gk_cutoff: f64,
+    quiet: bool,
+) -> Result<ExitCode, Failure> {
+    use marble_analysis::viscosity as visc;
+    positive_arg("--gk-cutoff", gk_cutoff)?;
+    for a in amplitudes {
+        positive_arg("--amplitudes", *a)?;
+    }
+    let mut all: Vec<String> = [
+        "colloid.enabled=false",
+        "box.length=10.0",
+        "run.steps=20000",
+        "run.equilibration=2000",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    all.extend_from_slice(sets);
+    let scene = Scene::builtin()
+        .with_overrides(&all)
+        .map_err(|e| bad_input(e.to_string()))?;
+    if scene.colloid.is_some() {
+        return Err(bad_input(
+            "marble viscosity measures the pure solvent; drop --set colloid.enabled=true",
+        ));
+    }
+    let pool = pool(threads)?;
+    let runs = amplitudes.len() as u64 + 1;
+    let total = runs * (scene.equilibration + scene.steps);
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template(
+                "viscosity [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let step_err = |e: marble_core::sim::StepError| Failure(1, e.to_string());
+    let mut shear = Vec::new();
+    let mut per_amplitude = serde_json::Map::new();
+    for &a in amplitudes {
+        let sc = scene
+            .with_overrides(&[format!("solvent.shear_force={a}")])
+            .map_err(|e| bad_input(e.to_string()))?;
+        let u0 = pool
+            .install(|| marble_core::viscosity::shear_profile_amplitude(&sc, &mut |d| bar.inc(d)))
+            .map_err(step_err)?;
+        let e = visc::from_shear(&u0, a, sc.density, sc.box_length, 10);
+        per_amplitude.insert(
+            format!("A={a}"),
+            serde_json::json!({"value": e.value, "stderr": e.stderr, "amplitude": a}),
+        );
+        shear.push(e);
+    }
+    let p = pool
+        .install(|| marble_core::viscosity::off_diagonal_pressure(&scene, &mut |d| bar.inc(d)))
+        .map_err(step_err)?;
+    bar.finish_and_clear();
+    let (gk, running) = visc::green_kubo(
+        [&p[0], &p[1], &p[2]],
+        scene.dt,
+        scene.box_length.powi(3),
+        scene.kt,
+        gk_cutoff,
+        10,
+    );
+    let shear_all = visc::combine(&shear);
+    let eta = visc::combine(&[shear_all, gk]);
+    std::fs::create_dir_all(out).map_err(|e| Failure(1, format!("{}: {e}", out.display())))?;
+    let j = serde_json::json!({
+        "eta": {"value": eta.value, "stderr": eta.stderr},
+        "methods": {
+            "sinusoidal_shear": {"value": shear_all.value, "stderr": shear_all.stderr, "amplitudes": per_amplitude},
+            "green_kubo": {"value": gk.value, "stderr": gk.stderr, "window": [gk_cutoff, 2.0 * gk_cutoff]},
+        },
+        "scene": {"box_length": scene.box_length, "density": scene.density, "gamma": scene.solvent_gamma, "cutoff": scene.cutoff, "kT": scene.kt, "dt": scene.dt, "steps_per_run": scene.steps},
+        "green_kubo_running": running.iter().step_by(10).take(1000).copied().collect::<Vec<f64>>(),
+    });
+    let path = out.join("viscosity.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&j).unwrap() + "\n")
+        .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
+    let f = |e: &marble_analysis::diffusion::Estimate| {
+        format!("{:.4} ± {:.4}", e.value, e.stderr.unwrap_or(f64::NAN))
+    };
+    for (a, e) in amplitudes.iter().zip(&shear) {
+        println!("periodic shear, A = {a}: η = {}", f(e));
+    }
+    println!("Green–Kubo (t_c = {gk_cutoff} τ): η = {}", f(&gk));
+    println!(
+        "combined: η = {} m/(στ)  (paper: 1.23 ± 0.01; kinetic theory: 0.90) → {}",
+        f(&eta),
+        path.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

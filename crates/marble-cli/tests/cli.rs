@@ -491,3 +491,59 @@ fn blow_up_stops_with_one_line_and_keeps_frames_and_checkpoint() {
         .starts_with(&format!("step {step}")));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `marble viscosity` writes viscosity.json with eta.{value,stderr} and methods.<name>, and
+/// `marble analyze --viscosity` uses it. (Tiny runs: the physics check is the ignored
+/// `viscosity_methods_agree_with_the_paper` in tests/validation.rs.)
+#[test]
+fn viscosity_writes_its_result_and_analyze_uses_it() {
+    let d = tmp("visc");
+    let out = d.join("v");
+    let (code, stdout, stderr) = marble(&[
+        "viscosity",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "box.length=6",
+        "--set",
+        "run.steps=600",
+        "--set",
+        "run.equilibration=100",
+        "--gk-cutoff",
+        "0.5",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("combined: η ="));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("viscosity.json")).unwrap())
+            .unwrap();
+    assert!(j["eta"]["value"].as_f64().unwrap() > 0.0);
+    assert!(j["eta"]["stderr"].as_f64().unwrap() > 0.0);
+    for m in ["sinusoidal_shear", "green_kubo"] {
+        assert!(
+            j["methods"][m]["value"].as_f64().unwrap().is_finite(),
+            "{m}"
+        );
+        assert!(j["methods"][m]["stderr"].is_number(), "{m}");
+    }
+    let (code, _, stderr) = marble(&[
+        "analyze",
+        "/nonexistent",
+        "--viscosity",
+        out.join("viscosity.json").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    let (code, _, stderr) = marble(&[
+        "analyze",
+        d.to_str().unwrap(),
+        "--viscosity",
+        "/nonexistent.json",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("/nonexistent.json: cannot read"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -32,3 +32,4 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod solvent;
+pub mod viscosity;

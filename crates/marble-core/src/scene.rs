@@ -69,6 +69,7 @@ pub const KEYS: &[KeySpec] = &[
     key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
     key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
     key("solvent.conservative", "0.0", "ε/σ", Kind::Float, "Groot-Warren repulsion a (1 - r/r_c); the paper uses none"),
+    key("solvent.shear_force", "0.0", "ε/σ", Kind::Float, "amplitude A of a body force A cos(2πz/L) along x on every bead (viscosity measurement); 0 = none"),
     key("colloid.enabled", "true", "-", Kind::Bool, "false: pure solvent, no colloid cost at all"),
     key("colloid.radius", "3.0", "σ", Kind::Float, "R: distance from the centre O to the surface point A"),
     key("colloid.mass", "\"auto\"", "m", Kind::FloatOrAuto, "M; \"auto\" = ρ(4π/3)R³ (density-matched, 339.29 for R = 3)"),
@@ -179,6 +180,8 @@ pub struct Scene {
     pub solvent_gamma: f64,
     pub cutoff: f64,
     pub conservative: f64,
+    /// Amplitude of the sinusoidal shear body force (ε/σ); 0 = none.
+    pub shear_force: f64,
     pub colloid: Option<ColloidSpec>,
     pub output_every: u64,
     pub snapshot_every: u64,
@@ -384,6 +387,7 @@ impl Scene {
             solvent_gamma,
             cutoff,
             conservative,
+            shear_force: f("solvent.shear_force"),
             colloid,
             output_every,
             snapshot_every: n("output.snapshot_every"),
@@ -711,7 +715,7 @@ mod tests {
         );
         assert_eq!(
             msg("[solvent]\ndensty = 3.0"),
-            "unknown scene key `solvent.densty`: allowed keys here are density, gamma, cutoff, conservative"
+            "unknown scene key `solvent.densty`: allowed keys here are density, gamma, cutoff, conservative, shear_force"
         );
         assert_eq!(
             msg("[solvent]\ndensity = \"three\""),

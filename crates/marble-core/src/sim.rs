@@ -279,6 +279,22 @@ impl Simulation {
                 &mut self.fz,
             )
         };
+        if self.scene.shear_force != 0.0 {
+            // Sinusoidal body force A cos(kz) x̂ for the periodic-shear viscosity method; a
+            // separate pass, paid only by scenes that ask for it.
+            let (a, k) = (
+                self.scene.shear_force,
+                2.0 * std::f64::consts::PI / self.scene.box_length,
+            );
+            self.fx
+                .par_chunks_mut(CHUNK)
+                .zip(self.z.par_chunks(CHUNK))
+                .for_each(|(f, z)| {
+                    for i in 0..f.len() {
+                        f[i] += a * (k * z[i]).cos();
+                    }
+                });
+        }
         if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
             let p = ColloidParams {
                 spec,
