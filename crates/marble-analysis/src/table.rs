@@ -14,19 +14,11 @@ pub fn write_table(dir: &Path, stem: &str, columns: &[(&str, Vec<f64>)]) -> Resu
         .iter()
         .map(|(n, v)| Column::new((*n).into(), v.as_slice()))
         .collect();
-    let mut df = DataFrame::new(height, cols).map_err(|e| format!("table {stem}: {e}"))?;
-    let csv = dir.join(format!("{stem}.csv"));
-    let mut f = File::create(&csv).map_err(|e| format!("{}: {e}", csv.display()))?;
-    CsvWriter::new(&mut f)
-        .include_header(true)
-        .finish(&mut df)
-        .map_err(|e| format!("{}: {e}", csv.display()))?;
-    let pq = dir.join(format!("{stem}.parquet"));
-    let f = File::create(&pq).map_err(|e| format!("{}: {e}", pq.display()))?;
-    ParquetWriter::new(f)
-        .finish(&mut df)
-        .map_err(|e| format!("{}: {e}", pq.display()))?;
-    Ok(())
+    write_both(
+        dir,
+        stem,
+        DataFrame::new(height, cols).map_err(|e| format!("table {stem}: {e}"))?,
+    )
 }
 
 /// Writes a table of string and f64 columns (the per-group summary) as CSV and Parquet.
@@ -53,19 +45,11 @@ pub fn write_mixed_table(
             .iter()
             .map(|(n, v)| Column::new((*n).into(), v.as_slice())),
     );
-    let mut df = DataFrame::new(height, cols).map_err(|e| format!("table {stem}: {e}"))?;
-    let csv = dir.join(format!("{stem}.csv"));
-    let mut f = File::create(&csv).map_err(|e| format!("{}: {e}", csv.display()))?;
-    CsvWriter::new(&mut f)
-        .include_header(true)
-        .finish(&mut df)
-        .map_err(|e| format!("{}: {e}", csv.display()))?;
-    let pq = dir.join(format!("{stem}.parquet"));
-    let f = File::create(&pq).map_err(|e| format!("{}: {e}", pq.display()))?;
-    ParquetWriter::new(f)
-        .finish(&mut df)
-        .map_err(|e| format!("{}: {e}", pq.display()))?;
-    Ok(())
+    write_both(
+        dir,
+        stem,
+        DataFrame::new(height, cols).map_err(|e| format!("table {stem}: {e}"))?,
+    )
 }
 
 /// Reads every numeric column of a CSV or Parquet file as f64 (name, values).
@@ -115,6 +99,25 @@ pub fn read_columns(path: &Path) -> Result<Vec<(String, Vec<f64>)>, String> {
     Ok(out)
 }
 
+/// Writes a frame as `stem.csv` and `stem.parquet` in `dir`.
+fn write_both(dir: &Path, stem: &str, mut df: DataFrame) -> Result<(), String> {
+    for (ext, parquet) in [("csv", false), ("parquet", true)] {
+        let path = dir.join(format!("{stem}.{ext}"));
+        write_frame(&path, &mut df, parquet)?;
+    }
+    Ok(())
+}
+
+fn write_frame(path: &Path, df: &mut DataFrame, parquet: bool) -> Result<(), String> {
+    let mut f = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let r = if parquet {
+        ParquetWriter::new(f).finish(df).map(|_| ())
+    } else {
+        CsvWriter::new(&mut f).include_header(true).finish(df)
+    };
+    r.map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// Writes named f64 columns to one file, CSV or Parquet by `parquet`.
 ///
 /// # Errors
@@ -130,17 +133,5 @@ pub fn write_single(
         .map(|(n, v)| Column::new((*n).into(), v.as_slice()))
         .collect();
     let mut df = DataFrame::new(height, cols).map_err(|e| format!("{}: {e}", path.display()))?;
-    let f = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if parquet {
-        ParquetWriter::new(f)
-            .finish(&mut df)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-    } else {
-        let mut f = f;
-        CsvWriter::new(&mut f)
-            .include_header(true)
-            .finish(&mut df)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    Ok(())
+    write_frame(path, &mut df, parquet)
 }

@@ -333,18 +333,11 @@ fn simulate(
         let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
     }
     let total = scene.equilibration + scene.steps;
-    let bar = if quiet || !std::io::stderr().is_terminal() {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-        b.set_style(
-            ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {per_sec}  ETA {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    };
+    let bar = progress_bar(
+        total,
+        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {per_sec}  ETA {eta}",
+        quiet,
+    );
     let threads = pool.current_num_threads();
     let cfg = RunConfig {
         out_dir: Some(out.to_path_buf()),
@@ -659,18 +652,11 @@ fn viscosity(
     let pool = pool(threads)?;
     let runs = amplitudes.len() as u64 + 1;
     let total = runs * (scene.equilibration + scene.steps);
-    let bar = if quiet || !std::io::stderr().is_terminal() {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-        b.set_style(
-            ProgressStyle::with_template(
-                "viscosity [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    };
+    let bar = progress_bar(
+        total,
+        "viscosity [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}",
+        quiet,
+    );
     let step_err = |e: marble_core::sim::StepError| Failure(1, e.to_string());
     let mut shear = Vec::new();
     let mut per_amplitude = serde_json::Map::new();
@@ -728,4 +714,17 @@ fn viscosity(
         path.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// A progress bar on stderr with steps/s and ETA, hidden with --quiet or when stderr is not a
+/// terminal.
+fn progress_bar(total: u64, template: &str, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    b.set_style(
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    b
 }
