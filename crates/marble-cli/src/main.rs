@@ -11,6 +11,8 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+mod sweep;
+
 #[derive(Parser)]
 #[command(
     name = "marble",
@@ -52,6 +54,41 @@ enum Command {
     },
     /// Print the built-in scene as TOML, every key with its default, unit and meaning.
     Scene,
+    /// Run a grid of scenes (sweep file and/or --grid KEY=V1,V2,...), resumable, then analyze.
+    Sweep {
+        /// Sweep file: [base] dotted keys = values, [grid] dotted keys = arrays.
+        file: Option<PathBuf>,
+        /// A grid axis, e.g. --grid colloid.gamma=0,1,5 (repeatable; the grid is the product).
+        #[arg(long = "grid", value_name = "KEY=V1,V2,...")]
+        grid: Vec<String>,
+        /// Override a key in every run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output directory (runs in DIR/runs, analysis in DIR/analysis).
+        #[arg(long, default_value = "marble-sweep")]
+        out: PathBuf,
+        /// Runs in parallel (default: one per core, the cores shared out).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// η for the analysis from a `marble viscosity` result.
+        #[arg(long, value_name = "FILE")]
+        viscosity: Option<PathBuf>,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The paper's study: viscosity, D against γ (Fig. 4) and L (Fig. 5), figures and REPORT.md.
+    Reproduce {
+        /// quick: L = 14, 20 000 steps per run, about 25 min on 2 cores; paper: L = 20, 500 000 steps.
+        #[arg(long, default_value = "quick", value_parser = ["quick", "paper"])]
+        profile: String,
+        /// Output directory.
+        #[arg(long, default_value = "marble-reproduce")]
+        out: PathBuf,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Measure the solvent's shear viscosity two ways (periodic shear at two amplitudes,
     /// Green–Kubo on the pressure tensor); writes DIR/viscosity.json.
     Viscosity {
@@ -208,6 +245,34 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             gk_cutoff,
             quiet,
         } => viscosity(&out, &sets, threads, &amplitudes, gk_cutoff, quiet),
+        Command::Sweep {
+            file,
+            grid,
+            sets,
+            out,
+            jobs,
+            viscosity,
+            quiet,
+        } => {
+            let mut plan = match &file {
+                Some(f) => sweep::load_plan(f).map_err(bad_input)?,
+                None => sweep::Plan::default(),
+            };
+            plan.base.extend(sets);
+            for g in &grid {
+                plan.grid.push(sweep::parse_grid(g).map_err(bad_input)?);
+            }
+            if let Some(0) = jobs {
+                return Err(bad_input("--jobs 0: must be a whole number ≥ 1"));
+            }
+            let eta = viscosity.map(|p| read_viscosity(&p)).transpose()?;
+            sweep_and_analyze(&[plan], &out, jobs, eta, quiet).map(|_| ExitCode::SUCCESS)
+        }
+        Command::Reproduce {
+            profile,
+            out,
+            quiet,
+        } => reproduce(&profile, &out, quiet),
         Command::Export {
             run_dir,
             format,
@@ -727,4 +792,209 @@ fn progress_bar(total: u64, template: &str, quiet: bool) -> ProgressBar {
         ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     b
+}
+
+fn signal_flag() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+    }
+    stop
+}
+
+/// Runs the plans, then analyzes every run into OUT/analysis; returns the analysis JSON.
+fn sweep_and_analyze(
+    plans: &[sweep::Plan],
+    out: &Path,
+    jobs: Option<usize>,
+    eta: Option<(f64, String)>,
+    quiet: bool,
+) -> Result<serde_json::Value, Failure> {
+    let stop = signal_flag();
+    let mut dirs = Vec::new();
+    for plan in plans {
+        let (d, interrupted) =
+            sweep::run_plan(plan, out, jobs, quiet, stop.clone()).map_err(|e| {
+                if e.contains("scene key") || e.contains("--set") {
+                    bad_input(e)
+                } else {
+                    Failure(1, e)
+                }
+            })?;
+        if interrupted {
+            return Err(Failure(
+                130,
+                format!(
+                    "interrupted; run the same command again to continue ({})",
+                    out.display()
+                ),
+            ));
+        }
+        dirs.extend(d);
+    }
+    let mut settings = marble_analysis::Settings::default();
+    if let Some((e, src)) = eta {
+        settings.eta = e;
+        settings.eta_source = src;
+    }
+    let trs: Vec<_> = dirs
+        .iter()
+        .map(|d| marble_analysis::input::load(d, &[]))
+        .collect::<Result<_, _>>()
+        .map_err(|e| Failure(1, e))?;
+    let adir = out.join("analysis");
+    let result = marble_analysis::analyze(&trs, &settings, &adir).map_err(|e| Failure(1, e))?;
+    println!(
+        "{} runs in {}; analysis in {}",
+        dirs.len(),
+        out.join("runs").display(),
+        adir.display()
+    );
+    Ok(result)
+}
+
+fn reproduce(profile: &str, out: &Path, quiet: bool) -> Result<ExitCode, Failure> {
+    let started = std::time::Instant::now();
+    let (l_main, steps, boxes): (f64, u64, &[f64]) = if profile == "paper" {
+        (20.0, 500_000, &[15.0, 30.0, 40.0])
+    } else {
+        (14.0, 20_000, &[11.0, 18.0])
+    };
+    let gammas = [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0];
+    let force = 1.0;
+    // 1. Viscosity of the solvent (everything is compared with Hasimoto through η).
+    let vdir = out.join("viscosity");
+    let vsteps = if profile == "paper" { 200_000 } else { 20_000 };
+    if !vdir.join("viscosity.json").exists() {
+        viscosity(
+            &vdir,
+            &[format!("run.steps={vsteps}")],
+            None,
+            &[0.05, 0.1],
+            1.0,
+            quiet,
+        )?;
+    }
+    let eta = read_viscosity(&vdir.join("viscosity.json"))?;
+    let base = vec![
+        format!("run.steps={steps}"),
+        "run.equilibration=2000".into(),
+        format!("colloid.external_force=[{force}, 0.0, 0.0]"),
+        "output.every=10".into(),
+    ];
+    let seeds: Vec<String> = ["1", "2", "3"].iter().map(|s| s.to_string()).collect();
+    let mut fig4 = sweep::Plan {
+        base: base.clone(),
+        grid: vec![
+            (
+                "colloid.gamma".into(),
+                gammas.iter().map(|g| format!("{g:?}")).collect(),
+            ),
+            ("run.seed".into(), seeds.clone()),
+        ],
+    };
+    fig4.base.push(format!("box.length={l_main:?}"));
+    let mut fig5 = sweep::Plan {
+        base,
+        grid: vec![
+            (
+                "box.length".into(),
+                boxes.iter().map(|l| format!("{l:?}")).collect(),
+            ),
+            ("run.seed".into(), seeds),
+        ],
+    };
+    fig5.base.push("colloid.gamma=5.0".into());
+    let result = sweep_and_analyze(&[fig4, fig5], out, None, Some(eta.clone()), quiet)?;
+    let report = report_text(
+        profile,
+        &result,
+        &eta,
+        started.elapsed().as_secs_f64(),
+        l_main,
+        steps,
+        force,
+    );
+    let path = out.join("REPORT.md");
+    std::fs::write(&path, report).map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
+    println!("report: {}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report_text(
+    profile: &str,
+    a: &serde_json::Value,
+    eta: &(f64, String),
+    seconds: f64,
+    l_main: f64,
+    steps: u64,
+    force: f64,
+) -> String {
+    let mut r = format!(
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n         - Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of 0.01 τ per run, 3 seeds per point,          constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift).{}\n         - Wall time: {:.0} s.\n- Viscosity: η = {} (used for Hasimoto).\n\n         | γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
+        if profile == "quick" { " The quick profile uses a smaller box and much shorter runs than the paper: error bars are several times larger." } else { "" },
+        seconds,
+        eta.1
+    );
+    let f = |e: &serde_json::Value| match (e["value"].as_f64(), e["stderr"].as_f64()) {
+        (Some(v), Some(s)) => format!("{v:.5} ± {s:.5}"),
+        (Some(v), None) => format!("{v:.5}"),
+        _ => "–".into(),
+    };
+    let mut sentences = Vec::new();
+    for g in a["groups"].as_array().into_iter().flatten() {
+        let (p, d, h) = (&g["params"], &g["diffusion"], &g["hasimoto"]);
+        let hv = h["value"].as_f64().unwrap_or(f64::NAN);
+        let dev = match (d["drag"]["value"].as_f64(), d["drag"]["stderr"].as_f64()) {
+            (Some(v), Some(s)) if s > 0.0 => Some((v - hv) / s),
+            _ => None,
+        };
+        r.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {hv:.5} | {:.5} | {} | {} |\n",
+            p["gamma"],
+            p["box_length"],
+            f(&d["green_kubo"]),
+            f(&d["msd"]),
+            f(&d["drag"]),
+            h["full_slip"].as_f64().unwrap_or(f64::NAN),
+            dev.map(|x| format!("{x:+.1} σ")).unwrap_or("–".into()),
+            g["slip_length"]
+        ));
+        if let Some(x) = dev {
+            sentences.push(format!(
+                "- γ = {}, L = {}: the drag D {} Hasimoto's no-slip value ({:+.1} σ).",
+                p["gamma"],
+                p["box_length"],
+                if x.abs() <= 2.0 {
+                    "agrees within 2σ with"
+                } else {
+                    "does not agree with"
+                },
+                x
+            ));
+        }
+        let (gk, ms) = (&d["green_kubo"], &d["msd"]);
+        if let (Some(a1), Some(s1), Some(a2), Some(s2)) = (
+            gk["value"].as_f64(),
+            gk["stderr"].as_f64(),
+            ms["value"].as_f64(),
+            ms["stderr"].as_f64(),
+        ) {
+            let z = (a1 - a2) / (s1 * s1 + s2 * s2).sqrt();
+            sentences.push(format!(
+                "- γ = {}, L = {}: Green–Kubo and MSD {} ({z:+.1} σ).",
+                p["gamma"],
+                p["box_length"],
+                if z.abs() <= 2.0 {
+                    "agree within 2σ"
+                } else {
+                    "disagree"
+                }
+            ));
+        }
+    }
+    r.push_str("\n## Comparisons\n");
+    r.push_str(&sentences.join("\n"));
+    r.push_str("\n\n## Figures (analysis/)\n- `vacf.svg` (Fig. 2), `msd.svg` (Fig. 3), `diffusion_vs_gamma.svg` (Fig. 4), `diffusion_vs_box.svg` (Fig. 5); tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
+    r
 }

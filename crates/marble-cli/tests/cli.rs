@@ -547,3 +547,55 @@ fn viscosity_writes_its_result_and_analyze_uses_it() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `marble sweep`: the grid is the product of its axes, every run gets its directory, the
+/// analysis sees one group per γ, and a second invocation skips the finished runs.
+#[test]
+fn sweep_runs_the_grid_once_and_analyzes_it() {
+    let d = tmp("sweep");
+    let file = d.join("sweep.toml");
+    std::fs::write(&file, "[base]\n\"box.length\" = 11.0\n\"run.steps\" = 300\n\"run.equilibration\" = 20\n[grid]\n\"run.seed\" = [1, 2]\n").unwrap();
+    let out = d.join("s");
+    let args = [
+        "sweep",
+        file.to_str().unwrap(),
+        "--grid",
+        "colloid.gamma=0,5",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (code, stdout, stderr) = marble(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("4 runs"), "{stdout}");
+    let runs: Vec<_> = std::fs::read_dir(out.join("runs")).unwrap().collect();
+    assert_eq!(runs.len(), 4);
+    let summary = out.join("runs/run.seed=1__colloid.gamma=5/summary.json");
+    let before = std::fs::metadata(&summary).unwrap().modified().unwrap();
+    let a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis/analysis.json")).unwrap())
+            .unwrap();
+    assert_eq!(a["groups"].as_array().unwrap().len(), 2);
+    assert_eq!(a["groups"][0]["inputs"].as_array().unwrap().len(), 2);
+    let (code, _, stderr) = marble(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        std::fs::metadata(&summary).unwrap().modified().unwrap(),
+        before,
+        "a finished run was run again"
+    );
+    let (code, _, stderr) = marble(&[
+        "sweep",
+        "--grid",
+        "colloid.gamma=-1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("colloid.gamma") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
