@@ -58,8 +58,21 @@ fn golden_trajectory_is_read_reproduced_and_analysed_unchanged() {
         .expect("the current reader reads the golden file");
     assert_eq!(r.n_records, 201);
     assert_eq!(r.trailing_bytes, 0);
-    let golden_bytes = std::fs::read(dir.join(FRAMES_FILE)).unwrap();
-    assert!(golden_bytes == std::fs::read(fresh.join(FRAMES_FILE)).unwrap(), "the engine no longer reproduces data/golden-run/frames.mtrj bit for bit (regenerate only if the change is intended: data/README.md)");
+    // The frame records must be identical; the header may only differ by scene keys added
+    // since (their defaults must not change the physics, which the records then prove).
+    let fresh_r = TrajectoryReader::open(&fresh.join(FRAMES_FILE)).unwrap();
+    assert_eq!(
+        r.header.fields, fresh_r.header.fields,
+        "frame layout changed"
+    );
+    let records = |p: &std::path::Path, hb: u32| std::fs::read(p).unwrap()[hb as usize..].to_vec();
+    assert!(
+        records(&dir.join(FRAMES_FILE), r.header.header_bytes) == records(&fresh.join(FRAMES_FILE), fresh_r.header.header_bytes),
+        "the engine no longer reproduces the frames of data/golden-run/frames.mtrj bit for bit (regenerate only if the change is intended: data/README.md)"
+    );
+    let stored = marble_core::scene::Scene::from_toml_str(&r.header.scene)
+        .expect("the golden header's scene still parses");
+    assert_eq!(stored.steps, sc.steps);
     let expected: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
     let a = analyse(&dir, &fresh.join("analysis"));
