@@ -518,7 +518,7 @@ fn figures_across_groups(
         let full = theory::diffusion_with_slip(p.kt, eta, p.radius, l, f64::INFINITY);
         let curves = vec![
             plot::Curve {
-                label: format!("no slip, Hasimoto (η = {eta})"),
+                label: format!("no slip, Hasimoto (η = {eta:.3})"),
                 points: vec![(x0, no_slip), (x1, no_slip)],
                 markers: false,
                 dashed: true,
@@ -571,7 +571,7 @@ fn figures_across_groups(
             .map(|x| (x, theory::hasimoto(p.kt, eta, p.radius, 1.0 / x)))
             .collect();
         let curves = vec![plot::Curve {
-            label: format!("Hasimoto, Eq. 22 (η = {eta})"),
+            label: format!("Hasimoto, Eq. 22 (η = {eta:.3})"),
             points: curve,
             markers: false,
             dashed: false,

@@ -931,7 +931,7 @@ fn report_text(
     force: f64,
 ) -> String {
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n         - Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of 0.01 τ per run, 3 seeds per point,          constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift).{}\n         - Wall time: {:.0} s.\n- Viscosity: η = {} (used for Hasimoto).\n\n         | γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of 0.01 τ per run, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift).{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
         if profile == "quick" { " The quick profile uses a smaller box and much shorter runs than the paper: error bars are several times larger." } else { "" },
         seconds,
         eta.1
