@@ -6,7 +6,7 @@ use common::*;
 use marble_core::colloid::{self, cross, dot, lj_force, surface_weight, ColloidParams, COLLOID_ID};
 use marble_core::scene::{Coupling, Weight};
 use marble_core::sim::{Simulation, StepError};
-use marble_core::solvent::{forces_all_pairs, BeadView};
+use marble_core::solvent::forces_all_pairs;
 
 const SMALL: &[&str] = &["box.length=12.0", "run.seed=11"];
 
@@ -31,15 +31,7 @@ fn colloid_forces_match_all_beads_reference() {
         sim.compute_forces(true).unwrap();
         let c = sim.colloid.clone().unwrap();
         let spec = sc.colloid.as_ref().unwrap();
-        let view = BeadView {
-            x: &sim.x,
-            y: &sim.y,
-            z: &sim.z,
-            vx: &sim.vx,
-            vy: &sim.vy,
-            vz: &sim.vz,
-            id: &sim.id,
-        };
+        let view = sim.beads();
         let (f_pairs, _) = forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
         let p = ColloidParams {
             spec,

@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use marble_core::solvent::{forces_all_pairs, forces_cells, BeadView};
+use marble_core::solvent::{forces_all_pairs, forces_cells};
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
@@ -16,15 +16,7 @@ fn cell_list_forces_match_all_pairs_reference() {
         sets.extend_from_slice(extra);
         let sc = scene(&sets);
         let sim = run_steps(&sc, 20, 2);
-        let view = BeadView {
-            x: &sim.x,
-            y: &sim.y,
-            z: &sim.z,
-            vx: &sim.vx,
-            vy: &sim.vy,
-            vz: &sim.vz,
-            id: &sim.id,
-        };
+        let view = sim.beads();
         let (mut fx, mut fy, mut fz) = (
             vec![0.0; sim.x.len()],
             vec![0.0; sim.x.len()],

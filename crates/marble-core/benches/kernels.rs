@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use marble_core::colloid::{self, ColloidParams};
 use marble_core::scene::Scene;
 use marble_core::sim::Simulation;
-use marble_core::solvent::{forces_cells, BeadView};
+use marble_core::solvent::forces_cells;
 use std::hint::black_box;
 
 fn setup(colloid: bool) -> Simulation {
@@ -34,15 +34,7 @@ fn kernels(c: &mut Criterion) {
     c.bench_function("solvent_pair_forces_24k", |b| {
         let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         b.iter(|| {
-            let view = BeadView {
-                x: &sim.x,
-                y: &sim.y,
-                z: &sim.z,
-                vx: &sim.vx,
-                vy: &sim.vy,
-                vz: &sim.vz,
-                id: &sim.id,
-            };
+            let view = sim.beads();
             forces_cells::<false>(
                 &sim.cells,
                 &view,

@@ -216,6 +216,19 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// The beads as the force kernels see them (positions, half-step velocities, ids).
+    pub fn beads(&self) -> BeadView<'_> {
+        BeadView {
+            x: &self.x,
+            y: &self.y,
+            z: &self.z,
+            vx: &self.vx,
+            vy: &self.vy,
+            vz: &self.vz,
+            id: &self.id,
+        }
+    }
+
     /// Number of solvent beads.
     pub fn n_solvent(&self) -> usize {
         self.x.len()
