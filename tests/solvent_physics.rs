@@ -3,51 +3,64 @@
 
 mod common;
 use common::*;
-use marble_core::solvent::{forces_all_pairs, forces_cells};
+use marble_core::solvent::{forces_all_pairs, forces_cells, forces_half};
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
-/// The cell-list kernel equals the plain all-pairs reference (forces and virial), noise
-/// included, on the same state and step.
+/// Both cell-list kernels (the half stencil in coloured blocks used by the step, and the full
+/// stencil) equal the plain all-pairs reference (forces and virial), noise included, on the
+/// same state and step; for 10, 5 and 3 cells per side (many blocks, an odd count, one block).
 #[test]
 fn cell_list_forces_match_all_pairs_reference() {
-    for extra in [&[][..], &["solvent.conservative=25.0"][..]] {
+    for extra in [
+        &[][..],
+        &["solvent.conservative=25.0"][..],
+        &["box.length=5.5"][..],
+        &["box.length=3.3"][..],
+    ] {
         let mut sets = SOLVENT.to_vec();
         sets.extend_from_slice(extra);
-        let sc = scene(&sets);
-        let sim = run_steps(&sc, 20, 2);
-        let view = sim.beads();
-        let (mut fx, mut fy, mut fz) = (
-            vec![0.0; sim.x.len()],
-            vec![0.0; sim.x.len()],
-            vec![0.0; sim.x.len()],
-        );
-        let vir = forces_cells::<true>(
-            &sim.cells, &view, &sim.pair, &sim.key, sim.step, &mut fx, &mut fy, &mut fz,
-        );
-        let (f_ref, vir_ref) =
-            forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
-        let scale = f_ref
-            .iter()
-            .flat_map(|f| f.iter())
-            .fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut worst = 0.0f64;
-        for i in 0..fx.len() {
-            for (a, f) in [&fx, &fy, &fz].iter().enumerate() {
-                worst = worst.max((f[i] - f_ref[i][a]).abs());
-            }
-        }
-        assert!(
-            worst <= 1e-12 * scale,
-            "largest force difference {worst:e} (scale {scale})"
-        );
-        for a in 0..6 {
-            assert!(
-                (vir[a] - vir_ref[a]).abs() <= 1e-12 * vir_ref[a].abs().max(scale),
-                "virial {a}: {} vs {}",
-                vir[a],
-                vir_ref[a]
+        for half in [true, false] {
+            let sc = scene(&sets);
+            let sim = run_steps(&sc, 20, 2);
+            let view = sim.beads();
+            let (mut fx, mut fy, mut fz) = (
+                vec![0.0; sim.x.len()],
+                vec![0.0; sim.x.len()],
+                vec![0.0; sim.x.len()],
             );
+            let kernel = if half {
+                forces_half::<true>
+            } else {
+                forces_cells::<true>
+            };
+            let vir = kernel(
+                &sim.cells, &view, &sim.pair, &sim.key, sim.step, &mut fx, &mut fy, &mut fz,
+            );
+            let (f_ref, vir_ref) =
+                forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
+            let scale = f_ref
+                .iter()
+                .flat_map(|f| f.iter())
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            let mut worst = 0.0f64;
+            for i in 0..fx.len() {
+                for (a, f) in [&fx, &fy, &fz].iter().enumerate() {
+                    worst = worst.max((f[i] - f_ref[i][a]).abs());
+                }
+            }
+            assert!(
+                worst <= 1e-12 * scale,
+                "largest force difference {worst:e} (scale {scale})"
+            );
+            for a in 0..6 {
+                assert!(
+                    (vir[a] - vir_ref[a]).abs() <= 1e-12 * vir_ref[a].abs().max(scale),
+                    "virial {a}: {} vs {}",
+                    vir[a],
+                    vir_ref[a]
+                );
+            }
         }
     }
 }

@@ -478,7 +478,8 @@ fn blow_up_stops_with_one_line_and_keeps_frames_and_checkpoint() {
     );
     let r = marble_core::frames::TrajectoryReader::open(&out.join("frames.mtrj")).unwrap();
     assert_eq!(r.trailing_bytes, 0);
-    assert_eq!(r.n_records, step / 10);
+    // Frames at steps 0, 10, … before the failing step.
+    assert_eq!(r.n_records, step.div_ceil(10));
     assert!(
         out.join("checkpoint.bin").exists(),
         "last good checkpoint kept"

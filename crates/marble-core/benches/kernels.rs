@@ -1,12 +1,13 @@
 //! Criterion benchmarks of the kernels on the paper's L = 20 system (24 000 beads):
-//! cell sort, solvent pair forces, colloid shell, and a whole step.
+//! cell sort, solvent pair forces (half stencil in coloured blocks, as used, and the full
+//! stencil), colloid shell, and a whole step. Threads: RAYON_NUM_THREADS.
 //! `cargo bench -p marble-core` (whole-run throughput: `marble bench`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use marble_core::colloid::{self, ColloidParams};
 use marble_core::scene::Scene;
 use marble_core::sim::Simulation;
-use marble_core::solvent::forces_cells;
+use marble_core::solvent::{forces_cells, forces_half};
 use std::hint::black_box;
 
 fn setup(colloid: bool) -> Simulation {
@@ -31,7 +32,23 @@ fn kernels(c: &mut Criterion) {
         let mut cells = sim.cells.clone();
         b.iter(|| cells.sort(black_box(&sim.x), &sim.y, &sim.z, &mut perm))
     });
-    c.bench_function("solvent_pair_forces_24k", |b| {
+    c.bench_function("solvent_pair_forces_half_stencil_24k", |b| {
+        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        b.iter(|| {
+            let view = sim.beads();
+            forces_half::<false>(
+                &sim.cells,
+                &view,
+                &sim.pair,
+                &sim.key,
+                black_box(sim.step),
+                &mut fx,
+                &mut fy,
+                &mut fz,
+            )
+        })
+    });
+    c.bench_function("solvent_pair_forces_full_stencil_24k", |b| {
         let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         b.iter(|| {
             let view = sim.beads();

@@ -5,6 +5,7 @@
 //! keeps neighbours close in memory and makes each cell a contiguous index range
 //! `start[c]..start[c + 1]`. The pair loop then streams over the 27 neighbouring ranges.
 
+use crate::colour::Colouring;
 use rayon::prelude::*;
 
 /// Cell geometry and the contiguous ranges of the current sort.
@@ -20,6 +21,22 @@ pub struct CellList {
     pub start: Vec<u32>,
     /// Cell of each (sorted) bead.
     pub cell_of: Vec<u32>,
+    /// Conflict-free parallel order of the (x, y) columns for half-stencil loops.
+    pub colouring: Colouring,
+    scratch_cell: Vec<u32>,
+    scratch_next: Vec<u32>,
+}
+
+/// Half stencil of one cell: the cell itself and 13 of its 26 neighbours, chosen so that every
+/// unordered pair of neighbouring cells appears exactly once (x offsets {0, +1}, y offsets
+/// {−1, 0, +1}). `ranges[0]` is the cell's own column from the cell's first bead up to the end
+/// of the cell above it in z (the caller starts it after bead i, so pairs inside the cell are
+/// taken once); up to 10 ranges in all.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct HalfStencil {
+    pub len: usize,
+    pub ranges: [(u32, u32); 10],
+    pub shifts: [[f64; 3]; 10],
 }
 
 /// Sorted-neighbour stencil of one cell: the index ranges of its 27 neighbouring cells (itself
@@ -46,6 +63,9 @@ impl CellList {
             length,
             start: vec![0; n * n * n + 1],
             cell_of: Vec::new(),
+            colouring: Colouring::new(n),
+            scratch_cell: Vec::new(),
+            scratch_next: Vec::new(),
         }
     }
 
@@ -63,9 +83,13 @@ impl CellList {
 
     /// Computes the stable counting-sort permutation of beads by cell: `perm[k]` is the old index
     /// of the bead that goes to place k. Fills `start` and `cell_of` for the sorted order.
+    /// The cell of each bead is computed in parallel; the counting and the scatter are serial
+    /// passes over the beads (stable order), which is cheap because the previous order is
+    /// already nearly sorted.
     pub fn sort(&mut self, x: &[f64], y: &[f64], z: &[f64], perm: &mut Vec<u32>) {
         let n_beads = x.len();
-        let mut cell: Vec<u32> = vec![0; n_beads];
+        let mut cell = std::mem::take(&mut self.scratch_cell);
+        cell.resize(n_beads, 0);
         cell.par_chunks_mut(4096).enumerate().for_each(|(k, out)| {
             let base = k * 4096;
             for (o, c) in out.iter_mut().enumerate() {
@@ -82,21 +106,19 @@ impl CellList {
         for c in 0..n_cells {
             self.start[c + 1] += self.start[c];
         }
-        let mut next: Vec<u32> = self.start[..n_cells].to_vec();
-        perm.clear();
+        let mut next = std::mem::take(&mut self.scratch_next);
+        next.clear();
+        next.extend_from_slice(&self.start[..n_cells]);
         perm.resize(n_beads, 0);
+        self.cell_of.resize(n_beads, 0);
         for (i, &c) in cell.iter().enumerate() {
             let slot = &mut next[c as usize];
             perm[*slot as usize] = i as u32;
+            self.cell_of[*slot as usize] = c;
             *slot += 1;
         }
-        self.cell_of.clear();
-        self.cell_of.resize(n_beads, 0);
-        for c in 0..n_cells {
-            for k in self.start[c]..self.start[c + 1] {
-                self.cell_of[k as usize] = c as u32;
-            }
-        }
+        self.scratch_cell = cell;
+        self.scratch_next = next;
     }
 
     /// The neighbour ranges of cell `c` (itself included) and the shift to subtract from the
@@ -148,14 +170,81 @@ impl CellList {
     }
 }
 
-/// Gathers `v[perm[k]]` into place k (applies a sort permutation to one array).
-pub fn gather<T: Copy + Send + Sync>(v: &mut [T], perm: &[u32], scratch: &mut Vec<T>) {
-    scratch.clear();
-    scratch.extend_from_slice(v);
-    v.par_chunks_mut(4096).enumerate().for_each(|(k, out)| {
-        let base = k * 4096;
-        for (o, dst) in out.iter_mut().enumerate() {
-            *dst = scratch[perm[base + o] as usize];
+impl CellList {
+    /// The half stencil of cell `c` (see [`HalfStencil`]).
+    pub fn half_stencil(&self, c: usize) -> HalfStencil {
+        let n = self.n as isize;
+        let cz = (c % self.n) as isize;
+        let cy = ((c / self.n) % self.n) as isize;
+        let cx = (c / (self.n * self.n)) as isize;
+        let wrap = |v: isize| -> (usize, f64) {
+            if v < 0 {
+                ((v + n) as usize, -self.length)
+            } else if v >= n {
+                ((v - n) as usize, self.length)
+            } else {
+                (v as usize, 0.0)
+            }
+        };
+        let mut s = HalfStencil::default();
+        let mut push = |lo: u32, hi: u32, shift: [f64; 3]| {
+            s.ranges[s.len] = (lo, hi);
+            s.shifts[s.len] = shift;
+            s.len += 1;
+        };
+        // Own column: this cell and the one above it.
+        if cz < n - 1 {
+            push(self.start[c], self.start[c + 2], [0.0; 3]);
+        } else {
+            push(self.start[c], self.start[c + 1], [0.0; 3]);
+            let top = self.index(cx as usize, cy as usize, 0);
+            push(
+                self.start[top],
+                self.start[top + 1],
+                [0.0, 0.0, self.length],
+            );
         }
-    });
+        // z segments of a neighbouring column (cells cz−1..=cz+1), merged where contiguous.
+        let mut zseg: [(usize, usize, f64); 2] = [(0, 0, 0.0); 2];
+        let nz;
+        if cz == 0 {
+            zseg[0] = (self.n - 1, self.n - 1, -self.length);
+            zseg[1] = (0, 1, 0.0);
+            nz = 2;
+        } else if cz == n - 1 {
+            zseg[0] = ((cz - 1) as usize, cz as usize, 0.0);
+            zseg[1] = (0, 0, self.length);
+            nz = 2;
+        } else {
+            zseg[0] = ((cz - 1) as usize, (cz + 1) as usize, 0.0);
+            nz = 1;
+        }
+        for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
+            let (nx, sx) = wrap(cx + dx);
+            let (ny, sy) = wrap(cy + dy);
+            for &(z0, z1, sz) in &zseg[..nz] {
+                let lo = self.start[self.index(nx, ny, z0)];
+                let hi = self.start[self.index(nx, ny, z1) + 1];
+                push(lo, hi, [sx, sy, sz]);
+            }
+        }
+        s
+    }
+}
+
+/// Applies a sort permutation to one array: place k gets the old `v[perm[k]]`. Gathers into
+/// `scratch` in parallel and swaps the buffers (no copy).
+pub fn gather<T: Copy + Send + Sync + Default>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+    scratch.resize(v.len(), T::default());
+    let src: &[T] = v;
+    scratch
+        .par_chunks_mut(4096)
+        .enumerate()
+        .for_each(|(k, out)| {
+            let base = k * 4096;
+            for (o, dst) in out.iter_mut().enumerate() {
+                *dst = src[perm[base + o] as usize];
+            }
+        });
+    std::mem::swap(v, scratch);
 }

@@ -11,9 +11,10 @@
 //! * every random number is drawn from Philox4x32-10 keyed by the seed and counted by
 //!   (step, stream, min id, max id) ([`philox`]), never from a sequential generator shared by
 //!   threads; the initial state comes from one seeded sequential generator on one thread;
-//! * every force is a sum over neighbours in the order of the cell-sorted bead array, which
-//!   depends only on the state; parallel loops work on fixed chunks of [`solvent::CHUNK`]
-//!   beads and all reductions add per-chunk partial sums in chunk order;
+//! * every force is a sum in an order fixed by the state: the pair loop runs over blocks of
+//!   cells in 8 colours whose blocks write to disjoint beads ([`colour`]), other parallel loops
+//!   work on fixed chunks of [`solvent::CHUNK`] beads, and all reductions add per-block or
+//!   per-chunk partial sums in a fixed order;
 //! * so the frames are bit-identical for any thread count, and for a run resumed from a
 //!   checkpoint. Nothing in the output depends on the wall clock, the host or the thread count.
 //!
@@ -25,6 +26,7 @@
 pub mod cells;
 pub mod checkpoint;
 pub mod colloid;
+pub mod colour;
 pub mod export;
 pub mod frames;
 pub mod philox;

@@ -270,7 +270,7 @@ impl Simulation {
         };
         let step = self.step;
         let mut vir = if virial {
-            solvent::forces_cells::<true>(
+            solvent::forces_half::<true>(
                 &self.cells,
                 &view,
                 &self.pair,
@@ -281,7 +281,7 @@ impl Simulation {
                 &mut self.fz,
             )
         } else {
-            solvent::forces_cells::<false>(
+            solvent::forces_half::<false>(
                 &self.cells,
                 &view,
                 &self.pair,

@@ -5,11 +5,13 @@
 //!
 //! Symbols and units: r_ij = r_i − r_j (σ), v_ij = v_i − v_j (σ/τ), γ (m/τ), k_B T (ε),
 //! a (ε/σ), Δt (τ), θ_ij = θ_ji a unit-variance number from Philox keyed by (seed, step, min id,
-//! max id). The fast kernel uses a full neighbour search (each pair evaluated from both sides):
-//! every bead's force is a sum in a fixed order, so the result is independent of thread count,
-//! and F_ij = −F_ji holds bit for bit because r_ji = −r_ij and θ_ji = θ_ij exactly.
+//! max id). The step uses [`forces_half`]: each pair once, in the conflict-free block order of
+//! [`crate::colour`], so every bead's force is a sum in an order fixed by the state and the
+//! result is independent of thread count. [`forces_cells`] is the earlier full-stencil kernel
+//! (each pair from both sides, about 1.7× slower), kept as a second reference and benchmark.
 
 use crate::cells::CellList;
+use crate::colour::{Block, SharedSlice};
 use crate::philox::NoiseKey;
 use rayon::prelude::*;
 
@@ -92,7 +94,7 @@ pub fn forces_cells<const VIRIAL: bool>(
                     st = cells.stencil(c as usize);
                     current = c;
                 }
-                nb.collect(i, &st, b, rc2);
+                nb.collect::<true>(i, &st.ranges[..st.len], &st.shifts[..st.len], b, rc2);
                 let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
                 let idi = b.id[i];
                 let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
@@ -134,6 +136,110 @@ pub fn forces_cells<const VIRIAL: bool>(
     total
 }
 
+/// Fast solvent forces through the cell list with a half stencil: every pair is evaluated once
+/// and its force added to both beads, in the conflict-free block order of
+/// [`crate::colour::Colouring`] (deterministic for any thread count). Writes the forces
+/// (overwriting) and, when `VIRIAL`, returns the pair virial; otherwise zeros.
+pub fn forces_half<const VIRIAL: bool>(
+    cells: &CellList,
+    b: &BeadView,
+    p: &PairParams,
+    key: &NoiseKey,
+    step: u64,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    fz: &mut [f64],
+) -> Virial {
+    fx.fill(0.0);
+    fy.fill(0.0);
+    fz.fill(0.0);
+    let out = [
+        SharedSlice::new(fx),
+        SharedSlice::new(fy),
+        SharedSlice::new(fz),
+    ];
+    let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
+        block_forces::<VIRIAL>(nb, blk, cells, b, p, key, step, &out)
+    });
+    let mut total = [0.0; 6];
+    for v in &parts {
+        for a in 0..6 {
+            total[a] += v[a];
+        }
+    }
+    total
+}
+
+/// The half-stencil pair loop over the cells of one block, in cell order.
+#[inline(always)]
+fn block_forces<const VIRIAL: bool>(
+    nb: &mut Neighbours,
+    blk: &Block,
+    cells: &CellList,
+    b: &BeadView,
+    p: &PairParams,
+    key: &NoiseKey,
+    step: u64,
+    out: &[SharedSlice; 3],
+) -> Virial {
+    let rc2 = p.cutoff * p.cutoff;
+    let mut vir = [0.0; 6];
+    for cx in blk.x.clone() {
+        for cy in blk.y.clone() {
+            for cz in blk.z.clone() {
+                let c = cells.index(cx, cy, cz);
+                let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
+                if c0 == c1 {
+                    continue;
+                }
+                let mut st = cells.half_stencil(c);
+                for i in c0..c1 {
+                    st.ranges[0].0 = i as u32 + 1;
+                    nb.collect::<false>(i, &st.ranges[..st.len], &st.shifts[..st.len], b, rc2);
+                    let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
+                    nb.draw_noise(key, step, b.id[i], b.id);
+                    let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
+                    for q in 0..nb.len {
+                        let j = nb.j[q] as usize;
+                        let [dx, dy, dz, r2] = nb.d[q];
+                        let r = r2.sqrt();
+                        let inv_r = 1.0 / r;
+                        let vdot =
+                            ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
+                                * inv_r;
+                        let f = p.magnitude(r, vdot, nb.theta[q]) * inv_r;
+                        let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+                        fxi += gx;
+                        fyi += gy;
+                        fzi += gz;
+                        // SAFETY: j lies in this block's write footprint (colour module).
+                        unsafe {
+                            out[0].add(j, -gx);
+                            out[1].add(j, -gy);
+                            out[2].add(j, -gz);
+                        }
+                        if VIRIAL {
+                            vir[0] += dx * gx;
+                            vir[1] += dy * gy;
+                            vir[2] += dz * gz;
+                            vir[3] += dx * gy;
+                            vir[4] += dx * gz;
+                            vir[5] += dy * gz;
+                        }
+                    }
+                    // SAFETY: i lies in this block.
+                    unsafe {
+                        out[0].add(i, fxi);
+                        out[1].add(i, fyi);
+                        out[2].add(i, fzi);
+                    }
+                }
+            }
+        }
+    }
+    vir
+}
+
 /// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
 /// (candidates are written unconditionally and kept by advancing the count).
 #[derive(Default)]
@@ -156,18 +262,27 @@ impl Neighbours {
         }
     }
 
+    /// Candidates from `ranges` (each with the periodic shift to subtract from bead i); with
+    /// `SKIP_SELF`, bead i itself is excluded (full stencil).
     #[inline(always)]
-    fn collect(&mut self, i: usize, st: &crate::cells::Stencil, b: &BeadView, rc2: f64) {
+    fn collect<const SKIP_SELF: bool>(
+        &mut self,
+        i: usize,
+        ranges: &[(u32, u32)],
+        shifts: &[[f64; 3]],
+        b: &BeadView,
+        rc2: f64,
+    ) {
         self.len = 0;
         let (xi, yi, zi) = (b.x[i], b.y[i], b.z[i]);
-        for s in 0..st.len {
-            let (lo, hi) = st.ranges[s];
+        for s in 0..ranges.len() {
+            let (lo, hi) = ranges[s];
             let need = self.len + (hi - lo) as usize;
             if self.j.len() < need {
                 self.j.resize(need.next_power_of_two(), 0);
                 self.d.resize(need.next_power_of_two(), [0.0; 4]);
             }
-            let [sx, sy, sz] = st.shifts[s];
+            let [sx, sy, sz] = shifts[s];
             let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
             let mut n = self.len;
             for j in lo as usize..hi as usize {
@@ -177,7 +292,7 @@ impl Neighbours {
                 let r2 = dx * dx + dy * dy + dz * dz;
                 self.j[n] = j as u32;
                 self.d[n] = [dx, dy, dz, r2];
-                n += ((r2 < rc2) & (j != i)) as usize;
+                n += ((r2 < rc2) & (!SKIP_SELF | (j != i))) as usize;
             }
             self.len = n;
         }
