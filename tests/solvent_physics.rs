@@ -3,7 +3,9 @@
 
 mod common;
 use common::*;
-use marble_core::solvent::{forces_all_pairs, forces_cells, forces_half};
+use marble_core::solvent::{
+    forces_all_pairs, forces_cells, forces_half, shardlow_sweep, PairParams, SweepParams,
+};
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
@@ -69,24 +71,32 @@ fn cell_list_forces_match_all_pairs_reference() {
 /// round-off level (≤ 1e-10 per particle) over 1000 steps.
 #[test]
 fn dpd_conserves_total_momentum() {
-    let sc = scene(SOLVENT);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    let worst = pool.install(|| {
-        let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
-        let mut worst = 0.0f64;
-        for _ in 0..1000 {
-            sim.step(false).unwrap();
-            for p in sim.observables().momentum {
-                worst = worst.max(p.abs());
+    for integrator in ["velocity-verlet", "shardlow"] {
+        let mut sets = SOLVENT.to_vec();
+        let choice = format!("run.integrator={integrator}");
+        sets.push(&choice);
+        let sc = scene(&sets);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let worst = pool.install(|| {
+            let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
+            let mut worst = 0.0f64;
+            for _ in 0..1000 {
+                sim.step(false).unwrap();
+                for p in sim.observables().momentum {
+                    worst = worst.max(p.abs());
+                }
             }
-        }
-        worst / sim.n_solvent() as f64
-    });
-    println!("largest |P_a|/N over 1000 steps: {worst:.3e}");
-    assert!(worst < 1e-10, "momentum per particle {worst:e}");
+            worst / sim.n_solvent() as f64
+        });
+        println!("{integrator}: largest |P_a|/N over 1000 steps: {worst:.3e}");
+        assert!(
+            worst < 1e-10,
+            "{integrator}: momentum per particle {worst:e}"
+        );
+    }
 }
 
 /// Kinetic temperature at dt = 0.01 (L = 10, 3000 beads) is within 1 % of kT.
@@ -129,47 +139,127 @@ fn thermostat_reaches_target_temperature() {
 /// The velocity distribution stays Maxwell–Boltzmann: Kolmogorov–Smirnov test of every
 /// velocity component against a Gaussian of variance kT/m (critical value at α = 0.001:
 /// 1.95/√n), on three snapshots 2 τ apart after equilibration.
+/// Also for the Shardlow integrator at dt = 0.05 (5× the default step).
 #[test]
 fn velocities_follow_maxwell_boltzmann() {
-    let sc = scene(SOLVENT);
+    for sets in [
+        SOLVENT.to_vec(),
+        [SOLVENT, &["run.integrator=shardlow", "run.dt=0.05"][..]].concat(),
+    ] {
+        let sc = scene(&sets);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let mut samples = pool.install(|| {
+            let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
+            let mut v = Vec::new();
+            for _ in 0..3 {
+                for _ in 0..200 {
+                    sim.step(false).unwrap();
+                }
+                v.extend_from_slice(&sim.vx);
+                v.extend_from_slice(&sim.vy);
+                v.extend_from_slice(&sim.vz);
+            }
+            v
+        });
+        samples.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let n = samples.len() as f64;
+        let sd = 1.0f64; // √(kT/m)
+        let mut d = 0.0f64;
+        for (k, v) in samples.iter().enumerate() {
+            let cdf = 0.5 * (1.0 + erf(v / (sd * std::f64::consts::SQRT_2)));
+            d = d
+                .max((cdf - k as f64 / n).abs())
+                .max((cdf - (k + 1) as f64 / n).abs());
+        }
+        let crit = 1.95 / n.sqrt();
+        println!("KS statistic D = {d:.5}, critical {crit:.5} (n = {n})");
+        assert!(d < crit, "KS D = {d} ≥ {crit}");
+        // And a distribution that is not Maxwell–Boltzmann at this temperature must fail it.
+        let mut d_wrong = 0.0f64;
+        for (k, v) in samples.iter().enumerate() {
+            let cdf = 0.5 * (1.0 + erf(v / (1.05 * std::f64::consts::SQRT_2)));
+            d_wrong = d_wrong.max((cdf - k as f64 / n).abs());
+        }
+        assert!(
+            d_wrong > crit,
+            "the test cannot tell kT = 1.1025 from kT = 1: D = {d_wrong}"
+        );
+    }
+}
+
+/// Without noise (k_BT = 0) and for a tiny Δt, the Shardlow sweep's velocity change equals
+/// Δt × the dissipative force of Eq. 2 from the plain all-pairs reference, to first order in
+/// Δt (the sequential updates and the exponential differ at O(Δt²)): every pair within r_c is
+/// visited exactly once, with the right sign and weight.
+#[test]
+fn shardlow_sweep_is_the_dissipative_force_at_small_dt() {
+    for box_length in ["box.length=10.0", "box.length=3.3"] {
+        let sc = scene(&[SOLVENT, &[box_length][..]].concat());
+        let sim = run_steps(&sc, 20, 2);
+        let dt = 1e-7;
+        let pair = PairParams::new(sc.cutoff, sc.solvent_gamma, 0.0, 0.0, dt);
+        let (f_ref, _) = forces_all_pairs(sc.box_length, &sim.beads(), &pair, &sim.key, 0);
+        let p = SweepParams {
+            cutoff: sc.cutoff,
+            gamma: sc.solvent_gamma,
+            kt: 0.0,
+            dt,
+        };
+        let (mut vx, mut vy, mut vz) = (sim.vx.clone(), sim.vy.clone(), sim.vz.clone());
+        shardlow_sweep::<false>(
+            &sim.cells,
+            [&sim.x, &sim.y, &sim.z],
+            [&mut vx, &mut vy, &mut vz],
+            &sim.id,
+            &p,
+            &sim.key,
+            0,
+        );
+        let scale = f_ref
+            .iter()
+            .flat_map(|f| f.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut worst = 0.0f64;
+        for i in 0..vx.len() {
+            let dv = [vx[i] - sim.vx[i], vy[i] - sim.vy[i], vz[i] - sim.vz[i]];
+            for a in 0..3 {
+                worst = worst.max((dv[a] / dt - f_ref[i][a]).abs());
+            }
+        }
+        println!("{box_length}: largest |Δv/Δt − F_D| = {worst:.3e} (max |F_D| = {scale:.3})");
+        assert!(worst < 1e-4 * scale, "{worst:e} against {scale}");
+    }
+}
+
+/// The Shardlow integrator samples k_BT exactly at any Δt for this purely dissipative fluid
+/// (each pair update leaves the Maxwell–Boltzmann distribution invariant; free streaming does
+/// not change velocities). At Δt = 0.05, where velocity Verlet is 4.9 % hot (LAMMPS, same
+/// fluid: T = 1.04914 ± 0.00047, ../shared/bench/lammps/RESULTS.md), T must equal 1 within
+/// 4 standard errors (block averages over 200 τ, L = 10).
+#[test]
+fn shardlow_temperature_is_exact_at_large_dt() {
+    let sc = scene(&[SOLVENT, &["run.integrator=shardlow", "run.dt=0.05"][..]].concat());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    let mut samples = pool.install(|| {
+    let temps = pool.install(|| {
         let mut sim = marble_core::sim::Simulation::new(&sc).unwrap();
-        let mut v = Vec::new();
-        for _ in 0..3 {
-            for _ in 0..200 {
-                sim.step(false).unwrap();
-            }
-            v.extend_from_slice(&sim.vx);
-            v.extend_from_slice(&sim.vy);
-            v.extend_from_slice(&sim.vz);
+        for _ in 0..200 {
+            sim.step(false).unwrap();
         }
-        v
+        (0..4000)
+            .map(|_| {
+                sim.step(false).unwrap();
+                sim.observables().temperature
+            })
+            .collect::<Vec<f64>>()
     });
-    samples.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    let n = samples.len() as f64;
-    let sd = 1.0f64; // √(kT/m)
-    let mut d = 0.0f64;
-    for (k, v) in samples.iter().enumerate() {
-        let cdf = 0.5 * (1.0 + erf(v / (sd * std::f64::consts::SQRT_2)));
-        d = d
-            .max((cdf - k as f64 / n).abs())
-            .max((cdf - (k + 1) as f64 / n).abs());
-    }
-    let crit = 1.95 / n.sqrt();
-    println!("KS statistic D = {d:.5}, critical {crit:.5} (n = {n})");
-    assert!(d < crit, "KS D = {d} ≥ {crit}");
-    // And a distribution that is not Maxwell–Boltzmann at this temperature must fail it.
-    let mut d_wrong = 0.0f64;
-    for (k, v) in samples.iter().enumerate() {
-        let cdf = 0.5 * (1.0 + erf(v / (1.05 * std::f64::consts::SQRT_2)));
-        d_wrong = d_wrong.max((cdf - k as f64 / n).abs());
-    }
-    assert!(
-        d_wrong > crit,
-        "the test cannot tell kT = 1.1025 from kT = 1: D = {d_wrong}"
-    );
+    let (t, err) = block_mean(&temps, 20);
+    println!("shardlow, dt = 0.05: T_kin = {t:.5} ± {err:.5} (velocity Verlet: 1.049)");
+    assert!((t - 1.0).abs() < 4.0 * err, "T = {t} ± {err}");
+    assert!(err < 0.002, "too noisy to tell: ± {err}");
 }

@@ -36,15 +36,25 @@ const SHORT: &[&str] = &[
 ];
 
 /// Same scene and seed on 1 and 2 threads (and 3, an odd split) give identical frame-file and
-/// snapshot bytes: the determinism contract of marble-core.
+/// snapshot bytes: the determinism contract of marble-core. For both integrators (the Shardlow
+/// sweep updates velocities sequentially in coloured blocks).
 #[test]
 fn trajectory_is_bit_identical_for_any_thread_count() {
+    for integrator in ["velocity-verlet", "shardlow"] {
+        let mut sets = SHORT.to_vec();
+        let choice = format!("run.integrator={integrator}");
+        sets.push(&choice);
+        bit_identical_for_any_thread_count(&sets, integrator);
+    }
+}
+
+fn bit_identical_for_any_thread_count(sets: &[&str], tag: &str) {
     let dirs: Vec<PathBuf> = [1usize, 2, 3]
         .iter()
-        .map(|t| tmp(&format!("threads{t}")))
+        .map(|t| tmp(&format!("threads{t}-{tag}")))
         .collect();
     for (d, t) in dirs.iter().zip([1usize, 2, 3]) {
-        run_in(d, SHORT, t);
+        run_in(d, sets, t);
     }
     let a = std::fs::read(dirs[0].join(FRAMES_FILE)).unwrap();
     assert!(a.len() > 1000);
@@ -61,8 +71,8 @@ fn trajectory_is_bit_identical_for_any_thread_count() {
         );
     }
     // A different seed gives a different trajectory (the comparison can fail).
-    let other = tmp("seed");
-    let mut sets = SHORT.to_vec();
+    let other = tmp(&format!("seed-{tag}"));
+    let mut sets = sets.to_vec();
     sets.push("run.seed=5");
     run_in(&other, &sets, 2);
     assert_ne!(a, std::fs::read(other.join(FRAMES_FILE)).unwrap());

@@ -119,6 +119,14 @@ impl SharedSlice {
     /// # Safety
     /// As for [`SharedSlice::get`].
     #[inline(always)]
+    pub unsafe fn set(&self, i: usize, v: f64) {
+        debug_assert!(i < self.len);
+        unsafe { *self.ptr.add(i) = v }
+    }
+
+    /// # Safety
+    /// As for [`SharedSlice::get`].
+    #[inline(always)]
     pub unsafe fn add(&self, i: usize, v: f64) {
         debug_assert!(i < self.len);
         unsafe { *self.ptr.add(i) += v }

@@ -64,7 +64,7 @@ pub const KEYS: &[KeySpec] = &[
     key("run.equilibration", "1000", "steps", Kind::Count, "steps before production, excluded from frames and averages"),
     key("run.seed", "20150623", "-", Kind::Count, "master seed of all noise (counter-based Philox4x32-10)"),
     key("run.kT", "1.0", "ε", Kind::Float, "temperature k_B T"),
-    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS"),
+    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet", "shardlow"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS; shardlow: each pair's dissipation and noise solved exactly in a sequential sweep (temperature exact at any dt), then velocity Verlet for the rest"),
     key("solvent.density", "3.0", "σ⁻³", Kind::Float, "number density ρ of solvent beads (bead mass m = 1)"),
     key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
     key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
@@ -139,6 +139,11 @@ pub enum TorqueArm {
 pub enum Integrator {
     /// Velocity Verlet with the dissipative force at the half-step velocity (Groot–Warren λ = ½).
     VelocityVerlet,
+    /// Shardlow splitting (S1): a sweep over all pairs in which each pair's dissipative and
+    /// random forces are integrated exactly over Δt (an Ornstein–Uhlenbeck step of the pair's
+    /// relative velocity along r̂_ij), then velocity Verlet for the conservative and colloid
+    /// forces.
+    Shardlow,
 }
 
 /// The colloid's parameters, resolved.
@@ -279,7 +284,10 @@ impl Scene {
         if output_every == 0 {
             return err("scene key `output.every` = 0: must be a whole number ≥ 1".into());
         }
-        let integrator = Integrator::VelocityVerlet;
+        let integrator = match s("run.integrator").as_str() {
+            "shardlow" => Integrator::Shardlow,
+            _ => Integrator::VelocityVerlet,
+        };
         let steps = n("run.steps");
         let n_beads_guess = density * box_length.powi(3);
         if n_beads_guess > 2.0e8 {

@@ -14,8 +14,8 @@
 use crate::cells::{gather, CellList};
 use crate::colloid::{self, ColloidParams, ColloidState};
 use crate::philox::NoiseKey;
-use crate::scene::Scene;
-use crate::solvent::{self, BeadView, PairParams, Virial, CHUNK};
+use crate::scene::{Integrator, Scene};
+use crate::solvent::{self, BeadView, PairParams, SweepParams, Virial, CHUNK};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
@@ -269,11 +269,29 @@ impl Simulation {
             id: &self.id,
         };
         let step = self.step;
-        let mut vir = if virial {
+        let shardlow = self.scene.integrator == Integrator::Shardlow;
+        // Shardlow: dissipation and noise are in the pair sweep; only a conservative pair force
+        // (if any) is left for the force pass.
+        let conservative_only = PairParams {
+            gamma: 0.0,
+            noise: 0.0,
+            ..self.pair
+        };
+        let pair = if shardlow {
+            &conservative_only
+        } else {
+            &self.pair
+        };
+        let mut vir = if shardlow && self.scene.conservative == 0.0 {
+            self.fx.fill(0.0);
+            self.fy.fill(0.0);
+            self.fz.fill(0.0);
+            [0.0; 6]
+        } else if virial {
             solvent::forces_half::<true>(
                 &self.cells,
                 &view,
-                &self.pair,
+                pair,
                 &self.key,
                 step,
                 &mut self.fx,
@@ -284,7 +302,7 @@ impl Simulation {
             solvent::forces_half::<false>(
                 &self.cells,
                 &view,
-                &self.pair,
+                pair,
                 &self.key,
                 step,
                 &mut self.fx,
@@ -361,6 +379,56 @@ impl Simulation {
     /// Overlap with the colloid core, non-finite velocities, or a bead moving more than half a
     /// cell in one step.
     pub fn step(&mut self, virial: bool) -> Result<(), StepError> {
+        let sweep_virial = if self.scene.integrator == Integrator::Shardlow {
+            Some(self.shardlow_sweep(virial))
+        } else {
+            None
+        };
+        self.verlet_step(virial)?;
+        if let Some(v) = sweep_virial {
+            for a in 0..6 {
+                self.virial[a] += v[a];
+            }
+        }
+        Ok(())
+    }
+
+    /// The Shardlow pair sweep over Δt at the current positions (noise of this step, stream
+    /// `Split`); returns its virial when asked.
+    fn shardlow_sweep(&mut self, virial: bool) -> Virial {
+        let p = SweepParams {
+            cutoff: self.scene.cutoff,
+            gamma: self.scene.solvent_gamma,
+            kt: self.scene.kt,
+            dt: self.scene.dt,
+        };
+        let pos = [&self.x[..], &self.y[..], &self.z[..]];
+        let vel = [&mut self.vx[..], &mut self.vy[..], &mut self.vz[..]];
+        if virial {
+            solvent::shardlow_sweep::<true>(
+                &self.cells,
+                pos,
+                vel,
+                &self.id,
+                &p,
+                &self.key,
+                self.step,
+            )
+        } else {
+            solvent::shardlow_sweep::<false>(
+                &self.cells,
+                pos,
+                vel,
+                &self.id,
+                &p,
+                &self.key,
+                self.step,
+            )
+        }
+    }
+
+    /// Velocity Verlet for all forces of [`Simulation::compute_forces`].
+    fn verlet_step(&mut self, virial: bool) -> Result<(), StepError> {
         let dt = self.scene.dt;
         let h = 0.5 * dt;
         let l = self.scene.box_length;

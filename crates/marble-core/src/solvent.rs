@@ -12,7 +12,7 @@
 
 use crate::cells::CellList;
 use crate::colour::{Block, SharedSlice};
-use crate::philox::NoiseKey;
+use crate::philox::{open_unit, NoiseKey, Stream};
 use rayon::prelude::*;
 
 /// The solvent's pair parameters, with the derived noise amplitude.
@@ -94,7 +94,13 @@ pub fn forces_cells<const VIRIAL: bool>(
                     st = cells.stencil(c as usize);
                     current = c;
                 }
-                nb.collect::<true>(i, &st.ranges[..st.len], &st.shifts[..st.len], b, rc2);
+                nb.collect::<true>(
+                    i,
+                    &st.ranges[..st.len],
+                    &st.shifts[..st.len],
+                    [b.x, b.y, b.z],
+                    rc2,
+                );
                 let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
                 let idi = b.id[i];
                 let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
@@ -195,7 +201,13 @@ fn block_forces<const VIRIAL: bool>(
                 let mut st = cells.half_stencil(c);
                 for i in c0..c1 {
                     st.ranges[0].0 = i as u32 + 1;
-                    nb.collect::<false>(i, &st.ranges[..st.len], &st.shifts[..st.len], b, rc2);
+                    nb.collect::<false>(
+                        i,
+                        &st.ranges[..st.len],
+                        &st.shifts[..st.len],
+                        [b.x, b.y, b.z],
+                        rc2,
+                    );
                     let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
                     nb.draw_noise(key, step, b.id[i], b.id);
                     let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
@@ -240,6 +252,142 @@ fn block_forces<const VIRIAL: bool>(
     vir
 }
 
+/// Parameters of the Shardlow pair sweep.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepParams {
+    /// Cutoff r_c (σ).
+    pub cutoff: f64,
+    /// Friction γ (m/τ).
+    pub gamma: f64,
+    /// k_B T (ε).
+    pub kt: f64,
+    /// Time step Δt (τ).
+    pub dt: f64,
+}
+
+impl SweepParams {
+    /// The change Δu of a pair's relative normal velocity u = v_ij·r̂_ij over Δt at distance r,
+    /// with ξ a standard normal number. For bead masses m = 1 the pair's dissipative and random
+    /// forces (Eqs. 2 and 4) make u an Ornstein–Uhlenbeck process,
+    /// du = −2γ w_D(r) u dt + 2σ w_R(r) dW, with stationary variance σ²/γ = 2k_BT = k_BT/μ;
+    /// its exact solution over Δt is u' = u e^{−2γ w_D Δt} + √(2k_BT (1 − e^{−4γ w_D Δt})) ξ.
+    /// The pair's velocities change by ±(Δu/2) r̂_ij, so momentum is conserved exactly and
+    /// each pair update leaves the Maxwell–Boltzmann distribution invariant for any Δt.
+    #[inline(always)]
+    pub fn delta_u(&self, r: f64, u: f64, xi: f64) -> f64 {
+        let w_r = 1.0 - r / self.cutoff;
+        let decay = (-2.0 * self.gamma * w_r * w_r * self.dt).exp();
+        let amp = (2.0 * self.kt * (1.0 - decay * decay)).sqrt();
+        u * (decay - 1.0) + amp * xi
+    }
+}
+
+/// The Shardlow (S1) sweep: every solvent pair within r_c, in the conflict-free block order of
+/// [`crate::colour`] and, inside a block, in cell order with each bead's half stencil, gets the
+/// exact update of [`SweepParams::delta_u`], sequentially (each update sees the velocities
+/// left by the previous ones). The order is fixed by the state alone, so the result is the
+/// same for any thread count. Noise: Philox stream `Split`, Box–Muller from two words.
+/// With `VIRIAL`, returns Σ r_ij ⊗ J_ij/Δt of the pair impulses J_ij (the dissipative and
+/// random part of the pressure tensor); otherwise zeros.
+pub fn shardlow_sweep<const VIRIAL: bool>(
+    cells: &CellList,
+    pos: [&[f64]; 3],
+    vel: [&mut [f64]; 3],
+    id: &[u32],
+    p: &SweepParams,
+    key: &NoiseKey,
+    step: u64,
+) -> Virial {
+    let [vx, vy, vz] = vel;
+    let v = [
+        SharedSlice::new(vx),
+        SharedSlice::new(vy),
+        SharedSlice::new(vz),
+    ];
+    let rc2 = p.cutoff * p.cutoff;
+    let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
+        let mut vir = [0.0; 6];
+        for cx in blk.x.clone() {
+            for cy in blk.y.clone() {
+                for cz in blk.z.clone() {
+                    let c = cells.index(cx, cy, cz);
+                    let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
+                    if c0 == c1 {
+                        continue;
+                    }
+                    let mut st = cells.half_stencil(c);
+                    for i in c0..c1 {
+                        st.ranges[0].0 = i as u32 + 1;
+                        nb.collect::<false>(
+                            i,
+                            &st.ranges[..st.len],
+                            &st.shifts[..st.len],
+                            pos,
+                            rc2,
+                        );
+                        let idi = id[i];
+                        // SAFETY (all accesses below): i and every j lie in this block's
+                        // footprint, disjoint from the other blocks of its colour.
+                        let (mut vxi, mut vyi, mut vzi) =
+                            unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
+                        for q in 0..nb.len {
+                            let j = nb.j[q] as usize;
+                            let [dx, dy, dz, r2] = nb.d[q];
+                            let r = r2.sqrt();
+                            let inv_r = 1.0 / r;
+                            let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
+                            let (vxj, vyj, vzj) =
+                                unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
+                            let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
+                            let w = key.draw(step, Stream::Split, idi.min(id[j]), idi.max(id[j]));
+                            let xi = gaussian(w[0], w[1]);
+                            let h = 0.5 * p.delta_u(r, u, xi);
+                            let (jx, jy, jz) = (h * ex, h * ey, h * ez);
+                            vxi += jx;
+                            vyi += jy;
+                            vzi += jz;
+                            unsafe {
+                                v[0].add(j, -jx);
+                                v[1].add(j, -jy);
+                                v[2].add(j, -jz);
+                            }
+                            if VIRIAL {
+                                let s = 1.0 / p.dt;
+                                vir[0] += dx * jx * s;
+                                vir[1] += dy * jy * s;
+                                vir[2] += dz * jz * s;
+                                vir[3] += dx * jy * s;
+                                vir[4] += dx * jz * s;
+                                vir[5] += dy * jz * s;
+                            }
+                        }
+                        unsafe {
+                            v[0].set(i, vxi);
+                            v[1].set(i, vyi);
+                            v[2].set(i, vzi);
+                        }
+                    }
+                }
+            }
+        }
+        vir
+    });
+    let mut total = [0.0; 6];
+    for v in &parts {
+        for a in 0..6 {
+            total[a] += v[a];
+        }
+    }
+    total
+}
+
+/// A standard normal number from two uniform words (Box–Muller, cosine branch).
+#[inline(always)]
+pub fn gaussian(w0: u32, w1: u32) -> f64 {
+    let r = (-2.0 * open_unit(w0).ln()).sqrt();
+    r * (std::f64::consts::TAU * (w1 as f64 * (1.0 / 4_294_967_296.0))).cos()
+}
+
 /// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
 /// (candidates are written unconditionally and kept by advancing the count).
 #[derive(Default)]
@@ -270,11 +418,12 @@ impl Neighbours {
         i: usize,
         ranges: &[(u32, u32)],
         shifts: &[[f64; 3]],
-        b: &BeadView,
+        pos: [&[f64]; 3],
         rc2: f64,
     ) {
         self.len = 0;
-        let (xi, yi, zi) = (b.x[i], b.y[i], b.z[i]);
+        let [x, y, z] = pos;
+        let (xi, yi, zi) = (x[i], y[i], z[i]);
         for s in 0..ranges.len() {
             let (lo, hi) = ranges[s];
             let need = self.len + (hi - lo) as usize;
@@ -286,9 +435,9 @@ impl Neighbours {
             let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
             let mut n = self.len;
             for j in lo as usize..hi as usize {
-                let dx = xs - b.x[j];
-                let dy = ys - b.y[j];
-                let dz = zs - b.z[j];
+                let dx = xs - x[j];
+                let dy = ys - y[j];
+                let dz = zs - z[j];
                 let r2 = dx * dx + dy * dy + dz * dz;
                 self.j[n] = j as u32;
                 self.d[n] = [dx, dy, dz, r2];
