@@ -11,7 +11,9 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+mod bench;
 mod sweep;
+mod validate;
 
 #[derive(Parser)]
 #[command(
@@ -85,6 +87,36 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "marble-reproduce")]
         out: PathBuf,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Physics acceptance (long): drag D at γ = 5 against Hasimoto, the three methods against
+    /// each other, D decreasing with γ (0, 5, 20), D(L) against Hasimoto; PASS/FAIL lines and
+    /// DIR/VALIDATION.md, exit code 1 if a check fails. Resumable like `sweep`. About 45 min
+    /// on 2 cores with the defaults.
+    Validate {
+        /// Output directory.
+        #[arg(long, default_value = "marble-validate")]
+        out: PathBuf,
+        /// Box side for the γ series (σ).
+        #[arg(long, default_value_t = 14.0)]
+        box_length: f64,
+        /// Further boxes at γ = 5 (σ), comma separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [11.0, 18.0])]
+        boxes: Vec<f64>,
+        /// Production time per run (τ, dt = 0.01).
+        #[arg(long, default_value_t = 1500.0)]
+        tau: f64,
+        /// Independent seeds per point.
+        #[arg(long, default_value_t = 3)]
+        seeds: usize,
+        /// Constant force on the colloid (ε/σ).
+        #[arg(long, default_value_t = 3.0)]
+        force: f64,
+        /// A viscosity.json from `marble viscosity` (otherwise measured first, ~5 min).
+        #[arg(long)]
+        viscosity: Option<PathBuf>,
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
@@ -166,6 +198,35 @@ enum Command {
         /// Print a JSON line before the bare number.
         #[arg(long)]
         json: bool,
+        /// The matrix: L = 20 and 40, solvent and colloid, 1 and N threads (N = --threads, 2).
+        #[arg(long, conflicts_with_all = ["vs_lammps", "accuracy"])]
+        matrix: bool,
+        /// Side by side with LAMMPS dpd/tstat on the same fluid (interleaved runs, medians);
+        /// the last line is the ratio marble/LAMMPS at the largest thread count.
+        #[arg(long, conflicts_with = "accuracy")]
+        vs_lammps: bool,
+        /// Directory of the LAMMPS bench.sh (default $MARBLE_LAMMPS_BENCH or ../shared/bench/lammps).
+        #[arg(long, value_name = "DIR")]
+        lammps_dir: Option<PathBuf>,
+        /// Interleaved repetitions for --vs-lammps.
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+        /// Run time against error for dt = 0.005…0.05 and both integrators (several minutes);
+        /// writes OUT/accuracy.{csv,parquet,svg}.
+        #[arg(long)]
+        accuracy: bool,
+        /// Output directory of --accuracy.
+        #[arg(long, default_value = "marble-accuracy")]
+        out: PathBuf,
+        /// Length of each temperature run of --accuracy (τ).
+        #[arg(long, default_value_t = 100.0)]
+        tau_temperature: f64,
+        /// Length of each colloid diffusion run of --accuracy (τ).
+        #[arg(long, default_value_t = 1000.0)]
+        tau_diffusion: f64,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
 }
 
@@ -309,12 +370,93 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
                 blocks,
             },
         ),
+        Command::Validate {
+            out,
+            box_length,
+            boxes,
+            tau,
+            seeds,
+            force,
+            viscosity,
+            quiet,
+        } => {
+            positive_arg("--tau", tau)?;
+            positive_arg("--force", force)?;
+            positive_arg("--box-length", box_length)?;
+            for &l in &boxes {
+                positive_arg("--boxes", l)?;
+            }
+            if seeds < 2 {
+                return Err(bad_input(format!(
+                    "--seeds {seeds}: must be at least 2 (the error bars come from the spread between seeds)"
+                )));
+            }
+            validate::validate(&validate::Options {
+                out,
+                box_length,
+                boxes,
+                tau,
+                seeds,
+                force,
+                viscosity,
+                quiet,
+            })
+        }
         Command::Bench {
             scene,
             steps,
             warmup,
             json,
-        } => bench(&scene, steps, warmup, json),
+            matrix,
+            vs_lammps,
+            lammps_dir,
+            reps,
+            accuracy,
+            out,
+            tau_temperature,
+            tau_diffusion,
+            quiet,
+        } => {
+            if steps == 0 {
+                return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
+            }
+            if matrix {
+                bench::matrix(&load_scene(&scene)?, scene.threads, steps, warmup, json)
+            } else if vs_lammps {
+                if reps == 0 {
+                    return Err(bad_input("--reps 0: must be a whole number ≥ 1"));
+                }
+                bench::vs_lammps(
+                    &load_scene(&scene)?,
+                    scene.threads,
+                    steps.max(1000),
+                    warmup,
+                    reps,
+                    lammps_dir.as_deref(),
+                )
+            } else if accuracy {
+                positive_arg("--tau-temperature", tau_temperature)?;
+                positive_arg("--tau-diffusion", tau_diffusion)?;
+                if tau_diffusion < 100.0 {
+                    return Err(bad_input(format!(
+                        "--tau-diffusion {tau_diffusion}: must be at least 100 τ (5 blocks of ≥ 20 τ for the MSD fit to 20 τ)"
+                    )));
+                }
+                let threads = pool(scene.threads)?.current_num_threads();
+                bench::accuracy(
+                    &load_scene(&scene)?,
+                    &bench::AccuracyOptions {
+                        out,
+                        tau_temperature,
+                        tau_diffusion,
+                        threads,
+                        quiet,
+                    },
+                )
+            } else {
+                bench(&scene, steps, warmup, json)
+            }
+        }
     }
 }
 

@@ -232,19 +232,55 @@ impl CellList {
     }
 }
 
-/// Applies a sort permutation to one array: place k gets the old `v[perm[k]]`. Gathers into
-/// `scratch` in parallel and swaps the buffers (no copy).
-pub fn gather<T: Copy + Send + Sync + Default>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
-    scratch.resize(v.len(), T::default());
-    let src: &[T] = v;
-    scratch
-        .par_chunks_mut(4096)
-        .enumerate()
-        .for_each(|(k, out)| {
-            let base = k * 4096;
-            for (o, dst) in out.iter_mut().enumerate() {
-                *dst = src[perm[base + o] as usize];
-            }
-        });
-    std::mem::swap(v, scratch);
+/// Applies a sort permutation to the six position and velocity arrays and the ids: place k
+/// gets the old element `perm[k]`. One parallel pass into the scratch buffers (one fork-join
+/// instead of seven; each costs thread wake-ups on small systems), then the buffers are swapped.
+pub fn gather_all(
+    v: [&mut Vec<f64>; 6],
+    id: &mut Vec<u32>,
+    perm: &[u32],
+    scratch: &mut [Vec<f64>; 6],
+    scratch_id: &mut Vec<u32>,
+) {
+    let n = id.len();
+    for s in scratch.iter_mut() {
+        s.resize(n, 0.0);
+    }
+    scratch_id.resize(n, 0);
+    {
+        let src: [&[f64]; 6] = [
+            &v[0][..],
+            &v[1][..],
+            &v[2][..],
+            &v[3][..],
+            &v[4][..],
+            &v[5][..],
+        ];
+        let src_id: &[u32] = id;
+        let [s0, s1, s2, s3, s4, s5] = scratch;
+        s0.par_chunks_mut(4096)
+            .zip(s1.par_chunks_mut(4096))
+            .zip(s2.par_chunks_mut(4096))
+            .zip(s3.par_chunks_mut(4096))
+            .zip(s4.par_chunks_mut(4096))
+            .zip(s5.par_chunks_mut(4096))
+            .zip(scratch_id.par_chunks_mut(4096))
+            .enumerate()
+            .for_each(|(k, ((((((a, b), c), d), e), f), g))| {
+                let base = k * 4096;
+                let outs = [a, b, c, d, e, f];
+                for (o, &p) in perm[base..base + g.len()].iter().enumerate() {
+                    g[o] = src_id[p as usize];
+                }
+                for (out, s) in outs.into_iter().zip(src.iter()) {
+                    for (o, &p) in perm[base..base + out.len()].iter().enumerate() {
+                        out[o] = s[p as usize];
+                    }
+                }
+            });
+    }
+    for (a, s) in v.into_iter().zip(scratch.iter_mut()) {
+        std::mem::swap(a, s);
+    }
+    std::mem::swap(id, scratch_id);
 }

@@ -64,7 +64,7 @@ pub const KEYS: &[KeySpec] = &[
     key("run.equilibration", "1000", "steps", Kind::Count, "steps before production, excluded from frames and averages"),
     key("run.seed", "20150623", "-", Kind::Count, "master seed of all noise (counter-based Philox4x32-10)"),
     key("run.kT", "1.0", "ε", Kind::Float, "temperature k_B T"),
-    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet", "shardlow"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS; shardlow: each pair's dissipation and noise solved exactly in a sequential sweep (temperature exact at any dt), then velocity Verlet for the rest"),
+    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet", "shardlow"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS; shardlow: Shardlow's S1 splitting, each pair's dissipation and noise solved implicitly in a sequential sweep (no temperature drift with dt), then velocity Verlet for the rest"),
     key("solvent.density", "3.0", "σ⁻³", Kind::Float, "number density ρ of solvent beads (bead mass m = 1)"),
     key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
     key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
@@ -140,9 +140,9 @@ pub enum Integrator {
     /// Velocity Verlet with the dissipative force at the half-step velocity (Groot–Warren λ = ½).
     VelocityVerlet,
     /// Shardlow splitting (S1): a sweep over all pairs in which each pair's dissipative and
-    /// random forces are integrated exactly over Δt (an Ornstein–Uhlenbeck step of the pair's
-    /// relative velocity along r̂_ij), then velocity Verlet for the conservative and colloid
-    /// forces.
+    /// random forces are integrated over Δt by the implicit midpoint rule (an Ornstein–Uhlenbeck
+    /// step of the pair's relative velocity along r̂_ij that keeps its variance exact), then
+    /// velocity Verlet for the conservative and colloid forces.
     Shardlow,
 }
 

@@ -11,7 +11,7 @@
 //! ```
 //! The colloid follows the same scheme for translation and rotation (isotropic inertia).
 
-use crate::cells::{gather, CellList};
+use crate::cells::{gather_all, CellList};
 use crate::colloid::{self, ColloidParams, ColloidState};
 use crate::philox::NoiseKey;
 use crate::scene::{Integrator, Scene};
@@ -101,7 +101,7 @@ pub struct Simulation {
     /// Moments of the last full-step velocity pass.
     pub moments: Moments,
     perm: Vec<u32>,
-    scratch_f: Vec<f64>,
+    scratch_f: [Vec<f64>; 6],
     scratch_u: Vec<u32>,
 }
 
@@ -207,7 +207,7 @@ impl Simulation {
             virial: [0.0; 6],
             moments: Moments::default(),
             perm: Vec::new(),
-            scratch_f: Vec::new(),
+            scratch_f: Default::default(),
             scratch_u: Vec::new(),
         };
         sim.sort();
@@ -243,17 +243,20 @@ impl Simulation {
     /// Sorts the beads by cell (spatial locality; contiguous cells for the pair loop).
     fn sort(&mut self) {
         self.cells.sort(&self.x, &self.y, &self.z, &mut self.perm);
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.z,
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.vz,
-        ] {
-            gather(v, &self.perm, &mut self.scratch_f);
-        }
-        gather(&mut self.id, &self.perm, &mut self.scratch_u);
+        gather_all(
+            [
+                &mut self.x,
+                &mut self.y,
+                &mut self.z,
+                &mut self.vx,
+                &mut self.vy,
+                &mut self.vz,
+            ],
+            &mut self.id,
+            &self.perm,
+            &mut self.scratch_f,
+            &mut self.scratch_u,
+        );
     }
 
     /// Forces at the current positions and (half-step) velocities, noise of the current step.

@@ -12,7 +12,7 @@
 
 use crate::cells::CellList;
 use crate::colour::{Block, SharedSlice};
-use crate::philox::{open_unit, NoiseKey, Stream};
+use crate::philox::{unit_variance, NoiseKey, Stream};
 use rayon::prelude::*;
 
 /// The solvent's pair parameters, with the derived noise amplitude.
@@ -156,9 +156,14 @@ pub fn forces_half<const VIRIAL: bool>(
     fy: &mut [f64],
     fz: &mut [f64],
 ) -> Virial {
-    fx.fill(0.0);
-    fy.fill(0.0);
-    fz.fill(0.0);
+    fx.par_chunks_mut(CHUNK)
+        .zip(fy.par_chunks_mut(CHUNK))
+        .zip(fz.par_chunks_mut(CHUNK))
+        .for_each(|((a, b), c)| {
+            a.fill(0.0);
+            b.fill(0.0);
+            c.fill(0.0);
+        });
     let out = [
         SharedSlice::new(fx),
         SharedSlice::new(fy),
@@ -267,18 +272,21 @@ pub struct SweepParams {
 
 impl SweepParams {
     /// The change Δu of a pair's relative normal velocity u = v_ij·r̂_ij over Δt at distance r,
-    /// with ξ a standard normal number. For bead masses m = 1 the pair's dissipative and random
+    /// with ξ a unit-variance number. For bead masses m = 1 the pair's dissipative and random
     /// forces (Eqs. 2 and 4) make u an Ornstein–Uhlenbeck process,
-    /// du = −2γ w_D(r) u dt + 2σ w_R(r) dW, with stationary variance σ²/γ = 2k_BT = k_BT/μ;
-    /// its exact solution over Δt is u' = u e^{−2γ w_D Δt} + √(2k_BT (1 − e^{−4γ w_D Δt})) ξ.
-    /// The pair's velocities change by ±(Δu/2) r̂_ij, so momentum is conserved exactly and
-    /// each pair update leaves the Maxwell–Boltzmann distribution invariant for any Δt.
+    /// du = −2γ w_D(r) u dt + 2σ w_R(r) dW, stationary variance σ²/γ = 2k_BT = k_BT/μ.
+    /// Shardlow's S1 step solves it with the implicit midpoint rule: with x = γ w_D Δt,
+    /// u' = d u + a ξ, d = (1 − x)/(1 + x), a = √(2k_BT(1 − d²)) = 2√(2k_BTγΔt) w_R/(1 + x),
+    /// so Δu = 2(−x u + √(2k_BTγΔt) w_R ξ)/(1 + x): the explicit impulse divided by (1 + x).
+    /// Because a² = 2k_BT(1 − d²) holds exactly for every x ≥ 0, each pair update keeps ⟨u²⟩ =
+    /// 2k_BT for any Δt (no temperature drift with Δt), and it agrees with the exact solution
+    /// e^{−2x} to O(x³). The pair's velocities change by ±(Δu/2) r̂_ij: momentum is exact.
     #[inline(always)]
     pub fn delta_u(&self, r: f64, u: f64, xi: f64) -> f64 {
         let w_r = 1.0 - r / self.cutoff;
-        let decay = (-2.0 * self.gamma * w_r * w_r * self.dt).exp();
-        let amp = (2.0 * self.kt * (1.0 - decay * decay)).sqrt();
-        u * (decay - 1.0) + amp * xi
+        let x = self.gamma * w_r * w_r * self.dt;
+        let kick = (2.0 * self.kt * self.gamma * self.dt).sqrt() * w_r * xi;
+        2.0 * (kick - x * u) / (1.0 + x)
     }
 }
 
@@ -286,7 +294,8 @@ impl SweepParams {
 /// [`crate::colour`] and, inside a block, in cell order with each bead's half stencil, gets the
 /// exact update of [`SweepParams::delta_u`], sequentially (each update sees the velocities
 /// left by the previous ones). The order is fixed by the state alone, so the result is the
-/// same for any thread count. Noise: Philox stream `Split`, Box–Muller from two words.
+/// same for any thread count. Noise: Philox stream `Split`, a uniform number of unit variance
+/// (the update keeps the variance exact for any noise distribution of unit variance).
 /// With `VIRIAL`, returns Σ r_ij ⊗ J_ij/Δt of the pair impulses J_ij (the dissipative and
 /// random part of the pressure tensor); otherwise zeros.
 pub fn shardlow_sweep<const VIRIAL: bool>(
@@ -340,7 +349,7 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
                                 unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
                             let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
                             let w = key.draw(step, Stream::Split, idi.min(id[j]), idi.max(id[j]));
-                            let xi = gaussian(w[0], w[1]);
+                            let xi = unit_variance(w[0]);
                             let h = 0.5 * p.delta_u(r, u, xi);
                             let (jx, jy, jz) = (h * ex, h * ey, h * ez);
                             vxi += jx;
@@ -379,13 +388,6 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
         }
     }
     total
-}
-
-/// A standard normal number from two uniform words (Box–Muller, cosine branch).
-#[inline(always)]
-pub fn gaussian(w0: u32, w1: u32) -> f64 {
-    let r = (-2.0 * open_unit(w0).ln()).sqrt();
-    r * (std::f64::consts::TAU * (w1 as f64 * (1.0 / 4_294_967_296.0))).cos()
 }
 
 /// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
