@@ -40,7 +40,8 @@ pub struct Options {
     pub gk_cutoff: f64,
     /// Part of a driven run discarded before the drift is averaged (τ).
     pub drag_transient: f64,
-    /// Number of blocks for the within-run error.
+    /// Number of blocks for the within-run error of a single run. GK and MSD get a block error
+    /// only when a block spans at least 4 t_c (GK) or 8 t_min (MSD); otherwise none is given.
     pub blocks: usize,
 }
 

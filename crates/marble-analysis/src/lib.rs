@@ -62,8 +62,20 @@ fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
     let driven = tr.params.external_force != [0.0; 3];
     let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff, driven);
     let fit = msd_fit(r, dt, o.msd_t_min, driven);
-    let gk_blocks = block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff, driven).1);
-    let msd_blocks = block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min, driven).d);
+    // Block errors only where a block is long enough for the estimator's window (the GK
+    // plateau ends at 2 t_c, the MSD fit at 4 t_min; a block must hold twice that lag): a
+    // shorter block would silently move the window and give a meaningless spread.
+    let block_t = dt * tr.v[0].len() as f64 / o.blocks.max(1) as f64;
+    let gk_blocks = if block_t >= 4.0 * o.gk_cutoff {
+        block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff, driven).1)
+    } else {
+        Vec::new()
+    };
+    let msd_blocks = if block_t >= 8.0 * o.msd_t_min {
+        block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min, driven).d)
+    } else {
+        Vec::new()
+    };
     let u =
         tr.u.as_ref()
             .map(|u| [u[0].as_slice(), u[1].as_slice(), u[2].as_slice()]);

@@ -81,7 +81,8 @@ enum Command {
     },
     /// The paper's study: viscosity, D against γ (Fig. 4) and L (Fig. 5), figures and REPORT.md.
     Reproduce {
-        /// quick: L = 14, 20 000 steps per run, about 25 min on 2 cores; paper: L = 20, 500 000 steps.
+        /// quick: L = 14, 1000 τ per run (Shardlow, dt = 0.03), about 25 min on 2 cores;
+        /// paper: L = 20, 5000 τ per run (velocity Verlet, dt = 0.01).
         #[arg(long, default_value = "quick", value_parser = ["quick", "paper"])]
         profile: String,
         /// Output directory.
@@ -997,33 +998,39 @@ fn sweep_and_analyze(
 
 fn reproduce(profile: &str, out: &Path, quiet: bool) -> Result<ExitCode, Failure> {
     let started = std::time::Instant::now();
-    let (l_main, steps, boxes): (f64, u64, &[f64]) = if profile == "paper" {
-        (20.0, 500_000, &[15.0, 30.0, 40.0])
-    } else {
-        (14.0, 20_000, &[11.0, 18.0])
-    };
+    // quick: Shardlow at dt = 0.03 (its temperature does not drift with dt, and it is stable
+    // with the printed LJ cutoff up to dt = 0.04; `bench --accuracy`), 1000 τ per run.
+    // paper: the paper's velocity Verlet at dt = 0.01, 5000 τ per run.
+    let (l_main, steps, boxes, integrator, dt): (f64, u64, &[f64], &str, f64) =
+        if profile == "paper" {
+            (20.0, 500_000, &[15.0, 30.0, 40.0], "velocity-verlet", 0.01)
+        } else {
+            (14.0, 33_334, &[11.0, 18.0], "shardlow", 0.03)
+        };
     let gammas = [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0];
-    let force = 1.0;
-    // 1. Viscosity of the solvent (everything is compared with Hasimoto through η).
+    // Drift V = F D ≈ 0.02–0.04 σ/τ: Reynolds number ρVR/η ≤ 0.3, below the thermal speed.
+    let force = 3.0;
+    let integration = vec![
+        format!("run.integrator=\"{integrator}\""),
+        format!("run.dt={dt:?}"),
+    ];
+    // 1. Viscosity of the solvent with the same integrator and dt (everything is compared
+    // with Hasimoto through η).
     let vdir = out.join("viscosity");
     let vsteps = if profile == "paper" { 200_000 } else { 20_000 };
     if !vdir.join("viscosity.json").exists() {
-        viscosity(
-            &vdir,
-            &[format!("run.steps={vsteps}")],
-            None,
-            &[0.05, 0.1],
-            1.0,
-            quiet,
-        )?;
+        let mut sets = integration.clone();
+        sets.push(format!("run.steps={vsteps}"));
+        viscosity(&vdir, &sets, None, &[0.05, 0.1], 1.0, quiet)?;
     }
     let eta = read_viscosity(&vdir.join("viscosity.json"))?;
-    let base = vec![
+    let mut base = vec![
         format!("run.steps={steps}"),
-        "run.equilibration=2000".into(),
-        format!("colloid.external_force=[{force}, 0.0, 0.0]"),
-        "output.every=10".into(),
+        format!("run.equilibration={}", (20.0 / dt).round() as u64),
+        format!("colloid.external_force=[{force:?}, 0.0, 0.0]"),
+        format!("output.every={}", (0.1 / dt).round().max(1.0) as u64),
     ];
+    base.extend(integration);
     let seeds: Vec<String> = ["1", "2", "3"].iter().map(|s| s.to_string()).collect();
     let mut fig4 = sweep::Plan {
         base: base.clone(),
@@ -1054,7 +1061,7 @@ fn reproduce(profile: &str, out: &Path, quiet: bool) -> Result<ExitCode, Failure
         &eta,
         started.elapsed().as_secs_f64(),
         l_main,
-        steps,
+        (steps, dt, integrator),
         force,
     );
     let path = out.join("REPORT.md");
@@ -1069,12 +1076,13 @@ fn report_text(
     eta: &(f64, String),
     seconds: f64,
     l_main: f64,
-    steps: u64,
+    (steps, dt, integrator): (u64, f64, &str),
     force: f64,
 ) -> String {
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of 0.01 τ per run, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift).{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
-        if profile == "quick" { " The quick profile uses a smaller box and much shorter runs than the paper: error bars are several times larger." } else { "" },
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of {dt} τ ({:.0} τ) per run with the {integrator} integrator, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
+        steps as f64 * dt,
+        if profile == "quick" { " The quick profile uses a smaller box, the Shardlow integrator at 3× the paper's time step and shorter runs than the paper: error bars are larger." } else { "" },
         seconds,
         eta.1
     );

@@ -57,6 +57,12 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "--bogus"], "unexpected argument '--bogus' found"),
         (vec!["frobnicate"], "unrecognized subcommand 'frobnicate'"),
         (vec!["bench", "--steps", "0"], "--steps 0: must be a whole number ≥ 1"),
+        (vec!["bench", "--vs-lammps", "--lammps-dir", "/nonexistent"], "--vs-lammps: /nonexistent/bench.sh not found"),
+        (vec!["bench", "--accuracy", "--tau-diffusion", "10"], "--tau-diffusion 10: must be at least 100 τ"),
+        (vec!["bench", "--accuracy", "--tau-temperature=-1"], "--tau-temperature -1: must be a finite number > 0"),
+        (vec!["simulate", "--set", "run.integrator=leapfrog"], "scene key `run.integrator` = \"leapfrog\": must be one of"),
+        (vec!["validate", "--seeds", "1"], "--seeds 1: must be at least 2"),
+        (vec!["validate", "--tau", "0"], "--tau 0: must be a finite number > 0"),
     ];
     for (args, expected) in cases {
         let (code, stdout, stderr) = marble(&args);
@@ -599,4 +605,23 @@ fn sweep_runs_the_grid_once_and_analyzes_it() {
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `marble bench --matrix` prints the L = 20/40 × solvent/colloid × 1/2 threads table and ends
+/// with a bare number (tiny step counts: the throughput itself is not checked here).
+#[test]
+fn bench_matrix_prints_every_case() {
+    let (code, stdout, stderr) = marble(&["bench", "--matrix", "--steps", "8", "--warmup", "1"]);
+    assert_eq!(code, 0, "{stderr}");
+    let rows: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("| 20 ") || l.starts_with("| 40 "))
+        .collect();
+    assert_eq!(rows.len(), 8, "{stdout}");
+    assert!(
+        rows.iter().any(|r| r.contains("| 192000 | no | 2 |")),
+        "{stdout}"
+    );
+    let last: f64 = stdout.lines().last().unwrap().parse().unwrap();
+    assert!(last > 0.0);
 }
