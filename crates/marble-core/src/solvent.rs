@@ -216,15 +216,23 @@ fn block_forces<const VIRIAL: bool>(
                     let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
                     nb.draw_noise(key, step, b.id[i], b.id);
                     let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
-                    for q in 0..nb.len {
-                        let j = nb.j[q] as usize;
-                        let [dx, dy, dz, r2] = nb.d[q];
+                    let len = nb.len;
+                    for ((&j, &[dx, dy, dz, r2]), &theta) in
+                        nb.j[..len].iter().zip(&nb.d[..len]).zip(&nb.theta[..len])
+                    {
+                        let j = j as usize;
                         let r = r2.sqrt();
                         let inv_r = 1.0 / r;
-                        let vdot =
-                            ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
-                                * inv_r;
-                        let f = p.magnitude(r, vdot, nb.theta[q]) * inv_r;
+                        // SAFETY: j is a bead index from the cell ranges (< N).
+                        let (vxj, vyj, vzj) = unsafe {
+                            (
+                                *b.vx.get_unchecked(j),
+                                *b.vy.get_unchecked(j),
+                                *b.vz.get_unchecked(j),
+                            )
+                        };
+                        let vdot = ((vxi - vxj) * dx + (vyi - vyj) * dy + (vzi - vzj) * dz) * inv_r;
+                        let f = p.magnitude(r, vdot, theta) * inv_r;
                         let (gx, gy, gz) = (f * dx, f * dy, f * dz);
                         fxi += gx;
                         fyi += gy;
@@ -339,9 +347,9 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
                         // footprint, disjoint from the other blocks of its colour.
                         let (mut vxi, mut vyi, mut vzi) =
                             unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
-                        for q in 0..nb.len {
-                            let j = nb.j[q] as usize;
-                            let [dx, dy, dz, r2] = nb.d[q];
+                        let len = nb.len;
+                        for (&j, &[dx, dy, dz, r2]) in nb.j[..len].iter().zip(&nb.d[..len]) {
+                            let j = j as usize;
                             let r = r2.sqrt();
                             let inv_r = 1.0 / r;
                             let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
@@ -407,8 +415,8 @@ impl Neighbours {
         if self.theta.len() < self.len {
             self.theta.resize(self.j.len(), 0.0);
         }
-        for q in 0..self.len {
-            self.theta[q] = key.pair(step, idi, id[self.j[q] as usize]);
+        for (t, &j) in self.theta[..self.len].iter_mut().zip(&self.j[..self.len]) {
+            *t = key.pair(step, idi, id[j as usize]);
         }
     }
 
@@ -436,13 +444,21 @@ impl Neighbours {
             let [sx, sy, sz] = shifts[s];
             let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
             let mut n = self.len;
-            for j in lo as usize..hi as usize {
-                let dx = xs - x[j];
-                let dy = ys - y[j];
-                let dz = zs - z[j];
+            let (lo, hi) = (lo as usize, hi as usize);
+            let (xr, yr, zr) = (&x[lo..hi], &y[lo..hi], &z[lo..hi]);
+            let (jb, db) = (&mut self.j[..need], &mut self.d[..need]);
+            for (k, ((&xj, &yj), &zj)) in xr.iter().zip(yr).zip(zr).enumerate() {
+                let j = lo + k;
+                let dx = xs - xj;
+                let dy = ys - yj;
+                let dz = zs - zj;
                 let r2 = dx * dx + dy * dy + dz * dz;
-                self.j[n] = j as u32;
-                self.d[n] = [dx, dy, dz, r2];
+                // SAFETY: n ≤ self.len + k < need = the length of jb and db (n grows by at
+                // most one per candidate, and there are hi − lo candidates).
+                unsafe {
+                    *jb.get_unchecked_mut(n) = j as u32;
+                    *db.get_unchecked_mut(n) = [dx, dy, dz, r2];
+                }
                 n += ((r2 < rc2) & (!SKIP_SELF | (j != i))) as usize;
             }
             self.len = n;
