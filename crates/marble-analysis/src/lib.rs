@@ -268,6 +268,11 @@ pub fn analyze(
                           "full_slip": theory::diffusion_with_slip(p.kt, eta, p.radius, p.box_length, f64::INFINITY)},
             "comparison_with_hasimoto": comparisons,
             "slip_length": if slip.is_finite() { json!(slip) } else { json!("infinite") },
+            "hydrodynamic_radius": {
+                "green_kubo": theory::hydrodynamic_radius(p.kt, eta, p.box_length, gk.value),
+                "msd": theory::hydrodynamic_radius(p.kt, eta, p.box_length, msd.value),
+                "drag": drag_est.and_then(|d| theory::hydrodynamic_radius(p.kt, eta, p.box_length, d.0.value)),
+            },
             "rotational_diffusion_no_slip": theory::rotational_diffusion(p.kt, eta, p.radius, p.box_length, 0.0),
             "msd_fit": {"t_min": results[0].msd_fit.2, "t_max": results[0].msd_fit.3},
             "green_kubo_window": [settings.options.gk_cutoff, 2.0 * settings.options.gk_cutoff],

@@ -54,6 +54,33 @@ pub fn slip_length_from_diffusion(kt: f64, eta: f64, radius: f64, length: f64, d
     radius * (1.0 - f) / (3.0 * f - 2.0)
 }
 
+/// The no-slip hydrodynamic radius R_h of a measured D in a box of side L: the radius for
+/// which Hasimoto's Eq. 22 gives D (bisection; D(R) decreases monotonically for R < 0.4 L).
+/// The marble's friction acts on beads up to r_c beyond its surface, so its R_h can exceed R.
+/// Returns None for D outside the range Eq. 22 covers (R_h between 0.01 L and 0.4 L).
+///
+/// ```
+/// let d = marble_analysis::theory::hasimoto(1.0, 1.23, 3.5, 14.0);
+/// let r = marble_analysis::theory::hydrodynamic_radius(1.0, 1.23, 14.0, d).unwrap();
+/// assert!((r - 3.5).abs() < 1e-9);
+/// ```
+pub fn hydrodynamic_radius(kt: f64, eta: f64, length: f64, d: f64) -> Option<f64> {
+    let (mut lo, mut hi) = (0.01 * length, 0.4 * length);
+    let f = |r: f64| hasimoto(kt, eta, r, length) - d;
+    if !d.is_finite() || f(lo) < 0.0 || f(hi) > 0.0 {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
 /// Rotational D in a periodic cube: D_r(L) = kT(1 + 3b/R)/(8πηR³) [1 − (4π/3)R³/L³].
 pub fn rotational_diffusion(kt: f64, eta: f64, radius: f64, length: f64, slip: f64) -> f64 {
     let slip_factor = if slip.is_infinite() {

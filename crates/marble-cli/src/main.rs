@@ -1080,7 +1080,7 @@ fn report_text(
     force: f64,
 ) -> String {
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of {dt} τ ({:.0} τ) per run with the {integrator} integrator, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of {dt} τ ({:.0} τ) per run with the {integrator} integrator, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b | no-slip R_h (GK / MSD / drag) |\n|---|---|---|---|---|---|---|---|---|---|\n",
         steps as f64 * dt,
         if profile == "quick" { " The quick profile uses a smaller box, the Shardlow integrator at 3× the paper's time step and shorter runs than the paper: error bars are larger." } else { "" },
         seconds,
@@ -1100,7 +1100,7 @@ fn report_text(
             _ => None,
         };
         r.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {hv:.5} | {:.5} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {hv:.5} | {:.5} | {} | {} | {} |\n",
             p["gamma"],
             p["box_length"],
             f(&d["green_kubo"]),
@@ -1108,7 +1108,13 @@ fn report_text(
             f(&d["drag"]),
             h["full_slip"].as_f64().unwrap_or(f64::NAN),
             dev.map(|x| format!("{x:+.1} σ")).unwrap_or("–".into()),
-            g["slip_length"]
+            g["slip_length"],
+            ["green_kubo", "msd", "drag"]
+                .map(|m| g["hydrodynamic_radius"][m]
+                    .as_f64()
+                    .map(|r| format!("{r:.2}"))
+                    .unwrap_or("–".into()))
+                .join(" / ")
         ));
         if let Some(x) = dev {
             sentences.push(format!(
@@ -1145,6 +1151,20 @@ fn report_text(
     }
     r.push_str("\n## Comparisons\n");
     r.push_str(&sentences.join("\n"));
+    let nu = eta.0 / 3.0;
+    let vmax = a["groups"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|g| g["diffusion"]["drag"]["value"].as_f64())
+        .fold(0.0f64, f64::max)
+        * force;
+    let re = 3.0 * vmax * 3.0 / eta.0;
+    r.push_str(&format!(
+        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = 3 σ. The LJ wall keeps beads at r ≳ 3 σ (V = kT at r ≈ 3.0), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell 3 < r < 4: a no-slip marble can behave like a larger sphere. The last column inverts Eq. 22 for the no-slip radius R_h that each measured D implies; R_h > 3 means more friction than a no-slip sphere of radius 3, not a slip surface.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] (25–50 τ and 25–100 τ by default); the viscous time R²/ν = {:.0} τ and the box time L²/(4πν) = {:.0} τ (main box) set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is 0.054 σ/τ) and the largest drift Reynolds number ρVR/η is {re:.2}.\n",
+        9.0 / nu,
+        l_main * l_main / (4.0 * std::f64::consts::PI * nu),
+    ));
     r.push_str("\n\n## Figures (analysis/)\n- `vacf.svg` (Fig. 2), `msd.svg` (Fig. 3), `diffusion_vs_gamma.svg` (Fig. 4), `diffusion_vs_box.svg` (Fig. 5); tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
     r
 }

@@ -214,8 +214,22 @@ pub fn validate(o: &Options) -> Result<ExitCode, Failure> {
             ),
         );
     }
+    // Information, not a check: the no-slip hydrodynamic radius each method implies.
+    let mut info = Vec::new();
+    for g in a["groups"].as_array().into_iter().flatten() {
+        let rh = ["green_kubo", "msd", "drag"].map(|m| {
+            g["hydrodynamic_radius"][m]
+                .as_f64()
+                .map(|r| format!("{r:.2}"))
+                .unwrap_or("–".into())
+        });
+        info.push(format!(
+            "γ = {}, L = {}: no-slip hydrodynamic radius R_h (GK / MSD / drag) = {} / {} / {} σ (R = 3; the surface friction reaches r_c = 1 beyond R)",
+            g["params"]["gamma"], g["params"]["box_length"], rh[0], rh[1], rh[2]
+        ));
+    }
     let text = format!(
-        "# marble validate\n\nL = {} σ (γ = 0, 5, 20) and L = {:?} (γ = 5); {} seeds × {} τ per point; F = {} ε/σ; η = {} ({}).\n\n{}\n\n{} of {} checks failed.\n",
+        "# marble validate\n\nL = {} σ (γ = 0, 5, 20) and L = {:?} (γ = 5); {} seeds × {} τ per point; F = {} ε/σ; η = {} ({}).\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n",
         o.box_length,
         o.boxes,
         o.seeds,
@@ -225,11 +239,12 @@ pub fn validate(o: &Options) -> Result<ExitCode, Failure> {
         eta.1,
         c.lines.iter().map(|l| format!("- {l}")).collect::<Vec<_>>().join("\n"),
         c.failed,
-        c.lines.len()
+        c.lines.len(),
+        info.iter().map(|l| format!("- {l}")).collect::<Vec<_>>().join("\n")
     );
     let path = o.out.join("VALIDATION.md");
     std::fs::write(&path, &text).map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
-    for l in &c.lines {
+    for l in c.lines.iter().chain(&info) {
         println!("{l}");
     }
     println!(
