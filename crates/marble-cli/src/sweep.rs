@@ -132,6 +132,43 @@ fn finished(dir: &Path, scene: &Scene) -> bool {
     j["interrupted"] == false && j["error"].is_null() && j["steps"].as_u64() == Some(scene.steps)
 }
 
+/// The first scene key (other than run.steps and output.checkpoint_every, which a resumed run
+/// may change) in which the run already in `dir` differs from `scene`, as (key, old, new).
+fn scene_difference(dir: &Path, scene: &Scene) -> Option<(String, String, String)> {
+    let old = std::fs::read_to_string(dir.join("scene.toml")).ok()?;
+    let old: toml::Table = toml::from_str(&old).ok()?;
+    let new: toml::Table = toml::from_str(&scene.to_resolved_toml()).ok()?;
+    fn flat(prefix: &str, t: &toml::Table, out: &mut std::collections::BTreeMap<String, String>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => flat(&key, t, out),
+                v => {
+                    out.insert(key, v.to_string());
+                }
+            }
+        }
+    }
+    let (mut a, mut b) = (Default::default(), Default::default());
+    flat("", &old, &mut a);
+    flat("", &new, &mut b);
+    let keys: std::collections::BTreeSet<String> = a.keys().chain(b.keys()).cloned().collect();
+    let key = keys
+        .into_iter()
+        .filter(|k| k != "run.steps" && k != "output.checkpoint_every")
+        // A key missing from the old scene was added to marble later with a neutral default.
+        .find(|k| a.contains_key(k) && a.get(k) != b.get(k))?;
+    let show = |m: &std::collections::BTreeMap<String, String>| {
+        m.get(&key).cloned().unwrap_or_else(|| "(absent)".into())
+    };
+    let (x, y) = (show(&a), show(&b));
+    Some((key, x, y))
+}
+
 /// Runs every scene of the plan under `out/runs/`, `jobs` at a time with `threads` each;
 /// finished runs are skipped, interrupted ones resumed from their checkpoint.
 /// Returns the run directories, or the first failure.
@@ -195,6 +232,13 @@ pub fn run_plan(
                         return;
                     }
                     let (dir, sc) = (&dirs[k], &scenes[k]);
+                    if let Some((key, old, new)) = scene_difference(dir, sc) {
+                        *failure.lock().unwrap() = Some(format!(
+                            "sweep run {}: already holds a run of a different scene (scene key `{key}` = {old}, this sweep wants {new}); use another --out or remove that directory",
+                            dir.display()
+                        ));
+                        return;
+                    }
                     if finished(dir, sc) {
                         overall.inc(1);
                         continue;

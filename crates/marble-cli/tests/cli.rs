@@ -556,7 +556,8 @@ fn viscosity_writes_its_result_and_analyze_uses_it() {
 }
 
 /// `marble sweep`: the grid is the product of its axes, every run gets its directory, the
-/// analysis sees one group per γ, and a second invocation skips the finished runs.
+/// analysis sees one group per γ, a second invocation skips the finished runs, and one that
+/// asks the same directories for a different scene is refused.
 #[test]
 fn sweep_runs_the_grid_once_and_analyzes_it() {
     let d = tmp("sweep");
@@ -590,6 +591,17 @@ fn sweep_runs_the_grid_once_and_analyzes_it() {
         std::fs::metadata(&summary).unwrap().modified().unwrap(),
         before,
         "a finished run was run again"
+    );
+    // The same directories asked for a different scene: refused, nothing is reused.
+    let mut changed = args.to_vec();
+    changed.extend(["--set", "colloid.external_force=[1.0,0.0,0.0]"]);
+    let (code, _, stderr) = marble(&changed);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("already holds a run of a different scene")
+            && stderr.contains("colloid.external_force")
+            && stderr.lines().count() == 1,
+        "{stderr}"
     );
     let (code, _, stderr) = marble(&[
         "sweep",
