@@ -164,3 +164,41 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// With zero total momentum the solvent moves as u = −(M/N_s m) V, and Hasimoto's D (like the
+/// drag) refers to the colloid's motion relative to the solvent (theory.md): Green–Kubo and MSD
+/// of a run with that u give (1 + M/N_s m)² times the lab-frame D, to round-off.
+#[test]
+fn green_kubo_and_msd_use_motion_relative_to_the_solvent() {
+    let lab = synthetic(5.0, 20.0, 0.0, 11, 40_000);
+    let mu = 0.0928; // M/(N_s m) at L = 11 for the paper's colloid
+    let mut rel = synthetic(5.0, 20.0, 0.0, 11, 40_000);
+    rel.u = Some(std::array::from_fn(|a| {
+        rel.v[a].iter().map(|v| -mu * v).collect()
+    }));
+    let run = |t: Trajectory, name: &str| {
+        let out = tmp(name);
+        let a =
+            marble_analysis::analyze(&[t], &marble_analysis::Settings::default(), &out).unwrap();
+        let d = &a["groups"][0]["diffusion"];
+        let _ = std::fs::remove_dir_all(&out);
+        (
+            d["green_kubo"]["value"].as_f64().unwrap(),
+            d["msd"]["value"].as_f64().unwrap(),
+        )
+    };
+    let (g0, m0) = run(lab, "frame-lab");
+    let (g1, m1) = run(rel, "frame-rel");
+    let k = (1.0 + mu) * (1.0 + mu);
+    assert!(
+        (g1 / g0 - k).abs() < 1e-9,
+        "GK ratio {} against {k}",
+        g1 / g0
+    );
+    // The MSD integrates u by the trapezoid rule on frames 0.5 τ apart: ratio within 1e-3.
+    assert!(
+        (m1 / m0 - k).abs() < 1e-3 * k,
+        "MSD ratio {} against {k}",
+        m1 / m0
+    );
+}

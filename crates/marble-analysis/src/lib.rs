@@ -55,10 +55,44 @@ struct RunResult {
     msd_fit: (f64, f64, f64, f64),
 }
 
+/// The colloid's velocity and displacement relative to the solvent's mean motion, when the
+/// trajectory has the solvent mean velocity u: v − u, and r − ∫u dt (trapezoid rule on the
+/// frames). With zero total momentum u = −M V/(N_s m), so this is the lab-frame motion scaled
+/// by 1 + M/(N_s m) (1.09 at L = 11, 1.04 at L = 14, 1.014 at L = 20): the relative motion is
+/// what Hasimoto's D describes and what the drag measures (theory.md), and using it for
+/// Green–Kubo and MSD too puts the three methods in the same frame.
+fn relative_motion(tr: &Trajectory) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
+    let Some(u) = &tr.u else {
+        return (tr.v.clone(), tr.r.clone());
+    };
+    let v = std::array::from_fn(|a| tr.v[a].iter().zip(&u[a]).map(|(v, u)| v - u).collect());
+    let r = std::array::from_fn(|a| {
+        let mut shift = 0.0;
+        let mut out = Vec::with_capacity(tr.r[a].len());
+        for k in 0..tr.r[a].len() {
+            if k > 0 {
+                shift += 0.5 * tr.dt * (u[a][k - 1] + u[a][k]);
+            }
+            out.push(tr.r[a][k] - shift);
+        }
+        out
+    });
+    (v, r)
+}
+
 fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
     let dt = tr.dt;
-    let v = [tr.v[0].as_slice(), tr.v[1].as_slice(), tr.v[2].as_slice()];
-    let r = [tr.r[0].as_slice(), tr.r[1].as_slice(), tr.r[2].as_slice()];
+    let (v_rel, r_rel) = relative_motion(tr);
+    let v = [
+        v_rel[0].as_slice(),
+        v_rel[1].as_slice(),
+        v_rel[2].as_slice(),
+    ];
+    let r = [
+        r_rel[0].as_slice(),
+        r_rel[1].as_slice(),
+        r_rel[2].as_slice(),
+    ];
     let driven = tr.params.external_force != [0.0; 3];
     let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff, driven);
     let fit = msd_fit(r, dt, o.msd_t_min, driven);
@@ -76,12 +110,10 @@ fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
     } else {
         Vec::new()
     };
-    let u =
-        tr.u.as_ref()
-            .map(|u| [u[0].as_slice(), u[1].as_slice(), u[2].as_slice()]);
+    // v is already relative to the solvent (see relative_motion).
     let drag = drag(
         v,
-        u,
+        None,
         tr.params.external_force,
         tr.params.kt,
         dt,
