@@ -637,3 +637,16 @@ fn bench_matrix_prints_every_case() {
     let last: f64 = stdout.lines().last().unwrap().parse().unwrap();
     assert!(last > 0.0);
 }
+
+/// The paper's physics acceptance (issue #6), about 45 min on 2 cores: `marble validate` must
+/// pass every check (drag D at γ = 5 against Hasimoto with the measured η within 2σ, the three
+/// methods within 2σ of each other, D falling with γ from the perfect-slip towards the no-slip
+/// value, D(L) against Hasimoto). `cargo test --release -p marble-cli --test cli -- --ignored`.
+#[test]
+#[ignore]
+fn paper_physics_acceptance() {
+    let d = tmp("validate");
+    let (code, stdout, stderr) = marble(&["validate", "--quiet", "--out", d.to_str().unwrap()]);
+    println!("{stdout}");
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+}
