@@ -82,7 +82,8 @@ enum Command {
     /// The paper's study: viscosity, D against γ (Fig. 4) and L (Fig. 5), figures and REPORT.md.
     Reproduce {
         /// quick: L = 14, 1000 τ per run (Shardlow, dt = 0.03), about 25 min on 2 cores;
-        /// paper: L = 20, 5000 τ per run (velocity Verlet, dt = 0.01).
+        /// paper: L = 20 (and 15, 30, 40), 5000 τ per run (velocity Verlet, dt = 0.01), about
+        /// 26 h on 2 cores (7·10⁶ particle-steps/s), about 2 h on a 32-core node.
         #[arg(long, default_value = "quick", value_parser = ["quick", "paper"])]
         profile: String,
         /// Output directory.
@@ -1108,7 +1109,10 @@ fn report_text(
             f(&d["drag"]),
             h["full_slip"].as_f64().unwrap_or(f64::NAN),
             dev.map(|x| format!("{x:+.1} σ")).unwrap_or("–".into()),
-            g["slip_length"],
+            match g["slip_length"].as_f64() {
+                Some(b) => format!("{b:.2}"),
+                None => "∞".to_string(),
+            },
             ["green_kubo", "msd", "drag"]
                 .map(|m| g["hydrodynamic_radius"][m]
                     .as_f64()
@@ -1117,16 +1121,29 @@ fn report_text(
                 .join(" / ")
         ));
         if let Some(x) = dev {
-            sentences.push(format!(
-                "- γ = {}, L = {}: the drag D {} Hasimoto's no-slip value ({:+.1} σ).",
-                p["gamma"],
-                p["box_length"],
+            let slip = match (
+                d["drag"]["value"].as_f64(),
+                d["drag"]["stderr"].as_f64(),
+                h["full_slip"].as_f64(),
+            ) {
+                (Some(v), Some(s), Some(fs)) if s > 0.0 => (v - fs) / s,
+                _ => f64::NAN,
+            };
+            let verdict = |x: f64| {
                 if x.abs() <= 2.0 {
                     "agrees within 2σ with"
                 } else {
                     "does not agree with"
-                },
-                x
+                }
+            };
+            sentences.push(format!(
+                "- γ = {}, L = {}: the drag D {} Hasimoto's no-slip value ({:+.1} σ) and {} the perfect-slip value ({:+.1} σ).",
+                p["gamma"],
+                p["box_length"],
+                verdict(x),
+                x,
+                verdict(slip),
+                slip
             ));
         }
         let (gk, ms) = (&d["green_kubo"], &d["msd"]);
