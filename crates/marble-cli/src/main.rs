@@ -1056,11 +1056,20 @@ fn reproduce(profile: &str, out: &Path, quiet: bool) -> Result<ExitCode, Failure
     };
     fig5.base.push("colloid.gamma=5.0".into());
     let result = sweep_and_analyze(&[fig4, fig5], out, None, Some(eta.clone()), quiet)?;
+    // The runs' own wall time (a re-invocation that only re-analyses finished runs is fast).
+    let run_seconds: f64 = std::fs::read_dir(out.join("runs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| std::fs::read_to_string(e.path().join("summary.json")).ok())
+        .filter_map(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .filter_map(|j| j["wall_seconds"].as_f64())
+        .sum();
     let report = report_text(
         profile,
         &result,
         &eta,
-        started.elapsed().as_secs_f64(),
+        (started.elapsed().as_secs_f64(), run_seconds),
         l_main,
         (steps, dt, integrator),
         force,
@@ -1075,16 +1084,17 @@ fn report_text(
     profile: &str,
     a: &serde_json::Value,
     eta: &(f64, String),
-    seconds: f64,
+    (seconds, run_seconds): (f64, f64),
     l_main: f64,
     (steps, dt, integrator): (u64, f64, &str),
     force: f64,
 ) -> String {
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of {dt} τ ({:.0} τ) per run with the {integrator} integrator, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time: {:.0} s.\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b | no-slip R_h (GK / MSD / drag) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = 3, tunable slip) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {l_main} σ, {steps} production steps of {dt} τ ({:.0} τ) per run with the {integrator} integrator, 3 seeds per point, constant force F = {force} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s (runs share the cores in parallel jobs).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | perfect slip | drag vs Hasimoto | slip length b | no-slip R_h (GK / MSD / drag) |\n|---|---|---|---|---|---|---|---|---|---|\n",
         steps as f64 * dt,
         if profile == "quick" { " The quick profile uses a smaller box, the Shardlow integrator at 3× the paper's time step and shorter runs than the paper: error bars are larger." } else { "" },
         seconds,
+        run_seconds,
         eta.1
     );
     let f = |e: &serde_json::Value| match (e["value"].as_f64(), e["stderr"].as_f64()) {
