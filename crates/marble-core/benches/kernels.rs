@@ -32,38 +32,41 @@ fn kernels(c: &mut Criterion) {
         let mut cells = sim.cells.clone();
         b.iter(|| cells.sort(black_box(&sim.x), &sim.y, &sim.z, &mut perm))
     });
-    c.bench_function("solvent_pair_forces_half_stencil_24k", |b| {
-        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        b.iter(|| {
-            let view = sim.beads();
-            forces_half::<false>(
-                &sim.cells,
-                &view,
-                &sim.pair,
-                &sim.key,
-                black_box(sim.step),
-                &mut fx,
-                &mut fy,
-                &mut fz,
-            )
-        })
-    });
-    c.bench_function("solvent_pair_forces_full_stencil_24k", |b| {
-        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        b.iter(|| {
-            let view = sim.beads();
-            forces_cells::<false>(
-                &sim.cells,
-                &view,
-                &sim.pair,
-                &sim.key,
-                black_box(sim.step),
-                &mut fx,
-                &mut fy,
-                &mut fz,
-            )
-        })
-    });
+    type Kernel = fn(
+        &marble_core::cells::CellList,
+        &marble_core::solvent::BeadView,
+        &marble_core::solvent::PairParams,
+        &marble_core::philox::NoiseKey,
+        u64,
+        &mut [f64],
+        &mut [f64],
+        &mut [f64],
+    ) -> marble_core::solvent::Virial;
+    let kernels: [(&str, Kernel); 2] = [
+        ("solvent_pair_forces_half_stencil_24k", forces_half::<false>),
+        (
+            "solvent_pair_forces_full_stencil_24k",
+            forces_cells::<false>,
+        ),
+    ];
+    for (name, kernel) in kernels {
+        c.bench_function(name, |b| {
+            let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            b.iter(|| {
+                let view = sim.beads();
+                kernel(
+                    &sim.cells,
+                    &view,
+                    &sim.pair,
+                    &sim.key,
+                    black_box(sim.step),
+                    &mut fx,
+                    &mut fy,
+                    &mut fz,
+                )
+            })
+        });
+    }
     c.bench_function("colloid_shell_forces", |b| {
         let spec = sim.scene.colloid.clone().unwrap();
         let p = ColloidParams {

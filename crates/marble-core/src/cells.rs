@@ -121,42 +121,52 @@ impl CellList {
         self.scratch_next = next;
     }
 
+    /// A cell coordinate one step outside [0, n) wrapped back, with the periodic shift (σ) of
+    /// the image it stands for.
+    #[inline(always)]
+    fn wrap(&self, v: isize) -> (usize, f64) {
+        let n = self.n as isize;
+        if v < 0 {
+            ((v + n) as usize, -self.length)
+        } else if v >= n {
+            ((v - n) as usize, self.length)
+        } else {
+            (v as usize, 0.0)
+        }
+    }
+
+    /// The cells cz−1..=cz+1 of a column as contiguous segments (first cell, last cell, z
+    /// shift): one segment inside, two at a z face.
+    #[inline(always)]
+    fn z_segments(&self, cz: isize) -> ([(usize, usize, f64); 2], usize) {
+        let n = self.n as isize;
+        if cz == 0 {
+            ([(self.n - 1, self.n - 1, -self.length), (0, 1, 0.0)], 2)
+        } else if cz == n - 1 {
+            (
+                [((cz - 1) as usize, cz as usize, 0.0), (0, 0, self.length)],
+                2,
+            )
+        } else {
+            (
+                [((cz - 1) as usize, (cz + 1) as usize, 0.0), (0, 0, 0.0)],
+                1,
+            )
+        }
+    }
+
     /// The neighbour ranges of cell `c` (itself included) and the shift to subtract from the
     /// bead's position so that each neighbour is the nearest periodic image.
     pub fn stencil(&self, c: usize) -> Stencil {
-        let n = self.n as isize;
         let cz = (c % self.n) as isize;
         let cy = ((c / self.n) % self.n) as isize;
         let cx = (c / (self.n * self.n)) as isize;
-        let wrap = |v: isize| -> (usize, f64) {
-            if v < 0 {
-                ((v + n) as usize, -self.length)
-            } else if v >= n {
-                ((v - n) as usize, self.length)
-            } else {
-                (v as usize, 0.0)
-            }
-        };
-        // z segments: (first cell, last cell, shift) with contiguous indices.
-        let mut zseg: [(usize, usize, f64); 2] = [(0, 0, 0.0); 2];
-        let nz;
-        if cz == 0 {
-            zseg[0] = (self.n - 1, self.n - 1, -self.length);
-            zseg[1] = (0, 1, 0.0);
-            nz = 2;
-        } else if cz == n - 1 {
-            zseg[0] = ((cz - 1) as usize, cz as usize, 0.0);
-            zseg[1] = (0, 0, self.length);
-            nz = 2;
-        } else {
-            zseg[0] = ((cz - 1) as usize, (cz + 1) as usize, 0.0);
-            nz = 1;
-        }
+        let (zseg, nz) = self.z_segments(cz);
         let mut s = Stencil::default();
         for dx in -1..=1 {
-            let (nx, sx) = wrap(cx + dx);
+            let (nx, sx) = self.wrap(cx + dx);
             for dy in -1..=1 {
-                let (ny, sy) = wrap(cy + dy);
+                let (ny, sy) = self.wrap(cy + dy);
                 for &(z0, z1, sz) in &zseg[..nz] {
                     let lo = self.start[self.index(nx, ny, z0)];
                     let hi = self.start[self.index(nx, ny, z1) + 1];
@@ -177,15 +187,6 @@ impl CellList {
         let cz = (c % self.n) as isize;
         let cy = ((c / self.n) % self.n) as isize;
         let cx = (c / (self.n * self.n)) as isize;
-        let wrap = |v: isize| -> (usize, f64) {
-            if v < 0 {
-                ((v + n) as usize, -self.length)
-            } else if v >= n {
-                ((v - n) as usize, self.length)
-            } else {
-                (v as usize, 0.0)
-            }
-        };
         let mut s = HalfStencil::default();
         let mut push = |lo: u32, hi: u32, shift: [f64; 3]| {
             s.ranges[s.len] = (lo, hi);
@@ -204,24 +205,10 @@ impl CellList {
                 [0.0, 0.0, self.length],
             );
         }
-        // z segments of a neighbouring column (cells cz−1..=cz+1), merged where contiguous.
-        let mut zseg: [(usize, usize, f64); 2] = [(0, 0, 0.0); 2];
-        let nz;
-        if cz == 0 {
-            zseg[0] = (self.n - 1, self.n - 1, -self.length);
-            zseg[1] = (0, 1, 0.0);
-            nz = 2;
-        } else if cz == n - 1 {
-            zseg[0] = ((cz - 1) as usize, cz as usize, 0.0);
-            zseg[1] = (0, 0, self.length);
-            nz = 2;
-        } else {
-            zseg[0] = ((cz - 1) as usize, (cz + 1) as usize, 0.0);
-            nz = 1;
-        }
+        let (zseg, nz) = self.z_segments(cz);
         for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
-            let (nx, sx) = wrap(cx + dx);
-            let (ny, sy) = wrap(cy + dy);
+            let (nx, sx) = self.wrap(cx + dx);
+            let (ny, sy) = self.wrap(cy + dy);
             for &(z0, z1, sz) in &zseg[..nz] {
                 let lo = self.start[self.index(nx, ny, z0)];
                 let hi = self.start[self.index(nx, ny, z1) + 1];

@@ -172,8 +172,24 @@ pub fn forces_half<const VIRIAL: bool>(
     let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
         block_forces::<VIRIAL>(nb, blk, cells, b, p, key, step, &out)
     });
+    sum_virials(&parts)
+}
+
+/// Adds r ⊗ g to a virial (xx, yy, zz, xy, xz, yz).
+#[inline(always)]
+fn add_virial(vir: &mut Virial, d: [f64; 3], g: [f64; 3]) {
+    vir[0] += d[0] * g[0];
+    vir[1] += d[1] * g[1];
+    vir[2] += d[2] * g[2];
+    vir[3] += d[0] * g[1];
+    vir[4] += d[0] * g[2];
+    vir[5] += d[1] * g[2];
+}
+
+/// The sum of per-block or per-chunk virials, in their fixed order.
+fn sum_virials(parts: &[Virial]) -> Virial {
     let mut total = [0.0; 6];
-    for v in &parts {
+    for v in parts {
         for a in 0..6 {
             total[a] += v[a];
         }
@@ -193,75 +209,49 @@ fn block_forces<const VIRIAL: bool>(
     step: u64,
     out: &[SharedSlice; 3],
 ) -> Virial {
-    let rc2 = p.cutoff * p.cutoff;
     let mut vir = [0.0; 6];
-    for cx in blk.x.clone() {
-        for cy in blk.y.clone() {
-            for cz in blk.z.clone() {
-                let c = cells.index(cx, cy, cz);
-                let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
-                if c0 == c1 {
-                    continue;
-                }
-                let mut st = cells.half_stencil(c);
-                for i in c0..c1 {
-                    st.ranges[0].0 = i as u32 + 1;
-                    nb.collect::<false>(
-                        i,
-                        &st.ranges[..st.len],
-                        &st.shifts[..st.len],
-                        [b.x, b.y, b.z],
-                        rc2,
-                    );
-                    let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
-                    nb.draw_noise(key, step, b.id[i], b.id);
-                    let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
-                    let len = nb.len;
-                    for ((&j, &[dx, dy, dz, r2]), &theta) in
-                        nb.j[..len].iter().zip(&nb.d[..len]).zip(&nb.theta[..len])
-                    {
-                        let j = j as usize;
-                        let r = r2.sqrt();
-                        let inv_r = 1.0 / r;
-                        // SAFETY: j is a bead index from the cell ranges (< N).
-                        let (vxj, vyj, vzj) = unsafe {
-                            (
-                                *b.vx.get_unchecked(j),
-                                *b.vy.get_unchecked(j),
-                                *b.vz.get_unchecked(j),
-                            )
-                        };
-                        let vdot = ((vxi - vxj) * dx + (vyi - vyj) * dy + (vzi - vzj) * dz) * inv_r;
-                        let f = p.magnitude(r, vdot, theta) * inv_r;
-                        let (gx, gy, gz) = (f * dx, f * dy, f * dz);
-                        fxi += gx;
-                        fyi += gy;
-                        fzi += gz;
-                        // SAFETY: j lies in this block's write footprint (colour module).
-                        unsafe {
-                            out[0].add(j, -gx);
-                            out[1].add(j, -gy);
-                            out[2].add(j, -gz);
-                        }
-                        if VIRIAL {
-                            vir[0] += dx * gx;
-                            vir[1] += dy * gy;
-                            vir[2] += dz * gz;
-                            vir[3] += dx * gy;
-                            vir[4] += dx * gz;
-                            vir[5] += dy * gz;
-                        }
-                    }
-                    // SAFETY: i lies in this block.
-                    unsafe {
-                        out[0].add(i, fxi);
-                        out[1].add(i, fyi);
-                        out[2].add(i, fzi);
-                    }
-                }
+    nb.for_each_in_block(blk, cells, [b.x, b.y, b.z], p.cutoff, |nb, i| {
+        let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
+        nb.draw_noise(key, step, b.id[i], b.id);
+        let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
+        let len = nb.len;
+        for ((&j, &[dx, dy, dz, r2]), &theta) in
+            nb.j[..len].iter().zip(&nb.d[..len]).zip(&nb.theta[..len])
+        {
+            let j = j as usize;
+            let r = r2.sqrt();
+            let inv_r = 1.0 / r;
+            // SAFETY: j is a bead index from the cell ranges (< N).
+            let (vxj, vyj, vzj) = unsafe {
+                (
+                    *b.vx.get_unchecked(j),
+                    *b.vy.get_unchecked(j),
+                    *b.vz.get_unchecked(j),
+                )
+            };
+            let vdot = ((vxi - vxj) * dx + (vyi - vyj) * dy + (vzi - vzj) * dz) * inv_r;
+            let f = p.magnitude(r, vdot, theta) * inv_r;
+            let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+            fxi += gx;
+            fyi += gy;
+            fzi += gz;
+            // SAFETY: j lies in this block's write footprint (colour module).
+            unsafe {
+                out[0].add(j, -gx);
+                out[1].add(j, -gy);
+                out[2].add(j, -gz);
+            }
+            if VIRIAL {
+                add_virial(&mut vir, [dx, dy, dz], [gx, gy, gz]);
             }
         }
-    }
+        // SAFETY: i lies in this block.
+        unsafe {
+            out[0].add(i, fxi);
+            out[1].add(i, fyi);
+            out[2].add(i, fzi);
+        }
+    });
     vir
 }
 
@@ -321,81 +311,47 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
         SharedSlice::new(vy),
         SharedSlice::new(vz),
     ];
-    let rc2 = p.cutoff * p.cutoff;
     let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
         let mut vir = [0.0; 6];
-        for cx in blk.x.clone() {
-            for cy in blk.y.clone() {
-                for cz in blk.z.clone() {
-                    let c = cells.index(cx, cy, cz);
-                    let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
-                    if c0 == c1 {
-                        continue;
-                    }
-                    let mut st = cells.half_stencil(c);
-                    for i in c0..c1 {
-                        st.ranges[0].0 = i as u32 + 1;
-                        nb.collect::<false>(
-                            i,
-                            &st.ranges[..st.len],
-                            &st.shifts[..st.len],
-                            pos,
-                            rc2,
-                        );
-                        let idi = id[i];
-                        // SAFETY (all accesses below): i and every j lie in this block's
-                        // footprint, disjoint from the other blocks of its colour.
-                        let (mut vxi, mut vyi, mut vzi) =
-                            unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
-                        let len = nb.len;
-                        for (&j, &[dx, dy, dz, r2]) in nb.j[..len].iter().zip(&nb.d[..len]) {
-                            let j = j as usize;
-                            let r = r2.sqrt();
-                            let inv_r = 1.0 / r;
-                            let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
-                            let (vxj, vyj, vzj) =
-                                unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
-                            let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
-                            let w = key.draw(step, Stream::Split, idi.min(id[j]), idi.max(id[j]));
-                            let xi = unit_variance(w[0]);
-                            let h = 0.5 * p.delta_u(r, u, xi);
-                            let (jx, jy, jz) = (h * ex, h * ey, h * ez);
-                            vxi += jx;
-                            vyi += jy;
-                            vzi += jz;
-                            unsafe {
-                                v[0].add(j, -jx);
-                                v[1].add(j, -jy);
-                                v[2].add(j, -jz);
-                            }
-                            if VIRIAL {
-                                let s = 1.0 / p.dt;
-                                vir[0] += dx * jx * s;
-                                vir[1] += dy * jy * s;
-                                vir[2] += dz * jz * s;
-                                vir[3] += dx * jy * s;
-                                vir[4] += dx * jz * s;
-                                vir[5] += dy * jz * s;
-                            }
-                        }
-                        unsafe {
-                            v[0].set(i, vxi);
-                            v[1].set(i, vyi);
-                            v[2].set(i, vzi);
-                        }
-                    }
+        nb.for_each_in_block(blk, cells, pos, p.cutoff, |nb, i| {
+            let idi = id[i];
+            // SAFETY (all accesses below): i and every j lie in this block's
+            // footprint, disjoint from the other blocks of its colour.
+            let (mut vxi, mut vyi, mut vzi) = unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
+            let len = nb.len;
+            for (&j, &[dx, dy, dz, r2]) in nb.j[..len].iter().zip(&nb.d[..len]) {
+                let j = j as usize;
+                let r = r2.sqrt();
+                let inv_r = 1.0 / r;
+                let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
+                let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
+                let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
+                let w = key.draw(step, Stream::Split, idi.min(id[j]), idi.max(id[j]));
+                let xi = unit_variance(w[0]);
+                let h = 0.5 * p.delta_u(r, u, xi);
+                let (jx, jy, jz) = (h * ex, h * ey, h * ez);
+                vxi += jx;
+                vyi += jy;
+                vzi += jz;
+                unsafe {
+                    v[0].add(j, -jx);
+                    v[1].add(j, -jy);
+                    v[2].add(j, -jz);
+                }
+                if VIRIAL {
+                    let s = 1.0 / p.dt;
+                    add_virial(&mut vir, [dx, dy, dz], [jx * s, jy * s, jz * s]);
                 }
             }
-        }
+            unsafe {
+                v[0].set(i, vxi);
+                v[1].set(i, vyi);
+                v[2].set(i, vzi);
+            }
+        });
         vir
     });
-    let mut total = [0.0; 6];
-    for v in &parts {
-        for a in 0..6 {
-            total[a] += v[a];
-        }
-    }
-    total
+    sum_virials(&parts)
 }
 
 /// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
@@ -417,6 +373,43 @@ impl Neighbours {
         }
         for (t, &j) in self.theta[..self.len].iter_mut().zip(&self.j[..self.len]) {
             *t = key.pair(step, idi, id[j as usize]);
+        }
+    }
+
+    /// Visits the beads of one block in cell order (the fixed order of the colour module): for
+    /// each bead i, collects its half-stencil neighbours within `cutoff` and calls `visit`.
+    #[inline(always)]
+    fn for_each_in_block(
+        &mut self,
+        blk: &Block,
+        cells: &CellList,
+        pos: [&[f64]; 3],
+        cutoff: f64,
+        mut visit: impl FnMut(&mut Neighbours, usize),
+    ) {
+        let rc2 = cutoff * cutoff;
+        for cx in blk.x.clone() {
+            for cy in blk.y.clone() {
+                for cz in blk.z.clone() {
+                    let c = cells.index(cx, cy, cz);
+                    let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
+                    if c0 == c1 {
+                        continue;
+                    }
+                    let mut st = cells.half_stencil(c);
+                    for i in c0..c1 {
+                        st.ranges[0].0 = i as u32 + 1;
+                        self.collect::<false>(
+                            i,
+                            &st.ranges[..st.len],
+                            &st.shifts[..st.len],
+                            pos,
+                            rc2,
+                        );
+                        visit(self, i);
+                    }
+                }
+            }
         }
     }
 
