@@ -6,13 +6,14 @@ use common::*;
 use marble_core::colloid::{self, cross, dot, lj_force, surface_weight, ColloidParams, COLLOID_ID};
 use marble_core::scene::{Coupling, Weight};
 use marble_core::sim::{Simulation, StepError};
-use marble_core::solvent::forces_all_pairs;
+use marble_core::solvent::forces_half;
 
 const SMALL: &[&str] = &["box.length=12.0", "run.seed=11"];
 
-/// The fast path (cell-list solvent forces plus the cell-list colloid shell) equals the plain
-/// reference (all pairs plus every bead checked against the colloid) for each coupling, weight
-/// and lever arm.
+/// The fast path's colloid part (the cell-list colloid shell inside the step's force pass)
+/// equals the plain reference (every bead checked against the colloid) for each coupling,
+/// weight and lever arm: the step's bead forces minus the step's solvent pair forces (whose own
+/// check against the all-pairs reference is in solvent_physics.rs) are the reference's.
 #[test]
 fn colloid_forces_match_all_beads_reference() {
     for extra in [
@@ -32,7 +33,12 @@ fn colloid_forces_match_all_beads_reference() {
         let c = sim.colloid.clone().unwrap();
         let spec = sc.colloid.as_ref().unwrap();
         let view = sim.beads();
-        let (f_pairs, _) = forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
+        let n = sim.x.len();
+        let (mut px, mut py, mut pz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        forces_half::<false>(
+            &sim.cells, &view, &sim.pair, &sim.key, sim.step, &mut px, &mut py, &mut pz,
+        );
+        let f_pairs: Vec<[f64; 3]> = (0..n).map(|i| [px[i], py[i], pz[i]]).collect();
         let p = ColloidParams {
             spec,
             kt: sc.kt,

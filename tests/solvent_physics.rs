@@ -4,14 +4,18 @@
 mod common;
 use common::*;
 use marble_core::solvent::{
-    forces_all_pairs, forces_cells, forces_half, shardlow_sweep, PairParams, SweepParams,
+    forces_all_pairs, forces_cells, forces_half, forces_half_keyed, shardlow_sweep, BeadView,
+    PairParams, SweepParams,
 };
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
-/// Both cell-list kernels (the half stencil in coloured blocks used by the step, and the full
-/// stencil) equal the plain all-pairs reference (forces and virial), noise included, on the
-/// same state and step; for 10, 5 and 3 cells per side (many blocks, an odd count, one block).
+/// Both cell-list kernels (the half-stencil loop in coloured blocks used by the step, here with
+/// the references' per-pair keyed noise, and the full stencil) equal the plain all-pairs
+/// reference (forces and virial), noise included, on the same state and step; for 10, 5 and 3
+/// cells per side (many blocks, an odd count, one block). The step's own noise (one Philox
+/// block per four pairs) is checked by `pair_noise_has_the_fluctuation_dissipation_covariance`
+/// and, without noise, the step's kernel equals the keyed one bit for bit.
 #[test]
 fn cell_list_forces_match_all_pairs_reference() {
     for extra in [
@@ -32,7 +36,7 @@ fn cell_list_forces_match_all_pairs_reference() {
                 vec![0.0; sim.x.len()],
             );
             let kernel = if half {
-                forces_half::<true>
+                forces_half_keyed::<true>
             } else {
                 forces_cells::<true>
             };
@@ -65,6 +69,125 @@ fn cell_list_forces_match_all_pairs_reference() {
             }
         }
     }
+}
+
+/// Without noise the step's kernel ([`forces_half`]) and the keyed-noise loop of the reference
+/// comparison are the same computation: identical forces and virial, bit for bit.
+#[test]
+fn step_kernel_equals_the_reference_loop_without_noise() {
+    let sc = scene(&[SOLVENT, &["solvent.conservative=25.0"][..]].concat());
+    let sim = run_steps(&sc, 20, 2);
+    let pair = PairParams {
+        noise: 0.0,
+        ..sim.pair
+    };
+    let n = sim.x.len();
+    let mut out = Vec::new();
+    for keyed in [false, true] {
+        let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let kernel = if keyed {
+            forces_half_keyed::<true>
+        } else {
+            forces_half::<true>
+        };
+        let vir = kernel(
+            &sim.cells,
+            &sim.beads(),
+            &pair,
+            &sim.key,
+            sim.step,
+            &mut fx,
+            &mut fy,
+            &mut fz,
+        );
+        out.push((fx, fy, fz, vir));
+    }
+    assert!(out[0] == out[1], "the kernels differ without noise");
+}
+
+/// The step's pair noise (one Philox block per four pairs of a bead's list, `forces_half`) has
+/// the covariance Eq. 4 prescribes. With all velocities zero and no conservative force,
+/// F_i = Σ_j (σ/√Δt) w_R(r_ij) θ_ij r̂_ij, so over independent steps, with θ_ij = θ_ji of unit
+/// variance and independent of every other pair,
+/// ⟨Σ_i |F_i|²⟩ = 2S and ⟨Σ_pairs F_i·F_j⟩ = −S, S = (σ²/Δt) Σ_pairs w_R(r_ij)²
+/// (pairs from the all-pairs geometry). 400 steps; tolerance 4 standard errors of the step
+/// means. Noise drawn separately for the two beads of a pair would give ⟨F_i·F_j⟩ = 0 (about
+/// 10³ standard errors away); two pairs sharing a number would add cross terms to ⟨|F_i|²⟩.
+#[test]
+fn pair_noise_has_the_fluctuation_dissipation_covariance() {
+    let sc = scene(SOLVENT);
+    let sim = run_steps(&sc, 20, 2);
+    let n = sim.x.len();
+    let zero = vec![0.0; n];
+    let view = BeadView {
+        x: &sim.x,
+        y: &sim.y,
+        z: &sim.z,
+        vx: &zero,
+        vy: &zero,
+        vz: &zero,
+        id: &sim.id,
+    };
+    let pair = PairParams::new(sc.cutoff, sc.solvent_gamma, 0.0, sc.kt, sc.dt);
+    let l = sc.box_length;
+    let image = |d: f64| d - l * (d / l).round();
+    let mut pairs = Vec::new();
+    let mut s = 0.0;
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = [
+                image(sim.x[i] - sim.x[j]),
+                image(sim.y[i] - sim.y[j]),
+                image(sim.z[i] - sim.z[j]),
+            ];
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if r < sc.cutoff {
+                pairs.push((i, j));
+                let w = 1.0 - r / sc.cutoff;
+                s += pair.noise * pair.noise * w * w;
+            }
+        }
+    }
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let (mut fx, mut fy, mut fz) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for step in 0..400 {
+        forces_half::<false>(
+            &sim.cells, &view, &pair, &sim.key, step, &mut fx, &mut fy, &mut fz,
+        );
+        a.push(
+            (0..n)
+                .map(|i| fx[i] * fx[i] + fy[i] * fy[i] + fz[i] * fz[i])
+                .sum::<f64>(),
+        );
+        b.push(
+            pairs
+                .iter()
+                .map(|&(i, j)| fx[i] * fx[j] + fy[i] * fy[j] + fz[i] * fz[j])
+                .sum::<f64>(),
+        );
+    }
+    let stats = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64;
+        (m, (var / v.len() as f64).sqrt())
+    };
+    let ((ma, ea), (mb, eb)) = (stats(&a), stats(&b));
+    println!(
+        "{} pairs: ⟨Σ|F_i|²⟩ = {ma:.1} ± {ea:.1} (2S = {:.1}); ⟨Σ F_i·F_j⟩ = {mb:.1} ± {eb:.1} (−S = {:.1})",
+        pairs.len(),
+        2.0 * s,
+        -s
+    );
+    assert!(
+        (ma - 2.0 * s).abs() < 4.0 * ea,
+        "⟨Σ|F_i|²⟩ = {ma} ± {ea}, expected {}",
+        2.0 * s
+    );
+    assert!(
+        (mb + s).abs() < 4.0 * eb,
+        "⟨Σ F_i·F_j⟩ = {mb} ± {eb}, expected {}",
+        -s
+    );
 }
 
 /// Newton's third law with symmetric pair noise: the total momentum stays at its initial

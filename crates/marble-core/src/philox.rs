@@ -106,6 +106,15 @@ impl NoiseKey {
         unit_variance(self.draw(step, Stream::SolventPair, a, b)[0])
     }
 
+    /// Four unit-variance numbers for the pairs q = 4t … 4t + 3 of bead `i`'s half-stencil list
+    /// (see [`crate::solvent`]): counter (step, stream, id i, 2³¹ + t), disjoint from the
+    /// (min id, max id) counters of [`NoiseKey::pair`] because ids are below 2³¹.
+    #[inline(always)]
+    pub fn pair_block(&self, step: u64, stream: Stream, i: u32, t: u32) -> [f64; 4] {
+        self.draw(step, stream, i, 0x8000_0000 | t)
+            .map(unit_variance)
+    }
+
     /// Three independent unit-variance numbers for bead `i` and the surface of colloid `c`.
     #[inline(always)]
     pub fn surface(&self, step: u64, i: u32, c: u32) -> [f64; 3] {
@@ -160,5 +169,42 @@ mod tests {
         assert!((var - 1.0).abs() < 5e-3, "variance {var}");
         assert_eq!(key.pair(3, 10, 20), key.pair(3, 20, 10));
         assert_ne!(key.pair(3, 10, 20), key.pair(4, 10, 20));
+    }
+
+    /// The four numbers of a pair block each have zero mean and unit variance, and words of one
+    /// block are uncorrelated (2.5 × 10⁵ blocks: stderr of a mean or a correlation 2e-3, of a
+    /// variance about 1.8e-3; tolerance about 4 of them), and the block counters are disjoint from
+    /// the keyed-pair ones.
+    #[test]
+    fn pair_block_words_are_independent_with_unit_variance() {
+        let key = NoiseKey::new(42);
+        let n = 250_000u32;
+        let (mut s, mut s2, mut c01, mut c23) = ([0.0; 4], [0.0; 4], 0.0, 0.0);
+        for k in 0..n {
+            let w = key.pair_block(7, Stream::SolventPair, k, k % 3);
+            for a in 0..4 {
+                s[a] += w[a];
+                s2[a] += w[a] * w[a];
+            }
+            c01 += w[0] * w[1];
+            c23 += w[2] * w[3];
+        }
+        let m = n as f64;
+        for a in 0..4 {
+            let mean = s[a] / m;
+            let var = s2[a] / m - mean * mean;
+            assert!(mean.abs() < 8e-3, "word {a}: mean {mean}");
+            assert!((var - 1.0).abs() < 8e-3, "word {a}: variance {var}");
+        }
+        assert!(
+            (c01 / m).abs() < 8e-3 && (c23 / m).abs() < 8e-3,
+            "{c01} {c23}"
+        );
+        // The layout: a block's counter is a keyed-pair counter whose larger id is ≥ 2³¹, which
+        // no bead has (a scene allows at most 2e8 beads), so the two kinds never coincide.
+        assert_eq!(
+            key.pair_block(3, Stream::SolventPair, 10, 0)[0],
+            key.pair(3, 10, 0x8000_0000)
+        );
     }
 }
