@@ -269,7 +269,55 @@ impl CellList {
     }
 }
 
+/// The columns a half stencil reads from, for one (x, y) column of cells: the linear index of
+/// cell z = 0 of the column itself and of its four forward neighbour columns, with the periodic
+/// (x, y) shift of each. Computed once per column, so that the half stencil of a cell away from
+/// the z faces is ten loads of `start` (about 8× fewer instructions than
+/// [`CellList::half_stencil`]; the stencils were 5 % of a step's instructions).
+#[derive(Clone, Copy, Debug)]
+pub struct HalfColumns {
+    own: usize,
+    base: [usize; 4],
+    shift: [[f64; 2]; 4],
+}
+
 impl CellList {
+    /// The columns of the half stencil of column (cx, cy) (see [`HalfColumns`]).
+    pub fn half_columns(&self, cx: usize, cy: usize) -> HalfColumns {
+        let mut base = [0; 4];
+        let mut shift = [[0.0; 2]; 4];
+        for (k, (dx, dy)) in [(1, -1), (1, 0), (1, 1), (0, 1)].into_iter().enumerate() {
+            let (nx, sx) = self.wrap(cx as isize + dx);
+            let (ny, sy) = self.wrap(cy as isize + dy);
+            base[k] = self.index(nx, ny, 0);
+            shift[k] = [sx, sy];
+        }
+        HalfColumns {
+            own: self.index(cx, cy, 0),
+            base,
+            shift,
+        }
+    }
+
+    /// Writes the half stencil of cell z = `cz` of a column into `s`; the same ranges and
+    /// shifts as [`CellList::half_stencil`] (tested), by a short path away from the z faces.
+    #[inline(always)]
+    pub fn half_stencil_into(&self, col: &HalfColumns, cz: usize, s: &mut HalfStencil) {
+        if cz == 0 || cz + 1 >= self.n {
+            *s = self.half_stencil(col.own + cz);
+            return;
+        }
+        let c = col.own + cz;
+        s.ranges[0] = (self.start[c], self.start[c + 2]);
+        s.shifts[0] = [0.0; 3];
+        for k in 0..4 {
+            let b = col.base[k] + cz;
+            s.ranges[k + 1] = (self.start[b - 1], self.start[b + 2]);
+            s.shifts[k + 1] = [col.shift[k][0], col.shift[k][1], 0.0];
+        }
+        s.len = 5;
+    }
+
     /// The half stencil of cell `c` (see [`HalfStencil`]).
     pub fn half_stencil(&self, c: usize) -> HalfStencil {
         let n = self.n as isize;
@@ -367,6 +415,39 @@ mod tests {
 
     /// The parallel counting sort gives exactly the serial stable sort (permutation, cell
     /// ranges and cells) for 1 to 4 threads, with beads on cell faces and the box's edge.
+    /// The per-column short path gives every cell the same half stencil as the general one.
+    #[test]
+    fn column_half_stencil_equals_the_general_one() {
+        for n in 3..9 {
+            let l = n as f64 * 1.1;
+            let mut cells = CellList::new(l, 1.0, 10 * n * n * n);
+            assert_eq!(cells.n, n);
+            let m = 3 * n * n * n;
+            // A deterministic scatter of beads over the box.
+            let coord = |s: usize| -> Vec<f64> {
+                (0..m)
+                    .map(|k| ((k * s) % 9973) as f64 / 9973.0 * l)
+                    .collect()
+            };
+            let (x, y, z) = (coord(7), coord(31), coord(101));
+            let mut perm = Vec::new();
+            cells.sort(&x, &y, &z, &mut perm);
+            let mut fast = HalfStencil::default();
+            for cx in 0..n {
+                for cy in 0..n {
+                    let col = cells.half_columns(cx, cy);
+                    for cz in 0..n {
+                        let slow = cells.half_stencil(cells.index(cx, cy, cz));
+                        cells.half_stencil_into(&col, cz, &mut fast);
+                        assert_eq!(slow.len, fast.len, "n = {n} ({cx}, {cy}, {cz})");
+                        assert_eq!(slow.ranges[..slow.len], fast.ranges[..fast.len]);
+                        assert_eq!(slow.shifts[..slow.len], fast.shifts[..fast.len]);
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn parallel_sort_equals_the_serial_stable_sort() {
         let (length, n_beads) = (7.5, 9001);

@@ -23,7 +23,7 @@
 //! all-pairs comparison covers the geometry, and a test of the fluctuation–dissipation
 //! covariance ⟨F_i·F_j⟩ covers the production noise.
 
-use crate::cells::CellList;
+use crate::cells::{CellList, HalfStencil};
 use crate::colour::{Block, SharedSlice};
 use crate::philox::{NoiseKey, Stream};
 use rayon::prelude::*;
@@ -458,15 +458,17 @@ impl Neighbours {
         mut visit: impl FnMut(&mut Neighbours, usize),
     ) {
         let rc2 = cutoff * cutoff;
+        let mut st = HalfStencil::default();
         for cx in blk.x.clone() {
             for cy in blk.y.clone() {
+                let col = cells.half_columns(cx, cy);
                 for cz in blk.z.clone() {
                     let c = cells.index(cx, cy, cz);
                     let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
                     if c0 == c1 {
                         continue;
                     }
-                    let mut st = cells.half_stencil(c);
+                    cells.half_stencil_into(&col, cz, &mut st);
                     for i in c0..c1 {
                         st.ranges[0].0 = i as u32 + 1;
                         self.collect::<false>(
