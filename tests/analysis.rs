@@ -10,6 +10,15 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// Analysis settings for synthetic Ornstein–Uhlenbeck colloids: their velocity correlation is
+/// a single exponential, without the hydrodynamic tail of a periodic fluid, so the tail
+/// correction (tested in marble-analysis) is off.
+fn ou_settings() -> Settings {
+    let mut s = Settings::default();
+    s.options.tail_correction = false;
+    s
+}
+
 /// Exact Ornstein–Uhlenbeck colloid (velocity relaxation τ_v, ⟨v_a²⟩ = kT/M) with a drift
 /// `drift` added to the velocity (a driven run): D = (kT/M) τ_v.
 fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory {
@@ -85,7 +94,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
         }
     }
     let out = tmp("figs");
-    let result = analyze(&trs, &Settings::default(), &out).unwrap();
+    let result = analyze(&trs, &ou_settings(), &out).unwrap();
     let groups = result["groups"].as_array().unwrap();
     assert_eq!(groups.len(), 3);
     for g in groups {
@@ -179,8 +188,7 @@ fn green_kubo_and_msd_use_motion_relative_to_the_solvent() {
     }));
     let run = |t: Trajectory, name: &str| {
         let out = tmp(name);
-        let a =
-            marble_analysis::analyze(&[t], &marble_analysis::Settings::default(), &out).unwrap();
+        let a = marble_analysis::analyze(&[t], &ou_settings(), &out).unwrap();
         let d = &a["groups"][0]["diffusion"];
         let _ = std::fs::remove_dir_all(&out);
         (

@@ -25,6 +25,9 @@ fn analyse(dir: &std::path::Path, out: &std::path::Path) -> serde_json::Value {
     let mut s = marble_analysis::Settings::default();
     s.options.msd_t_min = 2.0;
     s.options.gk_cutoff = 2.0;
+    // The stored D are of the estimators themselves: a 20 τ run is far shorter than the
+    // hydrodynamic tail's regime (t ≫ R²/ν ≈ 22 τ), whose model is tested in theory.rs.
+    s.options.tail_correction = false;
     marble_analysis::analyze(&[tr], &s, out).unwrap()
 }
 

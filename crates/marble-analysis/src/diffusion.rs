@@ -43,7 +43,14 @@ pub struct Options {
     /// Number of blocks for the within-run error of a single run. GK and MSD get a block error
     /// only when a block spans at least 4 t_c (GK) or 8 t_min (MSD); otherwise none is given.
     pub blocks: usize,
+    /// Add the periodic box's hydrodynamic tail beyond the window to GK and MSD
+    /// ([`crate::theory::vacf_tail_integral`] with the analysis' η); on by default.
+    pub tail_correction: bool,
 }
+
+/// ∫ₜ^∞ C(s) ds, the part of the Green–Kubo integral beyond lag t that the estimators add back
+/// (None: no correction).
+pub type Tail<'a> = Option<&'a dyn Fn(f64) -> f64>;
 
 impl Default for Options {
     fn default() -> Self {
@@ -52,6 +59,7 @@ impl Default for Options {
             gk_cutoff: 25.0,
             drag_transient: 25.0,
             blocks: 5,
+            tail_correction: true,
         }
     }
 }
@@ -68,7 +76,11 @@ impl Default for Options {
 /// length T), so D(t) → D (1 − 2t/T). The value is corrected for it, D(t)/(1 − 2t/T) over the
 /// window; the returned running integral is the raw one. Without the correction a 1500 τ run
 /// loses 5 % at the default window [25, 50] τ, a 1000 τ run 7.5 %.
-pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool) -> (Vec<f64>, f64) {
+///
+/// With `tail`, each D(t) of the window gets the rest of the integral beyond t,
+/// D(t) + ∫ₜ^∞ C(s) ds: in a periodic box the slow shear modes keep the integral rising past
+/// the window (7 % of D at L = 18 for [25, 50] τ; [`crate::theory::vacf_tail_integral`]).
+pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool, tail: Tail) -> (Vec<f64>, f64) {
     let centred: Vec<Vec<f64>> = v
         .iter()
         .map(|c| {
@@ -87,11 +99,13 @@ pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool) -> (Vec<f64>,
     let total = dt * v[0].len() as f64;
     let value = (lo..hi)
         .map(|k| {
-            if driven {
-                running[k] / (1.0 - 2.0 * k as f64 * dt / total)
+            let t = k as f64 * dt;
+            let d = if driven {
+                running[k] / (1.0 - 2.0 * t / total)
             } else {
                 running[k]
-            }
+            };
+            d + tail.map_or(0.0, |f| f(t))
         })
         .sum::<f64>()
         / (hi - lo) as f64;
@@ -133,7 +147,11 @@ pub struct MsdFit {
 /// coordinate a Brownian bridge, whose MSD is 2D t (1 − t/T) per component, not 2D t; the fit
 /// is therefore MSD = a + 6 D t (1 − t/T) for driven runs (without it a 1500 τ run loses 8 %
 /// at the default window [25, 100] τ).
-pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool) -> MsdFit {
+///
+/// With `tail`, the slope of the MSD at lag t is 6 D(t) = 6 (D − ∫ₜ^∞ C), still rising in a
+/// periodic box; the fit is made to MSD(t) + 6 ∫_{t₀}^{t} ∫ₛ^∞ C ds' ds over the window
+/// [t₀, t₁], whose slope is 6D (the constant part goes into the intercept).
+pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool, tail: Tail) -> MsdFit {
     let n = r[0].len();
     let detrended: Vec<Vec<f64>> = r
         .iter()
@@ -157,11 +175,23 @@ pub fn msd_fit(r: [&[f64]; 3], dt: f64, t_min: f64, driven: bool) -> MsdFit {
     let hi = hi.max(lo + 2).min(n);
     let lo = lo.min(hi.saturating_sub(2));
     let regressor = |t: f64| if driven { t * (1.0 - t / total) } else { t };
+    let mut y = msd[lo..hi].to_vec();
+    if let Some(f) = tail {
+        // Trapezoid rule over the lags of the window.
+        let mut acc = 0.0;
+        let mut prev = f(lo as f64 * dt);
+        for (k, y) in y.iter_mut().enumerate().skip(1) {
+            let next = f((lo + k) as f64 * dt);
+            acc += 0.5 * dt * (prev + next);
+            prev = next;
+            *y += 6.0 * acc;
+        }
+    }
     let (d, intercept) = line_fit(
         &(lo..hi)
             .map(|m| regressor(m as f64 * dt))
             .collect::<Vec<_>>(),
-        &msd[lo..hi],
+        &y,
     );
     MsdFit {
         msd,
@@ -305,9 +335,9 @@ mod tests {
         let (mut gk, mut ms) = (Vec::new(), Vec::new());
         for seed in 0..8 {
             let (v, r) = ou(100_000, dt, tau, s2, seed + 1);
-            let (_, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau, false);
+            let (_, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau, false, None);
             gk.push(d);
-            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau, false);
+            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau, false, None);
             ms.push(fit.d);
         }
         let g = mean_and_stderr(&gk);
@@ -341,11 +371,11 @@ mod tests {
                 v[0][k] += drift;
                 r[0][k] += drift * k as f64 * dt;
             }
-            let (running, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau, true);
+            let (running, d) = green_kubo([&v[0], &v[1], &v[2]], dt, 10.0 * tau, true, None);
             gk.push(d);
             let (lo, hi) = ((10.0 * tau / dt) as usize, (20.0 * tau / dt) as usize + 1);
             gk_raw.push(running[lo..hi].iter().sum::<f64>() / (hi - lo) as f64);
-            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau, true);
+            let fit = msd_fit([&r[0], &r[1], &r[2]], dt, 10.0 * tau, true, None);
             ms.push(fit.d);
             let t: Vec<f64> = (lo..4 * lo + 1).map(|m| m as f64 * dt).collect();
             ms_raw.push(line_fit(&t, &fit.msd[lo..4 * lo + 1]).0 / 6.0);
@@ -360,6 +390,51 @@ mod tests {
             let s = e.stderr.unwrap();
             assert!(exact - e.value > 3.0 * s, "{name} raw {e:?} vs {exact}");
         }
+    }
+
+    /// A velocity whose correlation has a slow part beyond the window, C(t) = s e^{−t/τ} +
+    /// s' e^{−t/τ'} per component (two independent OU processes, τ = 2, τ' = 30, the window
+    /// [20, 40] τ for GK and [20, 80] τ for MSD), has D = sτ + s'τ'. Given the exact rest of the
+    /// integral, ∫ₜ^∞ C = sτ e^{−t/τ} + s'τ' e^{−t/τ'}, GK and MSD recover D within 3 standard
+    /// errors (64 runs of 2000 τ); without it GK is low by more than 3 standard errors (by the
+    /// mean of s'τ' e^{−t/τ'} over the window, 9 %; the MSD slope, fitted out to 80 τ, loses
+    /// about 5 %, too little to resolve here).
+    #[test]
+    fn tail_beyond_the_window_is_added_back() {
+        let (dt, n) = (0.1, 20_000);
+        let (tau, s2, tau_slow, s2_slow) = (2.0, 0.01, 30.0, 0.0002);
+        let exact = s2 * tau + s2_slow * tau_slow;
+        let rest =
+            |t: f64| s2 * tau * (-t / tau).exp() + s2_slow * tau_slow * (-t / tau_slow).exp();
+        let (mut gk, mut gk_raw, mut ms, mut ms_raw) = (vec![], vec![], vec![], vec![]);
+        for seed in 0..64 {
+            let (mut v, mut r) = ou(n, dt, tau, s2, 5000 + seed);
+            let (vs, rs) = ou(n, dt, tau_slow, s2_slow, 9000 + seed);
+            for a in 0..3 {
+                for k in 0..n {
+                    v[a][k] += vs[a][k];
+                    r[a][k] += rs[a][k];
+                }
+            }
+            let vv = [&v[0][..], &v[1][..], &v[2][..]];
+            let rr = [&r[0][..], &r[1][..], &r[2][..]];
+            gk.push(green_kubo(vv, dt, 20.0, false, Some(&rest)).1);
+            gk_raw.push(green_kubo(vv, dt, 20.0, false, None).1);
+            ms.push(msd_fit(rr, dt, 20.0, false, Some(&rest)).d);
+            ms_raw.push(msd_fit(rr, dt, 20.0, false, None).d);
+        }
+        let [g, g_raw, m, m_raw] = [&gk, &gk_raw, &ms, &ms_raw].map(|x| mean_and_stderr(x));
+        println!("GK {g:?} raw {g_raw:?}; MSD {m:?} raw {m_raw:?}; exact {exact}");
+        for (name, e) in [("GK", &g), ("MSD", &m)] {
+            let s = e.stderr.unwrap();
+            assert!((e.value - exact).abs() < 3.0 * s, "{name} {e:?} vs {exact}");
+        }
+        let s = g_raw.stderr.unwrap();
+        assert!(exact - g_raw.value > 3.0 * s, "GK raw {g_raw:?} vs {exact}");
+        assert!(
+            m_raw.value < m.value,
+            "MSD raw {m_raw:?} against corrected {m:?}"
+        );
     }
 
     #[test]

@@ -13,7 +13,9 @@ pub mod theory;
 pub mod viscosity;
 
 use correlation::{running_integral, vector_autocorrelation};
-use diffusion::{block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options};
+use diffusion::{
+    block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options, Tail,
+};
 use input::Trajectory;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -80,8 +82,11 @@ fn relative_motion(tr: &Trajectory) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
     (v, r)
 }
 
-fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
+fn analyse_run(tr: &Trajectory, o: &Options, eta: f64) -> RunResult {
     let dt = tr.dt;
+    let p = &tr.params;
+    let rest = |t: f64| theory::vacf_tail_integral(t, p.box_length, eta, p.density, p.kt, p.radius);
+    let tail: Tail = if o.tail_correction { Some(&rest) } else { None };
     let (v_rel, r_rel) = relative_motion(tr);
     let v = [
         v_rel[0].as_slice(),
@@ -94,19 +99,21 @@ fn analyse_run(tr: &Trajectory, o: &Options) -> RunResult {
         r_rel[2].as_slice(),
     ];
     let driven = tr.params.external_force != [0.0; 3];
-    let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff, driven);
-    let fit = msd_fit(r, dt, o.msd_t_min, driven);
+    let (d_running, gk) = green_kubo(v, dt, o.gk_cutoff, driven, tail);
+    let fit = msd_fit(r, dt, o.msd_t_min, driven, tail);
     // Block errors only where a block is long enough for the estimator's window (the GK
     // plateau ends at 2 t_c, the MSD fit at 4 t_min; a block must hold twice that lag): a
     // shorter block would silently move the window and give a meaningless spread.
     let block_t = dt * tr.v[0].len() as f64 / o.blocks.max(1) as f64;
     let gk_blocks = if block_t >= 4.0 * o.gk_cutoff {
-        block_estimate(v, o.blocks, |b| green_kubo(b, dt, o.gk_cutoff, driven).1)
+        block_estimate(v, o.blocks, |b| {
+            green_kubo(b, dt, o.gk_cutoff, driven, tail).1
+        })
     } else {
         Vec::new()
     };
     let msd_blocks = if block_t >= 8.0 * o.msd_t_min {
-        block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min, driven).d)
+        block_estimate(r, o.blocks, |b| msd_fit(b, dt, o.msd_t_min, driven, tail).d)
     } else {
         Vec::new()
     };
@@ -285,7 +292,7 @@ pub fn analyze(
         let dt = members[0].dt;
         let results: Vec<RunResult> = members
             .iter()
-            .map(|t| analyse_run(t, &settings.options))
+            .map(|t| analyse_run(t, &settings.options, settings.eta))
             .collect();
         let gk_vals: Vec<f64> = results.iter().map(|r| r.gk).collect();
         let msd_vals: Vec<f64> = results.iter().map(|r| r.msd).collect();
@@ -356,6 +363,10 @@ pub fn analyze(
             "rotational_diffusion_no_slip": theory::rotational_diffusion(p.kt, eta, p.radius, p.box_length, 0.0),
             "msd_fit": {"t_min": results[0].msd_fit.2, "t_max": results[0].msd_fit.3},
             "green_kubo_window": [settings.options.gk_cutoff, 2.0 * settings.options.gk_cutoff],
+            "green_kubo_tail_added": if settings.options.tail_correction {
+                let tc = settings.options.gk_cutoff;
+                (0..=50).map(|k| theory::vacf_tail_integral(tc * (1.0 + k as f64 / 50.0), p.box_length, eta, p.density, p.kt, p.radius)).sum::<f64>() / 51.0
+            } else { 0.0 },
         }));
         summaries.push(GroupSummary {
             gamma: p.gamma,
@@ -563,7 +574,8 @@ pub fn analyze(
     let result = json!({
         "groups": groups_json,
         "settings": {"eta": eta, "eta_source": settings.eta_source, "msd_t_min": settings.options.msd_t_min,
-                      "gk_cutoff": settings.options.gk_cutoff, "drag_transient": settings.options.drag_transient, "blocks": settings.options.blocks},
+                      "gk_cutoff": settings.options.gk_cutoff, "drag_transient": settings.options.drag_transient, "blocks": settings.options.blocks,
+                      "tail_correction": settings.options.tail_correction},
     });
     let path = out.join("analysis.json");
     std::fs::write(&path, serde_json::to_string_pretty(&result).unwrap() + "\n")

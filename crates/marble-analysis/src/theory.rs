@@ -26,6 +26,67 @@ pub fn hasimoto_with_next_term(kt: f64, eta: f64, radius: f64, length: f64) -> f
     hasimoto(kt, eta, radius, length) - kt / (6.0 * PI * eta * radius) * 27.36 * x.powi(6)
 }
 
+/// The part of the Green–Kubo integral beyond time t, ∫ₜ^∞ C(s) ds with C(s) = ⟨v_x(s) v_x(0)⟩,
+/// that the colloid's velocity autocorrelation still holds in a periodic cube through the slow
+/// transverse momentum modes of the fluid:
+///
+/// ∫ₜ^∞ C ds ≈ (2 kT / (3 ρ_m L³)) Σ_{k ≠ 0} j₀(kR)² e^{−ν k² t} / (ν k²),
+/// k = 2π n / L, ν = η / ρ_m, j₀(x) = sin x / x.
+///
+/// Derivation: an impulse p of the colloid spreads into the fluid's shear modes; mode k holds
+/// (I − k̂k̂) p / (ρ_m L³), 2/3 of a component on average over its shell, and decays as
+/// e^{−νk²t}. For t ≫ R²/ν the colloid moves with the fluid around it, averaged over its
+/// surface (Faxén, no slip: j₀(kR)), and the impulse entered each mode through the same surface
+/// average: C(t) = (kT/(ρ_m L³)) Σ (2/3) j₀² e^{−νk²t}, with ⟨v_x p_x⟩ = kT. The k = 0 mode is
+/// absent (zero total momentum). For R → 0 and L → ∞ the sum becomes the Alder–Wainwright tail,
+/// ∫ₜ^∞ (2kT/(3ρ_m)) (4πνs)^{−3/2} ds = (4kT/(3ρ_m)) (4πν)^{−3/2} t^{−1/2} (tested).
+///
+/// Size for marble's colloid (R = 3, ρ_m = 3, η = 1.22) averaged over the default window
+/// [25, 50] τ: 0.5 % of D at L = 11, 3 % at L = 14, 7 % at L = 18, 10 % at L = 20. A Green–Kubo
+/// integral cut off there (or an MSD slope fitted over [25, 100] τ) is low by that much unless
+/// it is corrected, which `analyze` does by default (docs/validation.md).
+///
+/// ```
+/// use marble_analysis::theory::vacf_tail_integral;
+/// // L = 18 at t = 25 τ: 0.0011 σ²/τ, 13 % of the colloid's D there; gone by 150 τ.
+/// let tail = vacf_tail_integral(25.0, 18.0, 1.2216, 3.0, 1.0, 3.0);
+/// assert!((tail - 0.00110).abs() < 0.00002);
+/// assert!(vacf_tail_integral(150.0, 18.0, 1.2216, 3.0, 1.0, 3.0) < 1e-5);
+/// ```
+pub fn vacf_tail_integral(
+    t: f64,
+    length: f64,
+    eta: f64,
+    density: f64,
+    kt: f64,
+    radius: f64,
+) -> f64 {
+    let nu = eta / density;
+    let k1 = 2.0 * PI / length;
+    // Modes with ν k² t > 40 contribute below e⁻⁴⁰; at most 48 modes per direction.
+    let nmax = ((40.0 / (nu * t.max(1e-9))).sqrt() / k1).ceil().min(48.0) as i64;
+    // The terms depend on |n|² only: count the lattice vectors of each shell first.
+    let mut shells = vec![0u32; (3 * nmax * nmax + 1) as usize];
+    for a in -nmax..=nmax {
+        for b in -nmax..=nmax {
+            for c in -nmax..=nmax {
+                shells[(a * a + b * b + c * c) as usize] += 1;
+            }
+        }
+    }
+    let mut sum = 0.0;
+    for (n2, &count) in shells.iter().enumerate().skip(1) {
+        if count == 0 {
+            continue;
+        }
+        let k2 = k1 * k1 * n2 as f64;
+        let kr = k2.sqrt() * radius;
+        let j0 = if kr > 0.0 { kr.sin() / kr } else { 1.0 };
+        sum += count as f64 * j0 * j0 * (-nu * k2 * t).exp() / (nu * k2);
+    }
+    2.0 * kt / (3.0 * density * length.powi(3)) * sum
+}
+
 /// Volume fraction φ = (4π/3)(R/L)³ of one sphere of radius R in a cube of side L.
 pub fn volume_fraction(radius: f64, length: f64) -> f64 {
     4.0 * PI / 3.0 * (radius / length).powi(3)
@@ -205,6 +266,30 @@ mod tests {
         }
         let far = hasimoto_relative(1.0, 1.23, 3.0, 1e6) / hasimoto(1.0, 1.23, 3.0, 1e6);
         assert!((far - 1.0).abs() < 1e-15);
+    }
+
+    /// For a point particle (R = 0) the mode sum is the continuum Alder–Wainwright long-time
+    /// tail integrated from t, (4kT/(3ρ))(4πν)^{−3/2} t^{−1/2}, less the missing k = 0 mode: to
+    /// first order in 1/L the lattice sum falls short by the fraction ξ √(πνt)/L, with ξ =
+    /// 2.837297 Hasimoto's constant (the same lattice sum as Eq. 22's 1/L term). Checked at
+    /// L = 200 and 400, t = 50 τ (corrections 11 % and 5.7 %) to 0.2 %; a finite sphere
+    /// (j₀² ≤ 1) only lowers it.
+    #[test]
+    fn periodic_vacf_tail_approaches_the_alder_wainwright_tail() {
+        let (eta, rho, kt, t): (f64, f64, f64, f64) = (1.2216, 3.0, 1.0, 50.0);
+        let nu = eta / rho;
+        let continuum = 4.0 * kt / (3.0 * rho) * (4.0 * PI * nu).powf(-1.5) / t.sqrt();
+        for l in [200.0, 400.0] {
+            let expected = continuum * (1.0 - HASIMOTO_XI * (PI * nu * t).sqrt() / l);
+            let sum = vacf_tail_integral(t, l, eta, rho, kt, 0.0);
+            println!("L = {l}: mode sum {sum:.6e}, continuum with the 1/L term {expected:.6e}");
+            assert!(
+                (sum / expected - 1.0).abs() < 0.002,
+                "L = {l}: {sum} vs {expected}"
+            );
+        }
+        let sum = vacf_tail_integral(t, 400.0, eta, rho, kt, 0.0);
+        assert!(vacf_tail_integral(t, 400.0, eta, rho, kt, 3.0) < sum);
     }
 
     #[test]

@@ -267,7 +267,7 @@ fn diffusion_run(scene: &Scene) -> Result<(f64, f64), String> {
         }
         sim.step(false).map_err(|e| e.to_string())?;
     }
-    let fit = |x: [&[f64]; 3]| msd_fit(x, SAMPLE_TAU, 5.0, false).d;
+    let fit = |x: [&[f64]; 3]| msd_fit(x, SAMPLE_TAU, 5.0, false, None).d;
     let d = fit([&r[0], &r[1], &r[2]]);
     let blocks = block_estimate([&r[0], &r[1], &r[2]], 5, fit);
     let e = mean_and_stderr(&blocks);

@@ -186,6 +186,10 @@ enum Command {
         /// Blocks for the within-run error of a single run.
         #[arg(long, default_value_t = 5)]
         blocks: usize,
+        /// Do not add the periodic box's hydrodynamic tail beyond the window to Green–Kubo and
+        /// MSD (by default added from η: 7 % of D at L = 18, 10 % at L = 20; docs/validation.md).
+        #[arg(long)]
+        no_tail_correction: bool,
     },
     /// Throughput of whole steps (no frames written); the last line is particle-steps/s.
     Bench {
@@ -358,6 +362,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
             gk_cutoff,
             drag_transient,
             blocks,
+            no_tail_correction,
         } => analyze(
             &inputs,
             &out,
@@ -371,6 +376,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
                 gk_cutoff,
                 drag_transient,
                 blocks,
+                tail_correction: !no_tail_correction,
             },
         ),
         Command::Validate {
