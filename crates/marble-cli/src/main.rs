@@ -1206,6 +1206,30 @@ fn report_text(
         9.0 / nu,
         l_main * l_main / (4.0 * std::f64::consts::PI * nu),
     ));
+    // The hydrodynamic tail that GK and MSD add beyond their window, per box.
+    let mut tails: Vec<(f64, f64)> = a["groups"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|g| {
+            Some((
+                g["params"]["box_length"].as_f64()?,
+                g["green_kubo_tail_added"].as_f64()?,
+            ))
+        })
+        .collect();
+    tails.sort_by(|x, y| x.0.total_cmp(&y.0));
+    tails.dedup_by(|x, y| x.0 == y.0);
+    if tails.iter().any(|t| t.1 > 0.0) {
+        r.push_str(&format!(
+            "- Tail beyond the window: in a periodic box the slow shear modes keep the Green–Kubo integral rising past 2t_c (decay time L²/(4π²ν)). GK and MSD add the rest of the integral from those modes with the measured η (`marble_analysis::theory::vacf_tail_integral`; `analyze --no-tail-correction` leaves it out); averaged over the GK window it is {} σ²/τ. Uncorrected, a window [25, 50] τ loses 7 % of D at L = 18 and 10 % at L = 20.\n",
+            tails
+                .iter()
+                .map(|(l, t)| format!("{t:.5} at L = {l}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     r.push_str("\n\n## Figures (analysis/)\n- `vacf.svg` (Fig. 2), `msd.svg` (Fig. 3), `diffusion_vs_gamma.svg` (Fig. 4), `diffusion_vs_box.svg` (Fig. 5); tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
     r
 }
