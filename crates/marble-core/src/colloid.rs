@@ -267,7 +267,19 @@ pub fn forces_cells(
         axis(c.position[1]),
         axis(c.position[2]),
     );
-    let image = |dd: f64| dd - l * (dd / l).round();
+    // Minimum image of a difference of two wrapped coordinates (|dd| < L): the same as
+    // dd − L round(dd/L) there, without the libm call that `round` is on baseline x86-64 (it
+    // was most of the colloid's cost). Only beads within the range (< L/2) are used.
+    let half = 0.5 * l;
+    let image = |dd: f64| {
+        if dd >= half {
+            dd - l
+        } else if dd <= -half {
+            dd + l
+        } else {
+            dd
+        }
+    };
     let mut out = ColloidForces::default();
     let range2 = range * range;
     let r0 = p.spec.lj_offset;
