@@ -7,7 +7,8 @@
 //!    marble's frame (Eq. 22 ÷ (1 − φ)², `theory::hasimoto_relative`; Eq. 22 as printed is
 //!    reported beside it);
 //! 2. Green–Kubo, MSD and drag agree with each other within 2σ in every group;
-//! 3. D decreases with γ: D(0) near the perfect-slip value, D(20) near no slip, the drop
+//! 3. D decreases with γ: D(0) near the perfect-slip value, D(20) no-slip-like (between the
+//!    no-slip values of radius R and R + r_c, the edge of the friction shell), the drop
 //!    significant;
 //! 4. D(L) at γ = 5 follows Hasimoto (marble's frame, as in 1) in every box within 2σ.
 //!
@@ -111,7 +112,8 @@ pub fn validate(o: &Options) -> Result<ExitCode, Failure> {
         Some(eta.clone()),
         o.quiet,
     )?;
-    let (kt, r) = (1.0, 3.0);
+    // The built-in colloid: R = 3, surface coupling range r_c = 1.
+    let (kt, r, r_c) = (1.0, 3.0, 1.0);
     let mut c = Checks {
         lines: Vec::new(),
         failed: 0,
@@ -195,13 +197,23 @@ pub fn validate(o: &Options) -> Result<ExitCode, Failure> {
             drags[0].1 .0, drags[0].1 .1
         ),
     );
+    // No slip for a marble: its friction acts on beads up to r_c beyond R, so a no-slip marble
+    // is a no-slip sphere whose hydrodynamic radius lies in that shell, R ≤ R_h ≤ R + r_c
+    // (docs/validation.md: R_h = 3.25 ± 0.1 σ at γ = 20 with 10 seeds). The check is that D
+    // lies between the no-slip values of those two radii within 2σ; a slipping surface
+    // (R_h < R) fails it. The deviation from the R = 3 value is printed beside it.
     let last = drags[drags.len() - 1];
     let s20 = sigmas(last.1, (noslip, 0.0));
+    let outer = theory::hasimoto_relative(kt, eta.0, r + r_c, o.box_length);
+    let s_outer = sigmas(last.1, (outer, 0.0));
+    let rh = theory::hydrodynamic_radius_relative(kt, eta.0, o.box_length, last.1 .0)
+        .map(|x| format!("{x:.2}"))
+        .unwrap_or("–".into());
     c.check(
-        s20.abs() < 2.0,
+        s20 < 2.0 && s_outer > -2.0,
         format!(
-            "γ = {}: D = {:.5} ± {:.5} against no slip {noslip:.5} (marble's frame): {s20:+.2}σ",
-            last.0, last.1 .0, last.1 .1
+            "γ = {}: D = {:.5} ± {:.5} lies between no slip at R = {r} ({noslip:.5}: {s20:+.2}σ) and at R + r_c = {} ({outer:.5}: {s_outer:+.2}σ), marble's frame; R_h = {rh} σ",
+            last.0, last.1 .0, last.1 .1, r + r_c
         ),
     );
     // 4. D(L) at γ = 5 follows Hasimoto.
