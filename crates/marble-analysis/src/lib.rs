@@ -85,6 +85,8 @@ fn relative_motion(tr: &Trajectory) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
 fn analyse_run(tr: &Trajectory, o: &Options, eta: f64) -> RunResult {
     let dt = tr.dt;
     let p = &tr.params;
+    // The periodic box's tail beyond the estimators' windows; ρ_m = solvent density × bead
+    // mass m = 1.
     let rest = |t: f64| theory::vacf_tail_integral(t, p.box_length, eta, p.density, p.kt, p.radius);
     let tail: Tail = if o.tail_correction { Some(&rest) } else { None };
     let (v_rel, r_rel) = relative_motion(tr);
