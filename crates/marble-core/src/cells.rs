@@ -6,7 +6,7 @@
 //! `start[c]..start[c + 1]`. The pair loop then streams over the 27 neighbouring ranges.
 
 use crate::colour::Colouring;
-use rayon::prelude::*;
+use crate::team::{self, Shared};
 
 /// Cell geometry and the contiguous ranges of the current sort.
 #[derive(Clone, Debug)]
@@ -129,27 +129,26 @@ impl CellList {
         hist.resize(chunks * n_cells, 0);
         let bound = |p: usize| n_beads * p / chunks;
         {
-            let mut rest: &mut [u32] = &mut cell;
-            let mut parts = Vec::with_capacity(chunks);
-            for p in 0..chunks {
-                let (head, tail) = rest.split_at_mut(bound(p + 1) - bound(p));
-                parts.push(head);
-                rest = tail;
-            }
-            parts
-                .into_par_iter()
-                .zip(hist.par_chunks_mut(n_cells))
-                .enumerate()
-                .for_each(|(p, (out, h))| {
-                    h.fill(0);
-                    let base = bound(p);
-                    for (o, c) in out.iter_mut().enumerate() {
-                        let i = base + o;
-                        let k = self.index(self.coord(x[i]), self.coord(y[i]), self.coord(z[i]));
-                        *c = k as u32;
-                        h[k] += 1;
-                    }
-                });
+            let (cells_out, hist_out) = (Shared::new(&mut cell), Shared::new(&mut hist));
+            let me = &*self;
+            team::for_each(chunks, |p| {
+                let base = bound(p);
+                // SAFETY: chunk p runs once and owns beads bound(p)..bound(p + 1) and
+                // histogram p.
+                let (out, h) = unsafe {
+                    (
+                        cells_out.slice(base..bound(p + 1)),
+                        hist_out.slice(p * n_cells..(p + 1) * n_cells),
+                    )
+                };
+                h.fill(0);
+                for (o, c) in out.iter_mut().enumerate() {
+                    let i = base + o;
+                    let k = me.index(me.coord(x[i]), me.coord(y[i]), me.coord(z[i]));
+                    *c = k as u32;
+                    h[k] += 1;
+                }
+            });
         }
         self.start.clear();
         self.start.resize(n_cells + 1, 0);
@@ -169,21 +168,22 @@ impl CellList {
         let out_perm = SharedU32::new(perm);
         let out_cell = SharedU32::new(&mut self.cell_of);
         let cell_ref: &[u32] = &cell;
-        hist.par_chunks_mut(n_cells)
-            .enumerate()
-            .for_each(|(p, next)| {
-                for i in bound(p)..bound(p + 1) {
-                    let c = cell_ref[i];
-                    let slot = &mut next[c as usize];
-                    // SAFETY: the slots of chunk p for cell c are [offset, offset + its count),
-                    // disjoint from every other chunk's and cell's, and all < n_beads.
-                    unsafe {
-                        out_perm.set(*slot as usize, i as u32);
-                        out_cell.set(*slot as usize, c);
-                    }
-                    *slot += 1;
+        let hist_next = Shared::new(&mut hist);
+        team::for_each(chunks, |p| {
+            // SAFETY: chunk p runs once and owns its histogram (now its write offsets).
+            let next = unsafe { hist_next.slice(p * n_cells..(p + 1) * n_cells) };
+            for i in bound(p)..bound(p + 1) {
+                let c = cell_ref[i];
+                let slot = &mut next[c as usize];
+                // SAFETY: the slots of chunk p for cell c are [offset, offset + its count),
+                // disjoint from every other chunk's and cell's, and all < n_beads.
+                unsafe {
+                    out_perm.set(*slot as usize, i as u32);
+                    out_cell.set(*slot as usize, c);
                 }
-            });
+                *slot += 1;
+            }
+        });
         self.scratch_cell = cell;
         self.scratch_hist = hist;
     }
@@ -382,26 +382,23 @@ pub fn gather_all(
         ];
         let src_id: &[u32] = id;
         let [s0, s1, s2, s3, s4, s5] = scratch;
-        s0.par_chunks_mut(4096)
-            .zip(s1.par_chunks_mut(4096))
-            .zip(s2.par_chunks_mut(4096))
-            .zip(s3.par_chunks_mut(4096))
-            .zip(s4.par_chunks_mut(4096))
-            .zip(s5.par_chunks_mut(4096))
-            .zip(scratch_id.par_chunks_mut(4096))
-            .enumerate()
-            .for_each(|(k, ((((((a, b), c), d), e), f), g))| {
-                let base = k * 4096;
-                let outs = [a, b, c, d, e, f];
-                for (o, &p) in perm[base..base + g.len()].iter().enumerate() {
-                    g[o] = src_id[p as usize];
+        let outs = [s0, s1, s2, s3, s4, s5].map(|s| Shared::new(s));
+        let out_id = Shared::new(scratch_id);
+        team::for_each(n.div_ceil(4096), |k| {
+            let r = team::chunk_range(k, 4096, n);
+            let perm = &perm[r.clone()];
+            // SAFETY: chunk k runs once and writes only its own range r of each buffer.
+            let g = unsafe { out_id.slice(r.clone()) };
+            for (o, &p) in perm.iter().enumerate() {
+                g[o] = src_id[p as usize];
+            }
+            for (out, s) in outs.iter().zip(src.iter()) {
+                let out = unsafe { out.slice(r.clone()) };
+                for (o, &p) in perm.iter().enumerate() {
+                    out[o] = s[p as usize];
                 }
-                for (out, s) in outs.into_iter().zip(src.iter()) {
-                    for (o, &p) in perm[base..base + out.len()].iter().enumerate() {
-                        out[o] = s[p as usize];
-                    }
-                }
-            });
+            }
+        });
     }
     for (a, s) in v.into_iter().zip(scratch.iter_mut()) {
         std::mem::swap(a, s);

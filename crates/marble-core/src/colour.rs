@@ -13,7 +13,6 @@
 //! A side with fewer than 4 cells is one block (its colours are then along the other side, or
 //! the loop is serial).
 
-use rayon::prelude::*;
 use std::ops::Range;
 
 /// One block of cells: ranges of the x, y and z cell coordinates.
@@ -70,18 +69,19 @@ impl Colouring {
         Colouring { colours }
     }
 
-    /// Runs `work` on every block, the blocks of one colour in parallel and the colours in
-    /// sequence; returns the results in colour-then-block order (independent of threads).
+    /// Runs `work` on every block, the blocks of one colour in parallel (a
+    /// [`crate::team::for_each_init`] loop) and the colours in sequence; returns the results in colour-then-block order (independent of threads).
     /// `init` makes per-task scratch space.
     pub fn run<S, T, I, W>(&self, init: I, work: W) -> Vec<T>
     where
-        T: Send,
+        T: Send + Default + Clone,
         I: Fn() -> S + Sync + Send,
         W: Fn(&mut S, &Block) -> T + Sync + Send,
     {
         let mut out = Vec::new();
         for colour in &self.colours {
-            let part: Vec<T> = colour.par_iter().map_init(&init, &work).collect();
+            let part: Vec<T> =
+                crate::team::map_collect_init(colour.len(), &init, |s, k| work(s, &colour[k]));
             out.extend(part);
         }
         out

@@ -34,4 +34,5 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod solvent;
+pub mod team;
 pub mod viscosity;

@@ -16,6 +16,7 @@ use crate::colloid::{self, ColloidParams, ColloidState};
 use crate::philox::NoiseKey;
 use crate::scene::{Integrator, Scene};
 use crate::solvent::{self, BeadView, PairParams, SweepParams, Virial, CHUNK};
+use crate::team::{self, Shared};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
@@ -382,6 +383,12 @@ impl Simulation {
     /// Overlap with the colloid core, non-finite velocities, or a bead moving more than half a
     /// cell in one step.
     pub fn step(&mut self, virial: bool) -> Result<(), StepError> {
+        // One parallel region for the whole step: the pool's threads stay awake between its
+        // loops (crate::team).
+        crate::team::region(|| self.step_in_region(virial))
+    }
+
+    fn step_in_region(&mut self, virial: bool) -> Result<(), StepError> {
         let sweep_virial = if self.scene.integrator == Integrator::Shardlow {
             Some(self.shardlow_sweep(virial))
         } else {
@@ -437,17 +444,32 @@ impl Simulation {
         let l = self.scene.box_length;
         let bal = self.balance;
         // Half kick and drift of the solvent (bead mass m = 1).
-        self.vx
-            .par_chunks_mut(CHUNK)
-            .zip(self.vy.par_chunks_mut(CHUNK))
-            .zip(self.vz.par_chunks_mut(CHUNK))
-            .zip(self.x.par_chunks_mut(CHUNK))
-            .zip(self.y.par_chunks_mut(CHUNK))
-            .zip(self.z.par_chunks_mut(CHUNK))
-            .zip(self.fx.par_chunks(CHUNK))
-            .zip(self.fy.par_chunks(CHUNK))
-            .zip(self.fz.par_chunks(CHUNK))
-            .for_each(|((((((((vx, vy), vz), x), y), z), fx), fy), fz)| {
+        {
+            let n = self.vx.len();
+            let [vx, vy, vz, x, y, z] = [
+                &mut self.vx,
+                &mut self.vy,
+                &mut self.vz,
+                &mut self.x,
+                &mut self.y,
+                &mut self.z,
+            ]
+            .map(|v| Shared::new(v));
+            let (fx, fy, fz) = (&self.fx, &self.fy, &self.fz);
+            team::for_each(n.div_ceil(CHUNK), |c| {
+                let r = team::chunk_range(c, CHUNK, n);
+                // SAFETY: chunk c runs once and touches only its own range r.
+                let (vx, vy, vz, x, y, z) = unsafe {
+                    (
+                        vx.slice(r.clone()),
+                        vy.slice(r.clone()),
+                        vz.slice(r.clone()),
+                        x.slice(r.clone()),
+                        y.slice(r.clone()),
+                        z.slice(r.clone()),
+                    )
+                };
+                let (fx, fy, fz) = (&fx[r.clone()], &fy[r.clone()], &fz[r]);
                 for k in 0..vx.len() {
                     vx[k] += h * (fx[k] + bal[0]);
                     vy[k] += h * (fy[k] + bal[1]);
@@ -457,6 +479,7 @@ impl Simulation {
                     z[k] = wrap(z[k] + dt * vz[k], l);
                 }
             });
+        }
         if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
             for a in 0..3 {
                 c.velocity[a] += h * c.force[a] / spec.mass;
@@ -477,15 +500,21 @@ impl Simulation {
         self.sort();
         self.compute_forces(virial)?;
         // Second half kick, with the moments of the new full-step velocities.
-        let parts: Vec<Moments> = self
-            .vx
-            .par_chunks_mut(CHUNK)
-            .zip(self.vy.par_chunks_mut(CHUNK))
-            .zip(self.vz.par_chunks_mut(CHUNK))
-            .zip(self.fx.par_chunks(CHUNK))
-            .zip(self.fy.par_chunks(CHUNK))
-            .zip(self.fz.par_chunks(CHUNK))
-            .map(|(((((vx, vy), vz), fx), fy), fz)| {
+        let parts: Vec<Moments> = {
+            let n = self.vx.len();
+            let [vx, vy, vz] = [&mut self.vx, &mut self.vy, &mut self.vz].map(|v| Shared::new(v));
+            let (fx, fy, fz) = (&self.fx, &self.fy, &self.fz);
+            team::map_collect(n.div_ceil(CHUNK), |c| {
+                let r = team::chunk_range(c, CHUNK, n);
+                // SAFETY: chunk c runs once and touches only its own range r.
+                let (vx, vy, vz) = unsafe {
+                    (
+                        vx.slice(r.clone()),
+                        vy.slice(r.clone()),
+                        vz.slice(r.clone()),
+                    )
+                };
+                let (fx, fy, fz) = (&fx[r.clone()], &fy[r.clone()], &fz[r]);
                 for k in 0..vx.len() {
                     vx[k] += h * (fx[k] + bal[0]);
                     vy[k] += h * (fy[k] + bal[1]);
@@ -493,7 +522,7 @@ impl Simulation {
                 }
                 moments_of(vx, vy, vz)
             })
-            .collect();
+        };
         self.moments = reduce_moments(&parts);
         if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
             for a in 0..3 {

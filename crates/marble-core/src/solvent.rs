@@ -199,14 +199,19 @@ fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
     fy: &mut [f64],
     fz: &mut [f64],
 ) -> Virial {
-    fx.par_chunks_mut(CHUNK)
-        .zip(fy.par_chunks_mut(CHUNK))
-        .zip(fz.par_chunks_mut(CHUNK))
-        .for_each(|((a, b), c)| {
-            a.fill(0.0);
-            b.fill(0.0);
-            c.fill(0.0);
+    {
+        let n = fx.len();
+        let [sx, sy, sz] = [&mut *fx, &mut *fy, &mut *fz].map(|v| crate::team::Shared::new(v));
+        crate::team::for_each(n.div_ceil(CHUNK), |c| {
+            let r = crate::team::chunk_range(c, CHUNK, n);
+            // SAFETY: chunk c runs once and touches only its own range r.
+            unsafe {
+                sx.slice(r.clone()).fill(0.0);
+                sy.slice(r.clone()).fill(0.0);
+                sz.slice(r).fill(0.0);
+            }
         });
+    }
     let out = [
         SharedSlice::new(fx),
         SharedSlice::new(fy),

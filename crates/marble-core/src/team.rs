@@ -1,0 +1,414 @@
+//! One parallel region per time step: the threads of the rayon pool stay awake between the
+//! step's parallel loops instead of going to sleep and being woken at every fork-join.
+//!
+//! Why: a step at L = 20 has about 14 parallel loops of 0.05–0.4 ms each, separated by short
+//! serial parts (the sort's prefix pass, reductions). A rayon worker that finds no work for
+//! ~30 µs goes to sleep (33 rounds of `yield`), and waking it costs another 30–40 µs; `perf
+//! stat` counted 14 context switches per step and 2-thread efficiency was 82–84 %. Here the
+//! whole step runs inside one `rayon::broadcast`: the calling thread (the "master") runs the
+//! step's serial code, and the other pool threads spin between loops, waiting for the next
+//! one. A loop over `n` items is split into one contiguous range per thread; a thread takes
+//! items from the front of its own range and, when that is empty, steals from the back of the
+//! others' ranges (so a slow thread does not hold up the loop, and neighbouring items mostly
+//! stay on one thread).
+//!
+//! Determinism: which thread runs an item never changes a result, because every item writes
+//! only its own outputs (a chunk of beads, a block of one colour, a slot of a partial-sum
+//! vector) and reductions add the slots in item order.
+//!
+//! A rayon loop called inside a region (not converted to [`for_each_init`]) still works: the
+//! helpers are all in their wait loop before the master starts, so the master runs it alone.
+//!
+//! Outside a region, or with one thread, [`for_each_init`] is an ordinary rayon loop (or a
+//! plain loop), so every function that uses it also works when called from anywhere.
+
+use rayon::prelude::*;
+use std::cell::Cell;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Spins before a waiting thread starts yielding its core (about 50–200 µs).
+const SPINS_BEFORE_YIELD: u32 = 1 << 14;
+
+#[repr(align(64))]
+struct Padded<T>(T);
+
+type Job = dyn Fn(usize) + Sync;
+
+/// The shared state of one region.
+struct Team {
+    members: usize,
+    /// Bumped by the master to publish a loop (or the exit).
+    generation: Padded<AtomicU64>,
+    /// Helpers that have finished the current loop.
+    done: Padded<AtomicUsize>,
+    /// Helpers that have entered [`Team::serve`].
+    arrived: Padded<AtomicUsize>,
+    /// The current loop's per-member body (valid while a loop runs).
+    job: Mutex<Option<&'static Job>>,
+    /// Per member, the remaining items of its range, packed as (lo << 32) | hi.
+    ranges: Vec<Padded<AtomicU64>>,
+    exit: AtomicBool,
+    panicked: AtomicBool,
+}
+
+thread_local! {
+    static CURRENT: Cell<Option<(*const Team, usize)>> = const { Cell::new(None) };
+}
+
+#[inline]
+fn pack(lo: usize, hi: usize) -> u64 {
+    ((lo as u64) << 32) | hi as u64
+}
+
+#[inline]
+fn unpack(v: u64) -> (usize, usize) {
+    ((v >> 32) as usize, (v & 0xffff_ffff) as usize)
+}
+
+/// Waits with a short spin, then yielding, until `ready` holds.
+#[inline]
+fn wait_until(ready: impl Fn() -> bool) {
+    let mut spins = 0u32;
+    while !ready() {
+        if spins < SPINS_BEFORE_YIELD {
+            std::hint::spin_loop();
+            spins += 1;
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+impl Team {
+    /// The next item for `member`: the front of its own range, else the back of another's.
+    fn claim(&self, member: usize) -> Option<usize> {
+        let own = &self.ranges[member].0;
+        let mut v = own.load(Ordering::Relaxed);
+        loop {
+            let (lo, hi) = unpack(v);
+            if lo >= hi {
+                break;
+            }
+            match own.compare_exchange_weak(
+                v,
+                pack(lo + 1, hi),
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) => return Some(lo),
+                Err(now) => v = now,
+            }
+        }
+        for k in 1..self.members {
+            let victim = &self.ranges[(member + k) % self.members].0;
+            let mut v = victim.load(Ordering::Relaxed);
+            loop {
+                let (lo, hi) = unpack(v);
+                if lo >= hi {
+                    break;
+                }
+                match victim.compare_exchange_weak(
+                    v,
+                    pack(lo, hi - 1),
+                    Ordering::Relaxed,
+                    Ordering::Relaxed,
+                ) {
+                    Ok(_) => return Some(hi - 1),
+                    Err(now) => v = now,
+                }
+            }
+        }
+        None
+    }
+
+    /// Runs one loop over `n` items (master only).
+    fn run<'a>(&self, n: usize, body: &'a (dyn Fn(usize) + Sync + 'a)) {
+        for m in 0..self.members {
+            let (lo, hi) = (n * m / self.members, n * (m + 1) / self.members);
+            self.ranges[m].0.store(pack(lo, hi), Ordering::Relaxed);
+        }
+        // SAFETY: the reference is used by helpers only until they increment `done`, and this
+        // function does not return before all of them have.
+        let job: &'static Job =
+            unsafe { std::mem::transmute::<&'a (dyn Fn(usize) + Sync + 'a), &'static Job>(body) };
+        *self.job.lock().unwrap_or_else(|e| e.into_inner()) = Some(job);
+        self.done.0.store(0, Ordering::Relaxed);
+        self.generation.0.fetch_add(1, Ordering::Release);
+        // A loop nested in the master's share runs as a plain rayon loop, not as a second loop
+        // of this team.
+        let saved = CURRENT.with(|c| c.replace(None));
+        let mine = catch_unwind(AssertUnwindSafe(|| body(0)));
+        CURRENT.with(|c| c.set(saved));
+        wait_until(|| self.done.0.load(Ordering::Acquire) == self.members - 1);
+        *self.job.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        if let Err(p) = mine {
+            std::panic::resume_unwind(p);
+        }
+        if self.panicked.load(Ordering::Relaxed) {
+            panic!("a worker thread panicked in a parallel loop");
+        }
+    }
+
+    /// A helper's life: run every published loop until the exit.
+    fn serve(&self, member: usize) {
+        let mut seen = 0u64;
+        self.arrived.0.fetch_add(1, Ordering::Release);
+        loop {
+            wait_until(|| self.generation.0.load(Ordering::Acquire) != seen);
+            seen = self.generation.0.load(Ordering::Acquire);
+            if self.exit.load(Ordering::Acquire) {
+                return;
+            }
+            let job = *self.job.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(job) = job {
+                if catch_unwind(AssertUnwindSafe(|| job(member))).is_err() {
+                    self.panicked.store(true, Ordering::Relaxed);
+                }
+            }
+            self.done.0.fetch_add(1, Ordering::Release);
+        }
+    }
+
+    fn finish(&self) {
+        self.exit.store(true, Ordering::Release);
+        self.generation.0.fetch_add(1, Ordering::Release);
+    }
+}
+
+/// Ends the region when the master's closure returns or unwinds.
+struct Finish<'a>(&'a Team);
+
+impl Drop for Finish<'_> {
+    fn drop(&mut self) {
+        CURRENT.with(|c| c.set(None));
+        self.0.finish();
+    }
+}
+
+/// Runs `f` as one parallel region over all threads of the current rayon pool: the
+/// [`for_each_init`] loops inside it are shared with threads that stay awake in between.
+/// Without a pool (`f` not called from a rayon worker), with one thread, or inside another
+/// region, it just calls `f`.
+pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let threads = rayon::current_num_threads();
+    let master = rayon::current_thread_index();
+    let nested = CURRENT.with(|c| c.get().is_some());
+    let Some(master) = master.filter(|_| threads > 1 && !nested) else {
+        return f();
+    };
+    let team = Team {
+        members: threads,
+        generation: Padded(AtomicU64::new(0)),
+        done: Padded(AtomicUsize::new(0)),
+        arrived: Padded(AtomicUsize::new(0)),
+        job: Mutex::new(None),
+        ranges: (0..threads).map(|_| Padded(AtomicU64::new(0))).collect(),
+        exit: AtomicBool::new(false),
+        panicked: AtomicBool::new(false),
+    };
+    let task = Mutex::new(Some(f));
+    let out = Mutex::new(None);
+    rayon::broadcast(|ctx| {
+        let index = ctx.index();
+        if index == master {
+            let _finish = Finish(&team);
+            // Start only when every helper is in `serve`. A helper that has not yet picked up
+            // its broadcast job could otherwise steal part of a rayon loop of the master's and,
+            // while waiting inside it, enter `serve` on top of it: the master would then wait
+            // for that stolen part forever.
+            wait_until(|| team.arrived.0.load(Ordering::Acquire) == threads - 1);
+            CURRENT.with(|c| c.set(Some((&team as *const Team, 0))));
+            let f = task.lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some(f) = f {
+                *out.lock().unwrap_or_else(|e| e.into_inner()) = Some(f());
+            }
+        } else {
+            // Members are numbered 0 (the master) .. threads − 1.
+            let member = if index < master { index + 1 } else { index };
+            team.serve(member);
+        }
+    });
+    out.into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .expect("the region's closure ran")
+}
+
+/// Runs `body(&mut scratch, i)` for every i in 0..n, in parallel, each item exactly once; every
+/// thread makes its scratch with `init` once per loop. Inside a [`region`] the loop is shared
+/// with the region's threads; elsewhere it is a rayon loop. The caller must make the result
+/// independent of which thread runs which item (each item writes only its own outputs).
+pub fn for_each_init<S, I, W>(n: usize, init: I, body: W)
+where
+    I: Fn() -> S + Sync + Send,
+    W: Fn(&mut S, usize) + Sync + Send,
+{
+    if n == 0 {
+        return;
+    }
+    let current = CURRENT.with(|c| c.get());
+    match current {
+        Some((team, _)) => {
+            // SAFETY: CURRENT is set only while the region's Team is alive on this thread.
+            let team = unsafe { &*team };
+            let job = |member: usize| {
+                let mut s = init();
+                while let Some(i) = team.claim(member) {
+                    body(&mut s, i);
+                }
+            };
+            team.run(n, &job);
+        }
+        None if rayon::current_num_threads() == 1 => {
+            let mut s = init();
+            for i in 0..n {
+                body(&mut s, i);
+            }
+        }
+        None => (0..n)
+            .into_par_iter()
+            .for_each_init(&init, |s, i| body(s, i)),
+    }
+}
+
+/// [`for_each_init`] without scratch.
+pub fn for_each(n: usize, body: impl Fn(usize) + Sync + Send) {
+    for_each_init(n, || (), |_, i| body(i));
+}
+
+/// Collects `body(&mut scratch, i)` for i in 0..n into a vector in item order.
+pub fn map_collect_init<S, T, I, W>(n: usize, init: I, body: W) -> Vec<T>
+where
+    T: Send + Default + Clone,
+    I: Fn() -> S + Sync + Send,
+    W: Fn(&mut S, usize) -> T + Sync + Send,
+{
+    let mut out = vec![T::default(); n];
+    let slots = SharedVec(out.as_mut_ptr());
+    for_each_init(n, init, |s, i| {
+        let v = body(s, i);
+        // SAFETY: each item i is run exactly once and writes only slot i < n.
+        unsafe { slots.write(i, v) };
+    });
+    out
+}
+
+/// [`map_collect_init`] without scratch.
+pub fn map_collect<T, W>(n: usize, body: W) -> Vec<T>
+where
+    T: Send + Default + Clone,
+    W: Fn(usize) -> T + Sync + Send,
+{
+    map_collect_init(n, || (), |_, i| body(i))
+}
+
+/// A raw pointer to a slice whose disjoint parts are written by distinct loop items.
+pub struct Shared<T> {
+    ptr: *mut T,
+    len: usize,
+}
+
+// SAFETY: the users give distinct items disjoint parts (each use says why).
+unsafe impl<T: Send> Send for Shared<T> {}
+unsafe impl<T: Send> Sync for Shared<T> {}
+
+impl<T> Shared<T> {
+    pub fn new(v: &mut [T]) -> Shared<T> {
+        Shared {
+            ptr: v.as_mut_ptr(),
+            len: v.len(),
+        }
+    }
+
+    /// The elements `r` as a mutable slice (bounds checked).
+    ///
+    /// # Safety
+    /// No other thread accesses any element of `r` while the slice lives.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn slice(&self, r: std::ops::Range<usize>) -> &mut [T] {
+        assert!(r.start <= r.end && r.end <= self.len);
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
+    }
+}
+
+/// Item `k` of a loop over `n` elements in chunks of `chunk`: its element range.
+#[inline(always)]
+pub fn chunk_range(k: usize, chunk: usize, n: usize) -> std::ops::Range<usize> {
+    k * chunk..((k + 1) * chunk).min(n)
+}
+
+/// A raw pointer to the slots of a vector written by distinct items.
+struct SharedVec<T>(*mut T);
+
+// SAFETY: distinct items write distinct slots (see the users).
+unsafe impl<T: Send> Send for SharedVec<T> {}
+unsafe impl<T: Send> Sync for SharedVec<T> {}
+
+impl<T> SharedVec<T> {
+    /// # Safety
+    /// `i` is in bounds and no other thread accesses slot `i` concurrently.
+    unsafe fn write(&self, i: usize, v: T) {
+        unsafe { *self.0.add(i) = v }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pool(t: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+    }
+
+    /// Every item of every loop runs exactly once, inside and outside a region, for 1–4
+    /// threads and loop sizes from 0 to well above the thread count.
+    #[test]
+    fn every_item_runs_exactly_once() {
+        for t in 1..=4 {
+            pool(t).install(|| {
+                for inside in [false, true] {
+                    let check = || {
+                        for n in [0usize, 1, 2, 3, 7, 64, 1000] {
+                            let counts: Vec<AtomicUsize> =
+                                (0..n).map(|_| AtomicUsize::new(0)).collect();
+                            for_each(n, |i| {
+                                counts[i].fetch_add(1, Ordering::Relaxed);
+                            });
+                            assert!(
+                                counts.iter().all(|c| c.load(Ordering::Relaxed) == 1),
+                                "threads {t}, region {inside}, n {n}"
+                            );
+                            let v = map_collect(n, |i| i * i);
+                            assert_eq!(v, (0..n).map(|i| i * i).collect::<Vec<_>>());
+                        }
+                    };
+                    if inside {
+                        region(check);
+                    } else {
+                        check();
+                    }
+                }
+            });
+        }
+    }
+
+    /// A region returns its closure's value, nests (the inner one runs inline), and a panic in
+    /// a loop reaches the caller instead of hanging the pool.
+    #[test]
+    fn region_returns_nests_and_propagates_panics() {
+        pool(2).install(|| {
+            assert_eq!(region(|| region(|| 41) + 1), 42);
+            let r = std::panic::catch_unwind(|| {
+                region(|| for_each(100, |i| assert!(i != 77, "item 77")));
+            });
+            assert!(r.is_err());
+            // The pool still works afterwards.
+            assert_eq!(region(|| map_collect(5, |i| i).iter().sum::<usize>()), 10);
+        });
+    }
+}
