@@ -201,7 +201,7 @@ fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
 ) -> Virial {
     {
         let n = fx.len();
-        let [sx, sy, sz] = [&mut *fx, &mut *fy, &mut *fz].map(|v| crate::team::Shared::new(v));
+        let [sx, sy, sz] = [&mut *fx, &mut *fy, &mut *fz].map(crate::team::Shared::new);
         crate::team::for_each(n.div_ceil(CHUNK), |c| {
             let r = crate::team::chunk_range(c, CHUNK, n);
             // SAFETY: chunk c runs once and touches only its own range r.
