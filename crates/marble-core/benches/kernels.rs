@@ -94,12 +94,15 @@ fn kernels(c: &mut Criterion) {
             .unwrap()
         })
     });
+    // Whole steps run inside a pool, as `marble` runs them, so that a step is one parallel
+    // region (marble_core::team); called from outside a pool, its loops are plain rayon loops.
+    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     c.bench_function("whole_step_colloid_24k", |b| {
-        b.iter(|| sim.step(false).unwrap())
+        pool.install(|| b.iter(|| sim.step(false).unwrap()))
     });
     let mut solvent = setup(false);
     c.bench_function("whole_step_solvent_24k", |b| {
-        b.iter(|| solvent.step(false).unwrap())
+        pool.install(|| b.iter(|| solvent.step(false).unwrap()))
     });
 }
 
