@@ -6,8 +6,8 @@
 //! ~30 µs goes to sleep (33 rounds of `yield`), and waking it costs another 30–40 µs; `perf
 //! stat` counted 14 context switches per step and 2-thread efficiency was 82–84 %. Here the
 //! whole step runs inside one `rayon::broadcast`: the calling thread (the "master") runs the
-//! step's serial code, and the other pool threads spin between loops, waiting for the next
-//! one. A loop over `n` items is split into one contiguous range per thread; a thread takes
+//! step's serial code, and the other pool threads wait for the next loop without sleeping
+//! (a few µs of spinning, then `yield`, so that an oversubscribed machine still makes progress). A loop over `n` items is split into one contiguous range per thread; a thread takes
 //! items from the front of its own range and, when that is empty, steals from the back of the
 //! others' ranges (so a slow thread does not hold up the loop, and neighbouring items mostly
 //! stay on one thread).
@@ -28,8 +28,12 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// Spins before a waiting thread starts yielding its core (about 50–200 µs).
-const SPINS_BEFORE_YIELD: u32 = 1 << 14;
+/// Spins before a waiting thread starts yielding its core (a few µs). Yielding at once keeps
+/// an oversubscribed machine usable: with 3 or 4 threads on 2 cores, or two 2-thread runs at
+/// once, a thread that waits hands its core to the one that holds the work (measured: 8.1e6
+/// particle-steps/s for 3 or 4 threads against 9.8e6 for 2; two runs at once 4.96e6 + 4.94e6).
+/// With 2^14 spins, 3 threads on 2 cores ran at 3.1e6.
+const SPINS_BEFORE_YIELD: u32 = 64;
 
 #[repr(align(64))]
 struct Padded<T>(T);
