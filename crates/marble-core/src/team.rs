@@ -35,6 +35,9 @@ use std::sync::Mutex;
 /// With 2^14 spins, 3 threads on 2 cores ran at 3.1e6.
 const SPINS_BEFORE_YIELD: u32 = 64;
 
+/// How long a region's master waits for its helpers before it runs without them.
+const ARRIVAL_TIMEOUT: std::time::Duration = std::time::Duration::from_millis(2);
+
 #[repr(align(64))]
 struct Padded<T>(T);
 
@@ -221,9 +224,31 @@ pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
             // Start only when every helper is in `serve`. A helper that has not yet picked up
             // its broadcast job could otherwise steal part of a rayon loop of the master's and,
             // while waiting inside it, enter `serve` on top of it: the master would then wait
-            // for that stolen part forever.
-            wait_until(|| team.arrived.0.load(Ordering::Acquire) == threads - 1);
-            CURRENT.with(|c| c.set(Some((&team as *const Team, 0))));
+            // for that stolen part forever. If the helpers do not all come within
+            // ARRIVAL_TIMEOUT (they may be masters of regions of their own in the same pool, or
+            // descheduled), the region is called off: the helpers that came leave, and `f`
+            // runs with plain rayon loops. Results do not depend on which way it went.
+            let started = std::time::Instant::now();
+            let mut polls = 0u32;
+            let all_here = loop {
+                if team.arrived.0.load(Ordering::Acquire) == threads - 1 {
+                    break true;
+                }
+                polls += 1;
+                if polls.is_multiple_of(64) && started.elapsed() > ARRIVAL_TIMEOUT {
+                    break false;
+                }
+                if polls < SPINS_BEFORE_YIELD {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            };
+            if all_here {
+                CURRENT.with(|c| c.set(Some((&team as *const Team, 0))));
+            } else {
+                team.finish();
+            }
             let f = task.lock().unwrap_or_else(|e| e.into_inner()).take();
             if let Some(f) = f {
                 *out.lock().unwrap_or_else(|e| e.into_inner()) = Some(f());
@@ -399,6 +424,63 @@ mod tests {
                 }
             });
         }
+    }
+
+    /// Regions started at the same time on several threads of one pool (a rayon loop whose
+    /// items each step a simulation) all finish, with every item run once: a master that
+    /// cannot gather its helpers (they are masters themselves) runs its region without them.
+    #[test]
+    fn concurrent_regions_in_one_pool_finish() {
+        for t in [2, 3] {
+            pool(t).install(|| {
+                let totals: Vec<usize> = (0..8usize)
+                    .into_par_iter()
+                    .map(|k| {
+                        region(|| {
+                            let mut total = 0;
+                            for _ in 0..50 {
+                                total += map_collect(64, |i| i + k).iter().sum::<usize>();
+                            }
+                            total
+                        })
+                    })
+                    .collect();
+                let want: Vec<usize> = (0..8).map(|k| 50 * (64 * 63 / 2 + 64 * k)).collect();
+                assert_eq!(totals, want, "threads {t}");
+            });
+        }
+    }
+
+    /// A region whose helper never comes (the pool's other thread is busy until the region's
+    /// own closure releases it) still runs, without the helper, after ARRIVAL_TIMEOUT, and its
+    /// loops still run every item once. Without the timeout this test hangs.
+    #[test]
+    fn a_region_runs_without_a_helper_that_does_not_come() {
+        let p = pool(2);
+        let (started, release) = (
+            std::sync::Arc::new(AtomicBool::new(false)),
+            std::sync::Arc::new(AtomicBool::new(false)),
+        );
+        {
+            let (started, release) = (started.clone(), release.clone());
+            p.spawn(move || {
+                started.store(true, Ordering::Release);
+                while !release.load(Ordering::Acquire) {
+                    std::thread::yield_now();
+                }
+            });
+        }
+        while !started.load(Ordering::Acquire) {
+            std::thread::yield_now();
+        }
+        let sum = p.install(|| {
+            region(|| {
+                let v = map_collect(100, |i| i);
+                release.store(true, Ordering::Release);
+                v.iter().sum::<usize>()
+            })
+        });
+        assert_eq!(sum, 4950);
     }
 
     /// A region returns its closure's value, nests (the inner one runs inline), and a panic in
