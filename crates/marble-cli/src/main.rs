@@ -81,10 +81,10 @@ enum Command {
     },
     /// The paper's study: viscosity, D against γ (Fig. 4) and L (Fig. 5), figures and REPORT.md.
     Reproduce {
-        /// quick: L = 14, 1000 τ per run (Shardlow, dt = 0.03), about 20 min on 2 cores;
+        /// quick: L = 14, 1000 τ per run (Shardlow, dt = 0.03), about 17 min on 2 cores;
         /// paper: L = 20 (and 15, 30, 40), 5000 τ per run (velocity Verlet, dt = 0.01),
-        /// 6.7·10¹¹ particle-steps: about 22 h on 2 cores (8.5·10⁶ particle-steps/s), about
-        /// 2 h on a 32-core node.
+        /// 6.7·10¹¹ particle-steps: about 20 h on 2 cores (two 1-thread runs at once, each
+        /// 4.8–5.0·10⁶ particle-steps/s), about 2 h on a 32-core node.
         #[arg(long, default_value = "quick", value_parser = ["quick", "paper"])]
         profile: String,
         /// Output directory.
