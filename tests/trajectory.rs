@@ -218,3 +218,40 @@ fn resumed_run_gives_identical_frames() {
     let _ = std::fs::remove_dir_all(&full);
     let _ = std::fs::remove_dir_all(&half);
 }
+
+/// The state after 40 steps is bit-identical on 1, 2, 3 and 4 threads, for both integrators
+/// and with the colloid. The step is one parallel region (marble_core::team) whose items are
+/// handed out dynamically; 3 and 4 threads on a 2-core machine also exercise the waiting
+/// threads' yield and the region's fallback when a helper is late. Expected value: the
+/// 1-thread state (determinism contract, ARCHITECTURE.md).
+#[test]
+fn state_is_bit_identical_on_one_to_four_threads() {
+    for integrator in ["velocity-verlet", "shardlow"] {
+        let integ = format!("run.integrator=\"{integrator}\"");
+        let sc = scene(&[
+            "box.length=12.0",
+            &integ,
+            "colloid.external_force=[1.0,0,0]",
+        ]);
+        let reference = run_steps(&sc, 40, 1);
+        for t in 2..=4 {
+            let sim = run_steps(&sc, 40, t);
+            let same =
+                |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+            assert!(
+                same(&sim.x, &reference.x)
+                    && same(&sim.vz, &reference.vz)
+                    && sim.id == reference.id,
+                "{integrator}: solvent state on {t} threads differs from 1 thread"
+            );
+            let (c, r) = (
+                sim.colloid.as_ref().unwrap(),
+                reference.colloid.as_ref().unwrap(),
+            );
+            assert!(
+                same(&c.position, &r.position) && same(&c.omega, &r.omega),
+                "{integrator}: colloid state on {t} threads differs from 1 thread"
+            );
+        }
+    }
+}
