@@ -7,10 +7,12 @@
 //! stat` counted 14 context switches per step and 2-thread efficiency was 82–84 %. Here the
 //! whole step runs inside one `rayon::broadcast`: the calling thread (the "master") runs the
 //! step's serial code, and the other pool threads wait for the next loop without sleeping
-//! (a few µs of spinning, then `yield`, so that an oversubscribed machine still makes progress). A loop over `n` items is split into one contiguous range per thread; a thread takes
-//! items from the front of its own range and, when that is empty, steals from the back of the
-//! others' ranges (so a slow thread does not hold up the loop, and neighbouring items mostly
-//! stay on one thread).
+//! (a few µs of spinning, then `yield`, so that an oversubscribed machine still makes
+//! progress). A loop over `n` items is split into one contiguous range per thread; a thread
+//! takes items from the front of its own range and, when that is empty, steals from the back
+//! of the others' ranges (so a slow thread does not hold up the loop, and neighbouring items
+//! mostly stay on one thread). If the helpers do not all arrive within [`ARRIVAL_TIMEOUT`],
+//! the region is called off and the step runs on plain rayon loops (same results).
 //!
 //! Determinism: which thread runs an item never changes a result, because every item writes
 //! only its own outputs (a chunk of beads, a block of one colour, a slot of a partial-sum
