@@ -11,7 +11,7 @@
 //! progress). A loop over `n` items is split into one contiguous range per thread; a thread
 //! takes items from the front of its own range and, when that is empty, steals from the back
 //! of the others' ranges (so a slow thread does not hold up the loop, and neighbouring items
-//! mostly stay on one thread). If the helpers do not all arrive within [`ARRIVAL_TIMEOUT`],
+//! mostly stay on one thread). If the helpers do not all arrive within 2 ms,
 //! the region is called off and the step runs on plain rayon loops (same results).
 //!
 //! Determinism: which thread runs an item never changes a result, because every item writes
