@@ -27,33 +27,6 @@ pub struct CellList {
     scratch_hist: Vec<u32>,
 }
 
-/// A raw pointer to a u32 slice whose elements are written by disjoint threads.
-struct SharedU32 {
-    ptr: *mut u32,
-    len: usize,
-}
-
-// SAFETY: users write disjoint elements (see `CellList::sort`).
-unsafe impl Send for SharedU32 {}
-unsafe impl Sync for SharedU32 {}
-
-impl SharedU32 {
-    fn new(v: &mut [u32]) -> SharedU32 {
-        SharedU32 {
-            ptr: v.as_mut_ptr(),
-            len: v.len(),
-        }
-    }
-
-    /// # Safety
-    /// `i` is written by no other thread concurrently.
-    #[inline(always)]
-    unsafe fn set(&self, i: usize, v: u32) {
-        assert!(i < self.len);
-        unsafe { *self.ptr.add(i) = v }
-    }
-}
-
 /// Half stencil of one cell: the cell itself and 13 of its 26 neighbours, chosen so that every
 /// unordered pair of neighbouring cells appears exactly once (x offsets {0, +1}, y offsets
 /// {−1, 0, +1}). `ranges[0]` is the cell's own column from the cell's first bead up to the end
@@ -165,8 +138,8 @@ impl CellList {
         self.start[n_cells] = running;
         perm.resize(n_beads, 0);
         self.cell_of.resize(n_beads, 0);
-        let out_perm = SharedU32::new(perm);
-        let out_cell = SharedU32::new(&mut self.cell_of);
+        let out_perm = Shared::new(perm);
+        let out_cell = Shared::new(&mut self.cell_of);
         let cell_ref: &[u32] = &cell;
         let hist_next = Shared::new(&mut hist);
         team::for_each(chunks, |p| {

@@ -88,50 +88,9 @@ impl Colouring {
     }
 }
 
-/// A raw pointer to a slice of f64 shared by the blocks of one colour, which write to
-/// disjoint elements (see the module documentation).
-#[derive(Clone, Copy)]
-pub struct SharedSlice {
-    ptr: *mut f64,
-    len: usize,
-}
-
-// SAFETY: the colouring guarantees that concurrent users touch disjoint elements.
-unsafe impl Send for SharedSlice {}
-unsafe impl Sync for SharedSlice {}
-
-impl SharedSlice {
-    pub fn new(v: &mut [f64]) -> SharedSlice {
-        SharedSlice {
-            ptr: v.as_mut_ptr(),
-            len: v.len(),
-        }
-    }
-
-    /// # Safety
-    /// No other thread may access element `i` concurrently (guaranteed by the colouring).
-    #[inline(always)]
-    pub unsafe fn get(&self, i: usize) -> f64 {
-        debug_assert!(i < self.len);
-        unsafe { *self.ptr.add(i) }
-    }
-
-    /// # Safety
-    /// As for [`SharedSlice::get`].
-    #[inline(always)]
-    pub unsafe fn set(&self, i: usize, v: f64) {
-        debug_assert!(i < self.len);
-        unsafe { *self.ptr.add(i) = v }
-    }
-
-    /// # Safety
-    /// As for [`SharedSlice::get`].
-    #[inline(always)]
-    pub unsafe fn add(&self, i: usize, v: f64) {
-        debug_assert!(i < self.len);
-        unsafe { *self.ptr.add(i) += v }
-    }
-}
+/// A slice of f64 shared by the blocks of one colour, which write to disjoint elements (see
+/// the module documentation).
+pub type SharedSlice = crate::team::Shared<f64>;
 
 #[cfg(test)]
 mod tests {

@@ -321,14 +321,16 @@ impl Simulation {
                 self.scene.shear_force,
                 2.0 * std::f64::consts::PI / self.scene.box_length,
             );
-            self.fx
-                .par_chunks_mut(CHUNK)
-                .zip(self.z.par_chunks(CHUNK))
-                .for_each(|(f, z)| {
-                    for i in 0..f.len() {
-                        f[i] += a * (k * z[i]).cos();
-                    }
-                });
+            let n = self.fx.len();
+            let (fx, z) = (Shared::new(&mut self.fx), &self.z);
+            team::for_each(n.div_ceil(CHUNK), |c| {
+                let r = team::chunk_range(c, CHUNK, n);
+                // SAFETY: chunk c runs once and touches only its own range r.
+                let (f, z) = (unsafe { fx.slice(r.clone()) }, &z[r]);
+                for i in 0..f.len() {
+                    f[i] += a * (k * z[i]).cos();
+                }
+            });
         }
         if let (Some(c), Some(spec)) = (self.colloid.as_mut(), self.scene.colloid.as_ref()) {
             let p = ColloidParams {

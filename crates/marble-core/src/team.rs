@@ -76,6 +76,26 @@ fn unpack(v: u64) -> (usize, usize) {
     ((v >> 32) as usize, (v & 0xffff_ffff) as usize)
 }
 
+/// Takes one item from a packed range, from its front (`lo`) or its back (`hi − 1`).
+fn take(range: &AtomicU64, front: bool) -> Option<usize> {
+    let mut v = range.load(Ordering::Relaxed);
+    loop {
+        let (lo, hi) = unpack(v);
+        if lo >= hi {
+            return None;
+        }
+        let (next, item) = if front {
+            (pack(lo + 1, hi), lo)
+        } else {
+            (pack(lo, hi - 1), hi - 1)
+        };
+        match range.compare_exchange_weak(v, next, Ordering::Relaxed, Ordering::Relaxed) {
+            Ok(_) => return Some(item),
+            Err(now) => v = now,
+        }
+    }
+}
+
 /// Waits with a short spin, then yielding, until `ready` holds.
 #[inline]
 fn wait_until(ready: impl Fn() -> bool) {
@@ -93,43 +113,9 @@ fn wait_until(ready: impl Fn() -> bool) {
 impl Team {
     /// The next item for `member`: the front of its own range, else the back of another's.
     fn claim(&self, member: usize) -> Option<usize> {
-        let own = &self.ranges[member].0;
-        let mut v = own.load(Ordering::Relaxed);
-        loop {
-            let (lo, hi) = unpack(v);
-            if lo >= hi {
-                break;
-            }
-            match own.compare_exchange_weak(
-                v,
-                pack(lo + 1, hi),
-                Ordering::Relaxed,
-                Ordering::Relaxed,
-            ) {
-                Ok(_) => return Some(lo),
-                Err(now) => v = now,
-            }
-        }
-        for k in 1..self.members {
-            let victim = &self.ranges[(member + k) % self.members].0;
-            let mut v = victim.load(Ordering::Relaxed);
-            loop {
-                let (lo, hi) = unpack(v);
-                if lo >= hi {
-                    break;
-                }
-                match victim.compare_exchange_weak(
-                    v,
-                    pack(lo, hi - 1),
-                    Ordering::Relaxed,
-                    Ordering::Relaxed,
-                ) {
-                    Ok(_) => return Some(hi - 1),
-                    Err(now) => v = now,
-                }
-            }
-        }
-        None
+        take(&self.ranges[member].0, true).or_else(|| {
+            (1..self.members).find_map(|k| take(&self.ranges[(member + k) % self.members].0, false))
+        })
     }
 
     /// Runs one loop over `n` items (master only).
@@ -316,11 +302,11 @@ where
     W: Fn(&mut S, usize) -> T + Sync + Send,
 {
     let mut out = vec![T::default(); n];
-    let slots = SharedVec(out.as_mut_ptr());
+    let slots = Shared::new(&mut out);
     for_each_init(n, init, |s, i| {
         let v = body(s, i);
         // SAFETY: each item i is run exactly once and writes only slot i < n.
-        unsafe { slots.write(i, v) };
+        unsafe { slots.set(i, v) };
     });
     out
 }
@@ -362,27 +348,40 @@ impl<T> Shared<T> {
         assert!(r.start <= r.end && r.end <= self.len);
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
     }
+
+    /// # Safety
+    /// No other thread accesses element `i` concurrently.
+    #[inline(always)]
+    pub unsafe fn set(&self, i: usize, v: T) {
+        debug_assert!(i < self.len);
+        unsafe { *self.ptr.add(i) = v }
+    }
+}
+
+impl<T: Copy> Shared<T> {
+    /// # Safety
+    /// As for [`Shared::set`].
+    #[inline(always)]
+    pub unsafe fn get(&self, i: usize) -> T {
+        debug_assert!(i < self.len);
+        unsafe { *self.ptr.add(i) }
+    }
+}
+
+impl<T: Copy + std::ops::AddAssign> Shared<T> {
+    /// # Safety
+    /// As for [`Shared::set`].
+    #[inline(always)]
+    pub unsafe fn add(&self, i: usize, v: T) {
+        debug_assert!(i < self.len);
+        unsafe { *self.ptr.add(i) += v }
+    }
 }
 
 /// Item `k` of a loop over `n` elements in chunks of `chunk`: its element range.
 #[inline(always)]
 pub fn chunk_range(k: usize, chunk: usize, n: usize) -> std::ops::Range<usize> {
     k * chunk..((k + 1) * chunk).min(n)
-}
-
-/// A raw pointer to the slots of a vector written by distinct items.
-struct SharedVec<T>(*mut T);
-
-// SAFETY: distinct items write distinct slots (see the users).
-unsafe impl<T: Send> Send for SharedVec<T> {}
-unsafe impl<T: Send> Sync for SharedVec<T> {}
-
-impl<T> SharedVec<T> {
-    /// # Safety
-    /// `i` is in bounds and no other thread accesses slot `i` concurrently.
-    unsafe fn write(&self, i: usize, v: T) {
-        unsafe { *self.0.add(i) = v }
-    }
 }
 
 #[cfg(test)]
