@@ -1,4 +1,5 @@
-//! Hydrodynamic theory the measurements are compared with (`../shared/reference/theory.md`).
+//! Hydrodynamic theory the measurements are compared with. Reference values with their sources:
+//! `data/reference/theory.toml`.
 //!
 //! Units: kT (ε), η (m/(στ)), R, L, b (σ), ρ_m (m/σ³), D (σ²/τ), t (τ).
 
@@ -11,7 +12,7 @@ pub const HASIMOTO_XI: f64 = 2.837297;
 /// D(L) = kT/(6πηR) [1 − 2.837297 (R/L) + 4.18879 (R/L)³].
 ///
 /// ```
-/// // theory.md: R = 3, η = 1.23, kT = 1 → D(20) = 0.008462, D(40) = 0.011343.
+/// // data/reference/theory.toml: R = 3, η = 1.23, kT = 1 → D(20) = 0.008462, D(40) = 0.011343.
 /// let d = marble_analysis::theory::hasimoto(1.0, 1.23, 3.0, 20.0);
 /// assert!((d - 0.008462).abs() < 1e-6);
 /// ```
@@ -225,29 +226,32 @@ pub fn rotational_tail(inertia: f64, rho_m: f64, eta: f64, t: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// Reference numbers of theory.md (R = 3, η = 1.23, kT = 1).
+    /// The reference values of `data/reference/theory.toml` (Hasimoto 1959 for D(L), Stokes for
+    /// the rotational D; R = 3, η = 1.23, kT = 1), recomputed from this module's functions to
+    /// the precision they are printed with.
     #[test]
     fn hasimoto_values_match_theory_reference() {
-        let d0 = 1.0 / (6.0 * PI * 1.23 * 3.0);
-        assert!((d0 - 0.014377).abs() < 1e-6);
-        assert!((1.0 / (4.0 * PI * 1.23 * 3.0) - 0.021566).abs() < 1e-6);
-        for (l, d) in [
-            (20.0, 0.008462),
-            (30.0, 0.010359),
-            (40.0, 0.011343),
-            (60.0, 0.012345),
-        ] {
-            assert!(
-                (hasimoto(1.0, 1.23, 3.0, l) - d).abs() < 1e-6,
-                "L = {l}: {}",
-                hasimoto(1.0, 1.23, 3.0, l)
-            );
-            let next = hasimoto_with_next_term(1.0, 1.23, 3.0, l);
-            assert!(next < hasimoto(1.0, 1.23, 3.0, l) && (next - d).abs() < 6e-6);
+        let r: toml::Table =
+            toml::from_str(include_str!("../../../data/reference/theory.toml")).unwrap();
+        let num = |v: &toml::Value| v.as_float().unwrap();
+        let h = r["hasimoto"].as_table().unwrap();
+        let (eta, radius) = (num(&h["eta"]), num(&h["radius"]));
+        let d0 = 1.0 / (6.0 * PI * eta * radius);
+        assert!((d0 - num(&h["d_no_slip_infinite"])).abs() < 1e-6);
+        let slip = 1.0 / (4.0 * PI * eta * radius);
+        assert!((slip - num(&h["d_perfect_slip_infinite"])).abs() < 1e-6);
+        let boxes = h["box_length"].as_array().unwrap();
+        let ds = h["d"].as_array().unwrap();
+        assert_eq!(boxes.len(), ds.len());
+        let bound = num(&h["next_term_bound"]);
+        for (l, d) in boxes.iter().map(num).zip(ds.iter().map(num)) {
+            let got = hasimoto(1.0, eta, radius, l);
+            assert!((got - d).abs() < 1e-6, "L = {l}: {got} against {d}");
+            let next = hasimoto_with_next_term(1.0, eta, radius, l);
+            assert!(next < got && (next - d).abs() < bound);
         }
-        assert!(
-            (rotational_diffusion(1.0, 1.23, 3.0, f64::INFINITY, 0.0) - 1.1981e-3).abs() < 1e-7
-        );
+        let rot = num(&r["rotation"]["d_r_no_slip_infinite"]);
+        assert!((rotational_diffusion(1.0, eta, radius, f64::INFINITY, 0.0) - rot).abs() < 1e-7);
     }
 
     /// The frame conversion of Eq. 22 vanishes for L → ∞ and is D_H (1 + 2φ + O(φ²)) in
