@@ -316,11 +316,11 @@ fn bead_inside_hard_core_is_a_fatal_overlap() {
     }
 }
 
-/// Large unwrapped coordinates lose no precision: the colloid is integrated in wrapped
-/// coordinates with integer image counts, so a colloid that has crossed the box 10¹² times
-/// follows exactly the same trajectory, offset by exactly 10¹² L.
+/// The colloid is integrated in wrapped coordinates with integer image counts, so a colloid
+/// that has crossed the box 10¹² times follows exactly the same trajectory: wrapped position
+/// and velocity bit for bit, image counts offset by exactly the initial offset.
 #[test]
-fn unwrapped_colloid_position_is_exact_for_large_image_counts() {
+fn colloid_trajectory_does_not_depend_on_its_image_count() {
     let sc = scene(SMALL);
     let mut a = Simulation::new(&sc).unwrap();
     let mut b = Simulation::new(&sc).unwrap();
@@ -336,4 +336,62 @@ fn unwrapped_colloid_position_is_exact_for_large_image_counts() {
     for k in 0..3 {
         assert_eq!(cb.image[k] - ca.image[k], off[k]);
     }
+}
+
+/// An f64 as m · 2^e with an integer m (|m| < 2⁵³).
+fn exact_parts(x: f64) -> (i128, i32) {
+    let b = x.to_bits();
+    let sign = if b >> 63 == 1 { -1 } else { 1 };
+    let e = ((b >> 52) & 0x7ff) as i32;
+    let f = (b & ((1 << 52) - 1)) as i128;
+    if e == 0 {
+        (sign * f, -1074)
+    } else {
+        (sign * (f | 1 << 52), e - 1075)
+    }
+}
+
+/// Whether `r` is the f64 nearest to position + image · L, computed exactly in integers.
+fn is_correctly_rounded(r: f64, position: f64, image: i64, length: f64) -> bool {
+    let ((mp, ep), (ml, el), (mr, er)) =
+        (exact_parts(position), exact_parts(length), exact_parts(r));
+    let e0 = ep.min(el).min(er);
+    let exact = (mp << (ep - e0)) + image as i128 * (ml << (el - e0));
+    let d = exact - (mr << (er - e0));
+    // Half an ulp of r, or of the next f64 towards zero when r is a power of two and the
+    // exact value lies below it in magnitude (the spacing halves there).
+    let toward_zero = d != 0 && d.signum() != mr.signum();
+    let below = (mr.abs() == 1 << 52 && toward_zero) as i32;
+    4 * d.abs() <= 1i128 << (er - e0 + 1 - below)
+}
+
+/// `ColloidState::unwrapped` is the nearest f64 to the exact position + image · L for image
+/// counts up to 10¹² and both signs (checked against exact integer arithmetic on 2000 random
+/// cases); the plain `position + image as f64 * L`, rounded twice, is not (it misses in some of
+/// the same cases, which shows that the check can fail).
+#[test]
+fn unwrapped_colloid_position_is_correctly_rounded_for_large_image_counts() {
+    let mut c = colloid::ColloidState::at_centre(11.3);
+    let (mut fused_misses, mut plain_misses) = (0, 0);
+    for k in 0..2000u32 {
+        let w = marble_core::philox::philox4x32_10([k, 0, 0, 0], [5, 6]);
+        let length = 8.0 + 7.9 * (w[3] as f64 / 4_294_967_296.0);
+        c.position = [0, 1, 2].map(|a| length * (0.5 + 0.49 * (w[a] as f64 / 4_294_967_296.0)));
+        c.image = [0, 1, 2].map(|a| {
+            let m = (w[a] as i64 * 232_831) % 1_000_000_000_000;
+            if (w[3] >> a) & 1 == 1 {
+                -m
+            } else {
+                m
+            }
+        });
+        let u = c.unwrapped(length);
+        for a in 0..3 {
+            fused_misses += !is_correctly_rounded(u[a], c.position[a], c.image[a], length) as u32;
+            let plain = c.position[a] + c.image[a] as f64 * length;
+            plain_misses += !is_correctly_rounded(plain, c.position[a], c.image[a], length) as u32;
+        }
+    }
+    assert_eq!(fused_misses, 0);
+    assert!(plain_misses > 0, "the exactness check never fails");
 }

@@ -1,4 +1,4 @@
-//! Stability map (issue: numerical stability). `#[ignore]`: run with
+//! Stability map. `#[ignore]`: run with
 //! `cargo test --release --test stability -- --ignored --nocapture`; it prints the markdown
 //! table kept in docs/stability.md. Each case: L = 12 box, 2000 steps after the initial state;
 //! "stable" = no overlap, no blow-up detection; T error = ⟨T_kin⟩ − kT over the last 1000

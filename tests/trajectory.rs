@@ -102,9 +102,21 @@ fn frames_round_trip_through_the_reader() {
     assert!((frames[1].values[t] - 0.3).abs() < 1e-12);
     let px = r.field("px").unwrap();
     assert!(frames.iter().all(|f| f.values[px].abs() < 1e-9));
-    // The colloid drifts along the force: x increases on average.
+    // The colloid's fields are recorded and finite in every frame, and its unwrapped centre
+    // moves continuously (less than 0.5 σ between frames 10 steps apart). Its drift along the
+    // force, F t/ζ ≈ 0.01 σ over these 3 τ, is far below its Brownian spread (≈ 0.1 σ), so
+    // this short run cannot show it.
     let x = r.field("x").unwrap();
-    assert!(frames[30].values[x].is_finite());
+    let colloid: Vec<usize> = marble_core::frames::COLLOID_FIELDS
+        .iter()
+        .map(|f| r.field(f).unwrap())
+        .collect();
+    assert!(frames
+        .iter()
+        .all(|f| colloid.iter().all(|&k| f.values[k].is_finite())));
+    assert!(frames
+        .windows(2)
+        .all(|w| (w[1].values[x] - w[0].values[x]).abs() < 0.5));
     let mut s = TrajectoryReader::open(&d.join(SNAPSHOTS_FILE)).unwrap();
     assert_eq!(s.n_records, 4);
     let snap = s.snapshot(3).unwrap();

@@ -69,6 +69,31 @@ impl CellList {
         }
     }
 
+    /// Panics unless this cell list indexes exactly `n_beads` beads: n³ + 1 cell starts,
+    /// non-decreasing (every cell a contiguous index range, disjoint from the others) and
+    /// ending at `n_beads`, with the colouring of this n. O(n³) once per call of a pair kernel:
+    /// their unchecked indexing and their concurrent writes by the blocks of one colour are
+    /// sound only for such a list, and the fields are public.
+    pub fn assert_indexes(&self, n_beads: usize) {
+        let n_cells = self.n * self.n * self.n;
+        assert!(
+            self.start.len() == n_cells + 1 && self.colouring.n() == self.n,
+            "cell list of {} cells per side with {} cell starts and a colouring for {}",
+            self.n,
+            self.start.len(),
+            self.colouring.n()
+        );
+        assert_eq!(
+            self.start[n_cells] as usize, n_beads,
+            "the cell list holds {} beads, the arrays {n_beads}",
+            self.start[n_cells]
+        );
+        assert!(
+            self.start.windows(2).all(|w| w[0] <= w[1]),
+            "the cell starts are not sorted"
+        );
+    }
+
     /// Cell coordinate of a wrapped coordinate in [0, L).
     #[inline(always)]
     pub fn coord(&self, x: f64) -> usize {

@@ -61,9 +61,13 @@ impl ColloidState {
         }
     }
 
-    /// Unwrapped centre position (σ).
+    /// Unwrapped centre position position + image · L (σ), correctly rounded: the nearest f64
+    /// to the exact value (one rounding, by a fused multiply-add), for |image| ≤ 2⁵³. The
+    /// state itself stays exact at any image count (the wrapped position and the integer
+    /// counts are what is integrated); only this f64 loses the digits an f64 of its size
+    /// cannot hold (about 2 × 10⁻³ σ at 10¹² images of L = 11).
     pub fn unwrapped(&self, length: f64) -> [f64; 3] {
-        [0, 1, 2].map(|a| self.position[a] + self.image[a] as f64 * length)
+        [0, 1, 2].map(|a| (self.image[a] as f64).mul_add(length, self.position[a]))
     }
 }
 

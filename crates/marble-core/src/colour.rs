@@ -23,10 +23,13 @@ pub struct Block {
     pub z: Range<usize>,
 }
 
-/// The blocks of each colour, in a fixed order.
-#[derive(Clone, Debug, Default)]
+/// The blocks of each colour, in a fixed order. Made only by [`Colouring::new`], so the blocks
+/// of one colour always have disjoint write sets for its grid (what the pair kernels' concurrent
+/// writes rely on).
+#[derive(Clone, Debug)]
 pub struct Colouring {
-    pub colours: Vec<Vec<Block>>,
+    n: usize,
+    colours: Vec<Vec<Block>>,
 }
 
 /// Splits `n` cells into an even number of blocks of at least 2 cells (or one block if n < 4).
@@ -66,12 +69,17 @@ impl Colouring {
             }
         }
         colours.retain(|c| !c.is_empty());
-        Colouring { colours }
+        Colouring { n, colours }
+    }
+
+    /// Cells per side of the grid it colours.
+    pub fn n(&self) -> usize {
+        self.n
     }
 
     /// Runs `work` on every block, the blocks of one colour in parallel (a
-    /// [`crate::team::for_each_init`] loop) and the colours in sequence; returns the results in colour-then-block order (independent of threads).
-    /// `init` makes per-task scratch space.
+    /// [`crate::team::for_each_init`] loop) and the colours in sequence; returns the results in
+    /// colour-then-block order (independent of threads). `init` makes per-task scratch space.
     pub fn run<S, T, I, W>(&self, init: I, work: W) -> Vec<T>
     where
         T: Send + Default + Clone,
@@ -87,10 +95,6 @@ impl Colouring {
         out
     }
 }
-
-/// A slice of f64 shared by the blocks of one colour, which write to disjoint elements (see
-/// the module documentation).
-pub type SharedSlice = crate::team::Shared<f64>;
 
 #[cfg(test)]
 mod tests {

@@ -45,26 +45,161 @@ pub const MAX_HEADER_BYTES: u64 = 16 << 20;
 /// Largest number of fields in a frame.
 pub const MAX_FIELDS: u32 = 4096;
 
-/// Fields of every frame (solvent part).
-pub const SOLVENT_FIELDS: &[&str] = &[
-    "step",
-    "t",
-    "temperature",
-    "px",
-    "py",
-    "pz",
-    "pxx",
-    "pyy",
-    "pzz",
-    "pxy",
-    "pxz",
-    "pyz",
+/// The type of an 8-byte slot of a frame record.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlotType {
+    /// An unsigned integer (the step).
+    U64,
+    /// A float.
+    F64,
+}
+
+/// What a frame records of the state at one step, gathered by
+/// [`crate::sim::Simulation::frame_sample`]. The colloid's part is zero without a colloid (and
+/// then not written).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameSample {
+    /// Global step (equilibration included).
+    pub step: u64,
+    /// step · dt (τ).
+    pub t: f64,
+    /// Solvent kinetic temperature (ε).
+    pub temperature: f64,
+    /// Total momentum, solvent and colloid (mσ/τ).
+    pub momentum: [f64; 3],
+    /// Pressure tensor (xx, yy, zz, xy, xz, yz) (ε/σ³).
+    pub pressure: [f64; 6],
+    /// Unwrapped colloid centre (σ).
+    pub position: [f64; 3],
+    /// Colloid velocity (σ/τ).
+    pub velocity: [f64; 3],
+    /// Colloid angular velocity (1/τ).
+    pub omega: [f64; 3],
+    /// Rotation vector ∫ω dt (rad).
+    pub rotation_vector: [f64; 3],
+    /// Orientation quaternion (w, x, y, z), body → lab.
+    pub orientation: [f64; 4],
+    /// Total force on the colloid (ε/σ).
+    pub force: [f64; 3],
+    /// Torque on the colloid (ε).
+    pub torque: [f64; 3],
+    /// Solvent mean velocity (σ/τ).
+    pub solvent_velocity: [f64; 3],
+}
+
+/// Where a frame slot's value comes from.
+#[derive(Clone, Copy, Debug)]
+pub enum Getter {
+    /// The step, a u64.
+    Step,
+    /// A float of the sample.
+    F64(fn(&FrameSample) -> f64),
+}
+
+/// One field of a frame record: its name in the header, its unit and its value.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameField {
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub get: Getter,
+}
+
+impl FrameField {
+    /// The slot's type.
+    pub const fn slot_type(&self) -> SlotType {
+        match self.get {
+            Getter::Step => SlotType::U64,
+            Getter::F64(_) => SlotType::F64,
+        }
+    }
+
+    /// The slot's 8 bytes for a sample.
+    pub fn encode(&self, s: &FrameSample) -> [u8; 8] {
+        match self.get {
+            Getter::Step => s.step.to_le_bytes(),
+            Getter::F64(g) => g(s).to_le_bytes(),
+        }
+    }
+}
+
+const fn field(name: &'static str, unit: &'static str, get: fn(&FrameSample) -> f64) -> FrameField {
+    FrameField {
+        name,
+        unit,
+        get: Getter::F64(get),
+    }
+}
+
+/// The fields of every frame, in record order: the one table the writer encodes from, the
+/// reader types its slots by and `docs/trajectory-format.md` describes.
+pub const SOLVENT_LAYOUT: &[FrameField] = &[
+    FrameField {
+        name: "step",
+        unit: "-",
+        get: Getter::Step,
+    },
+    field("t", "τ", |s| s.t),
+    field("temperature", "ε", |s| s.temperature),
+    field("px", "mσ/τ", |s| s.momentum[0]),
+    field("py", "mσ/τ", |s| s.momentum[1]),
+    field("pz", "mσ/τ", |s| s.momentum[2]),
+    field("pxx", "ε/σ³", |s| s.pressure[0]),
+    field("pyy", "ε/σ³", |s| s.pressure[1]),
+    field("pzz", "ε/σ³", |s| s.pressure[2]),
+    field("pxy", "ε/σ³", |s| s.pressure[3]),
+    field("pxz", "ε/σ³", |s| s.pressure[4]),
+    field("pyz", "ε/σ³", |s| s.pressure[5]),
 ];
-/// Fields added when a colloid is present.
-pub const COLLOID_FIELDS: &[&str] = &[
-    "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "rx", "ry", "rz", "qw", "qx", "qy", "qz",
-    "fx", "fy", "fz", "tx", "ty", "tz", "ux", "uy", "uz",
+
+/// The fields added after [`SOLVENT_LAYOUT`] when a colloid is present.
+pub const COLLOID_LAYOUT: &[FrameField] = &[
+    field("x", "σ", |s| s.position[0]),
+    field("y", "σ", |s| s.position[1]),
+    field("z", "σ", |s| s.position[2]),
+    field("vx", "σ/τ", |s| s.velocity[0]),
+    field("vy", "σ/τ", |s| s.velocity[1]),
+    field("vz", "σ/τ", |s| s.velocity[2]),
+    field("wx", "1/τ", |s| s.omega[0]),
+    field("wy", "1/τ", |s| s.omega[1]),
+    field("wz", "1/τ", |s| s.omega[2]),
+    field("rx", "rad", |s| s.rotation_vector[0]),
+    field("ry", "rad", |s| s.rotation_vector[1]),
+    field("rz", "rad", |s| s.rotation_vector[2]),
+    field("qw", "-", |s| s.orientation[0]),
+    field("qx", "-", |s| s.orientation[1]),
+    field("qy", "-", |s| s.orientation[2]),
+    field("qz", "-", |s| s.orientation[3]),
+    field("fx", "ε/σ", |s| s.force[0]),
+    field("fy", "ε/σ", |s| s.force[1]),
+    field("fz", "ε/σ", |s| s.force[2]),
+    field("tx", "ε", |s| s.torque[0]),
+    field("ty", "ε", |s| s.torque[1]),
+    field("tz", "ε", |s| s.torque[2]),
+    field("ux", "σ/τ", |s| s.solvent_velocity[0]),
+    field("uy", "σ/τ", |s| s.solvent_velocity[1]),
+    field("uz", "σ/τ", |s| s.solvent_velocity[2]),
 ];
+
+const fn names<const N: usize>(layout: &[FrameField]) -> [&'static str; N] {
+    let mut out = [""; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = layout[i].name;
+        i += 1;
+    }
+    out
+}
+
+/// Names of [`SOLVENT_LAYOUT`].
+pub const SOLVENT_FIELDS: &[&str] = &names::<{ SOLVENT_LAYOUT.len() }>(SOLVENT_LAYOUT);
+/// Names of [`COLLOID_LAYOUT`].
+pub const COLLOID_FIELDS: &[&str] = &names::<{ COLLOID_LAYOUT.len() }>(COLLOID_LAYOUT);
+
+/// The fields of a frame, in record order.
+pub fn frame_layout(colloid: bool) -> impl Iterator<Item = &'static FrameField> {
+    let extra: &[FrameField] = if colloid { COLLOID_LAYOUT } else { &[] };
+    SOLVENT_LAYOUT.iter().chain(extra)
+}
 
 /// The field names of a frame.
 pub fn frame_fields(colloid: bool) -> Vec<&'static str> {
@@ -73,6 +208,40 @@ pub fn frame_fields(colloid: bool) -> Vec<&'static str> {
         f.extend_from_slice(COLLOID_FIELDS);
     }
     f
+}
+
+/// The type of the slot of a named field: from the layout tables; a name they do not know (a
+/// field of a later version) is an f64, as the format prescribes for every slot but the step.
+pub fn slot_type(name: &str) -> SlotType {
+    frame_layout(true)
+        .find(|f| f.name == name)
+        .map_or(SlotType::F64, FrameField::slot_type)
+}
+
+/// Encodes a frame record of a sample: the slots of [`frame_layout`] in order.
+pub fn encode_sample(sample: &FrameSample, colloid: bool) -> Vec<u8> {
+    let mut b = Vec::with_capacity(8 * (SOLVENT_LAYOUT.len() + COLLOID_LAYOUT.len()));
+    for f in frame_layout(colloid) {
+        b.extend_from_slice(&f.encode(sample));
+    }
+    b
+}
+
+/// Bytes of a snapshot record before the beads: step (u64), t, colloid x y z (f64).
+pub const SNAPSHOT_HEAD_BYTES: u64 = 40;
+/// Bytes per bead of a snapshot record: x y z vx vy vz as f32.
+pub const SNAPSHOT_BEAD_BYTES: u64 = 24;
+/// Most beads whose snapshot record size fits the header's u32 `record_bytes` (178 956 968;
+/// a scene asking for snapshots of more is refused).
+pub const MAX_SNAPSHOT_BEADS: u64 = (u32::MAX as u64 - SNAPSHOT_HEAD_BYTES) / SNAPSHOT_BEAD_BYTES;
+
+/// Size of a snapshot record of `n_solvent` beads, computed in u64 (no overflow for any
+/// `n_solvent`); `None` when it does not fit the u32 `record_bytes` of the header.
+pub fn snapshot_record_bytes(n_solvent: u64) -> Option<u32> {
+    n_solvent
+        .checked_mul(SNAPSHOT_BEAD_BYTES)
+        .and_then(|b| b.checked_add(SNAPSHOT_HEAD_BYTES))
+        .and_then(|b| u32::try_from(b).ok())
 }
 
 /// The decoded header of a trajectory file.
@@ -108,18 +277,42 @@ impl Header {
 
     /// A header for a snapshots file: step (u64), t, colloid x y z (f64), then per bead in id
     /// order x y z vx vy vz (f32).
-    pub fn snapshots(n_solvent: u64, colloid: bool, scene: &str) -> Header {
+    ///
+    /// # Errors
+    /// More than [`MAX_SNAPSHOT_BEADS`] beads: the record size does not fit the format.
+    pub fn try_snapshots(
+        n_solvent: u64,
+        colloid: bool,
+        scene: &str,
+    ) -> Result<Header, FormatError> {
+        let record_bytes = snapshot_record_bytes(n_solvent).ok_or_else(|| {
+            FormatError(format!(
+                "a snapshot of {n_solvent} beads does not fit the trajectory format (at most {MAX_SNAPSHOT_BEADS} beads: the record size is a u32)"
+            ))
+        })?;
         let fields = ["step", "t", "cx", "cy", "cz", "beads(x;y;z;vx;vy;vz):f32"]
             .map(String::from)
             .to_vec();
-        Header::new(
+        Ok(Header::new(
             SNAPSHOT_MAGIC,
-            40 + 24 * n_solvent as u32,
+            record_bytes,
             fields,
             n_solvent,
             colloid,
             scene,
-        )
+        ))
+    }
+
+    /// [`Header::try_snapshots`] for a bead count that fits (a validated scene that asks for
+    /// snapshots has at most [`MAX_SNAPSHOT_BEADS`]). Above that the header's `record_bytes`
+    /// is 0, which every reader refuses, so such a header can never describe a readable file.
+    pub fn snapshots(n_solvent: u64, colloid: bool, scene: &str) -> Header {
+        Header::try_snapshots(n_solvent, colloid, scene).unwrap_or_else(|_| {
+            let mut h = Header::try_snapshots(0, colloid, scene).expect("an empty snapshot fits");
+            h.n_solvent = n_solvent;
+            h.record_bytes = 0;
+            h
+        })
     }
 
     fn new(
@@ -185,6 +378,8 @@ fn u32_at(b: &[u8], o: usize) -> u32 {
 pub struct TrajectoryReader {
     path: PathBuf,
     file: File,
+    /// The type of each frame slot (from the field names and [`slot_type`]).
+    slots: Vec<SlotType>,
     pub header: Header,
     /// Complete records in the file.
     pub n_records: u64,
@@ -250,7 +445,7 @@ impl TrajectoryReader {
                 8 * n_fields
             )));
         }
-        if magic == SNAPSHOT_MAGIC && record_bytes as u64 != 40 + 24 * n_solvent {
+        if magic == SNAPSHOT_MAGIC && snapshot_record_bytes(n_solvent) != Some(record_bytes) {
             return Err(corrupt(format!(
                 "record_bytes = {record_bytes} does not hold {n_solvent} beads"
             )));
@@ -269,10 +464,18 @@ impl TrajectoryReader {
                 fields.len()
             )));
         }
+        if magic == FRAMES_MAGIC && fields[0] != "step" {
+            return Err(corrupt(format!(
+                "slot 0 is `{}`, not `step`",
+                fields[0].escape_debug()
+            )));
+        }
+        let slots = fields.iter().map(|f| slot_type(f)).collect();
         let body = len - header_bytes as u64;
         Ok(TrajectoryReader {
             path: path.to_path_buf(),
             file,
+            slots,
             header: Header {
                 magic,
                 version,
@@ -334,7 +537,7 @@ impl TrajectoryReader {
             )));
         }
         let b = self.record_bytes(k)?;
-        Ok(decode_frame(&b))
+        Ok(decode_frame(&b, &self.slots))
     }
 
     /// Streams all complete frames from the start (buffered sequential reads).
@@ -356,6 +559,7 @@ impl TrajectoryReader {
             reader: std::io::BufReader::with_capacity(1 << 16, f),
             record: self.header.record_bytes as usize,
             left: self.n_records,
+            slots: self.slots.clone(),
         })
     }
 
@@ -376,7 +580,7 @@ impl TrajectoryReader {
         let n = self.header.n_solvent as usize;
         let mut beads = Vec::with_capacity(n);
         for i in 0..n {
-            let o = 40 + 24 * i;
+            let o = (SNAPSHOT_HEAD_BYTES + SNAPSHOT_BEAD_BYTES * i as u64) as usize;
             beads.push([0, 1, 2, 3, 4, 5].map(|a| f32_at(o + 4 * a)));
         }
         Ok(Snapshot {
@@ -406,14 +610,21 @@ pub struct Snapshot {
     pub beads: Vec<[f32; 6]>,
 }
 
-fn decode_frame(b: &[u8]) -> Frame {
-    let step = u64::from_le_bytes(b[0..8].try_into().unwrap());
-    let mut values: Vec<f64> = b
+/// Decodes a frame record by the types of its slots (slot 0 is the step).
+fn decode_frame(b: &[u8], slots: &[SlotType]) -> Frame {
+    let word = |c: &[u8]| -> [u8; 8] { c.try_into().expect("chunks of 8 bytes") };
+    let values: Vec<f64> = b
         .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .zip(slots)
+        .map(|(c, t)| match t {
+            SlotType::U64 => u64::from_le_bytes(word(c)) as f64,
+            SlotType::F64 => f64::from_le_bytes(word(c)),
+        })
         .collect();
-    values[0] = step as f64;
-    Frame { step, values }
+    Frame {
+        step: u64::from_le_bytes(word(&b[0..8])),
+        values,
+    }
 }
 
 /// Sequential frame iterator.
@@ -421,6 +632,7 @@ pub struct FrameIter {
     reader: std::io::BufReader<File>,
     record: usize,
     left: u64,
+    slots: Vec<SlotType>,
 }
 
 impl Iterator for FrameIter {
@@ -432,11 +644,13 @@ impl Iterator for FrameIter {
         let mut buf = vec![0u8; self.record];
         self.reader.read_exact(&mut buf).ok()?;
         self.left -= 1;
-        Some(decode_frame(&buf))
+        Some(decode_frame(&buf, &self.slots))
     }
 }
 
-/// Encodes a frame: the step in slot 0, then the values.
+/// Encodes a frame from the step and the f64 slots that follow it (the values of
+/// [`frame_layout`] after the step, as [`crate::sim::Simulation::frame_values`] gives them);
+/// [`encode_sample`] does the same from a [`FrameSample`].
 pub fn encode_frame(step: u64, values: &[f64]) -> Vec<u8> {
     let mut b = Vec::with_capacity(8 * (values.len() + 1));
     b.extend_from_slice(&step.to_le_bytes());
@@ -563,5 +777,125 @@ impl FrameWriter {
 impl Drop for FrameWriter {
     fn drop(&mut self) {
         let _ = self.close();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sample whose every frame value is different (so a getter that reads the wrong
+    /// quantity cannot go unnoticed).
+    fn distinct_sample() -> FrameSample {
+        let mut next = 0.0;
+        let mut v = || {
+            next += 1.25;
+            next
+        };
+        FrameSample {
+            step: 123_456_789_012,
+            t: v(),
+            temperature: v(),
+            momentum: [v(), v(), v()],
+            pressure: [v(), v(), v(), v(), v(), v()],
+            position: [v(), v(), v()],
+            velocity: [v(), v(), v()],
+            omega: [v(), v(), v()],
+            rotation_vector: [v(), v(), v()],
+            orientation: [v(), v(), v(), v()],
+            force: [v(), v(), v()],
+            torque: [v(), v(), v()],
+            solvent_velocity: [v(), v(), v()],
+        }
+    }
+
+    /// Every field written through the layout table is read back, by name, with its value
+    /// (the step exactly as a u64, every other slot bit for bit), with and without a colloid.
+    #[test]
+    fn every_frame_field_written_is_read_back_by_name() {
+        let s = distinct_sample();
+        let dir = std::env::temp_dir().join(format!("marble-frames-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for colloid in [false, true] {
+            let path = dir.join(format!("frames-{colloid}.mtrj"));
+            let w = FrameWriter::create(vec![(
+                path.clone(),
+                Header::frames(5, colloid, "x = 1"),
+                false,
+            )])
+            .unwrap();
+            w.write(0, encode_sample(&s, colloid));
+            w.finish().unwrap();
+            let mut r = TrajectoryReader::open(&path).unwrap();
+            assert_eq!(r.n_records, 1);
+            let frame = r.frame(0).unwrap();
+            assert_eq!(frame.step, s.step);
+            let layout: Vec<&FrameField> = frame_layout(colloid).collect();
+            assert_eq!(r.header.fields.len(), layout.len());
+            let mut seen = Vec::new();
+            for f in &layout {
+                let k = r.field(f.name).unwrap();
+                let want = match f.get {
+                    Getter::Step => s.step as f64,
+                    Getter::F64(g) => g(&s),
+                };
+                assert_eq!(frame.values[k].to_bits(), want.to_bits(), "{}", f.name);
+                assert!(!seen.contains(&want), "{} repeats a value", f.name);
+                seen.push(want);
+            }
+            // Spot checks of the table against the format document.
+            let at = |name: &str| frame.values[r.field(name).unwrap()];
+            assert_eq!(at("t"), s.t);
+            assert_eq!(at("pz"), s.momentum[2]);
+            assert_eq!(at("pxz"), s.pressure[4]);
+            if colloid {
+                assert_eq!(at("y"), s.position[1]);
+                assert_eq!(at("qw"), s.orientation[0]);
+                assert_eq!(at("tz"), s.torque[2]);
+                assert_eq!(at("ux"), s.solvent_velocity[0]);
+            }
+            // The sequential reader decodes the same.
+            assert_eq!(r.frames().unwrap().next().unwrap(), frame);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The layout names are the frame's field names, unique.
+    #[test]
+    fn layout_names_are_the_field_names() {
+        let names: Vec<&str> = frame_layout(true).map(|f| f.name).collect();
+        assert_eq!(names, frame_fields(true));
+        assert_eq!(frame_fields(false), SOLVENT_FIELDS);
+        for (k, n) in names.iter().enumerate() {
+            assert!(!names[..k].contains(n), "{n} twice");
+        }
+        assert_eq!(slot_type("step"), SlotType::U64);
+        assert_eq!(slot_type("x"), SlotType::F64);
+        assert_eq!(slot_type("a-later-field"), SlotType::F64);
+    }
+
+    /// The snapshot record size is computed without overflow up to and beyond the format's
+    /// limit: the largest bead count fits u32 exactly, one more does not, and the 2e8 beads a
+    /// scene allows (which 32-bit arithmetic wrapped to a small size) are refused.
+    #[test]
+    fn snapshot_record_size_at_the_format_limit() {
+        assert_eq!(snapshot_record_bytes(0), Some(40));
+        assert_eq!(snapshot_record_bytes(1000), Some(24_040));
+        let max = MAX_SNAPSHOT_BEADS;
+        assert_eq!(max, 178_956_968);
+        let top = snapshot_record_bytes(max).unwrap();
+        assert_eq!(top as u64, 40 + 24 * max);
+        assert!(u32::MAX - top < 24);
+        assert_eq!(snapshot_record_bytes(max + 1), None);
+        assert_eq!(snapshot_record_bytes(200_000_000), None);
+        assert_eq!(snapshot_record_bytes(u64::MAX), None);
+        assert!(
+            (max as f64) < crate::scene::MAX_BEADS,
+            "the scene check is needed"
+        );
+        let e = Header::try_snapshots(200_000_000, true, "").unwrap_err().0;
+        assert!(e.contains("at most 178956968 beads"), "{e}");
+        assert_eq!(Header::snapshots(max, true, "").record_bytes, top);
+        assert_eq!(Header::snapshots(max + 1, true, "").record_bytes, 0);
     }
 }

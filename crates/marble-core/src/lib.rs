@@ -10,7 +10,8 @@
 //! For a given scene (seed included) the trajectory is a pure function of the scene:
 //! * every random number is drawn from Philox4x32-10 keyed by the seed and counted by
 //!   (step, stream, min id, max id) ([`philox`]), never from a sequential generator shared by
-//!   threads; the initial state comes from one seeded sequential generator on one thread;
+//!   threads; the initial state too (stream `Initial`, counted by bead id, see
+//!   [`sim::Simulation::new`]), so it depends on no library's generator;
 //! * every force is a sum in an order fixed by the state: the pair loop runs over blocks of
 //!   cells in 8 colours whose blocks write to disjoint beads ([`colour`]), other parallel loops
 //!   work on fixed chunks of [`solvent::CHUNK`] beads, and all reductions add per-block or

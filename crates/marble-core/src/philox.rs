@@ -4,7 +4,9 @@
 //! A counter-based generator has no state: the output is a pure function of a 128-bit counter
 //! and a 64-bit key. marble keys every draw by (seed) and counts by (step, stream, min id, max id),
 //! so a pair gets the same number whichever thread evaluates it, in whatever order. That is what
-//! makes trajectories bit-identical for any thread count and F_ij = −F_ji hold exactly.
+//! makes trajectories bit-identical for any thread count and F_ij = −F_ji hold exactly. The
+//! initial state is drawn from the same generator (stream [`Stream::Initial`]), so it too is
+//! a documented function of the seed, independent of any library's generator.
 
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
@@ -56,10 +58,27 @@ pub fn unit_variance(word: u32) -> f64 {
     (word as f64 * (2.0 / 4_294_967_296.0) - 1.0) * SQRT3
 }
 
-/// Maps a 32-bit word to a uniform number on (0, 1].
+/// Maps a 32-bit word to a uniform number on [0, 1): word / 2³².
+#[inline(always)]
+pub fn unit_interval(word: u32) -> f64 {
+    word as f64 * (1.0 / 4_294_967_296.0)
+}
+
+/// Maps a 32-bit word to a uniform number on (0, 1]: (word + 1) / 2³².
 #[inline(always)]
 pub fn open_unit(word: u32) -> f64 {
     (word as f64 + 1.0) * (1.0 / 4_294_967_296.0)
+}
+
+/// Two independent standard normal numbers from two words (Box–Muller):
+/// ρ = √(−2 ln u₁) with u₁ = [`open_unit`]`(w₀)` ∈ (0, 1] (so the logarithm is finite), angle
+/// φ = 2π [`unit_interval`]`(w₁)`; returns (ρ cos φ, ρ sin φ). The 32-bit words cut the
+/// distribution at ρ ≤ √(64 ln 2) ≈ 6.66, a tail of probability 2⁻³² per pair.
+#[inline]
+pub fn gaussian_pair(w0: u32, w1: u32) -> [f64; 2] {
+    let rho = (-2.0 * open_unit(w0).ln()).sqrt();
+    let (sin, cos) = (2.0 * std::f64::consts::PI * unit_interval(w1)).sin_cos();
+    [rho * cos, rho * sin]
 }
 
 /// Which kind of draw a counter belongs to; keeps the streams of different terms disjoint.
@@ -70,7 +89,7 @@ pub enum Stream {
     SolventPair = 0,
     /// Bead–surface noise ξ of the colloid coupling (Eqs. 9, 11, 13).
     Surface = 1,
-    /// Initial conditions (positions and velocities).
+    /// Initial conditions (positions and velocities, [`NoiseKey::initial`]).
     Initial = 2,
     /// Second sweep of split integrators (Shardlow), kept apart from the force noise.
     Split = 3,
@@ -97,6 +116,14 @@ impl NoiseKey {
         let lo = step as u32;
         let hi = ((step >> 32) as u32 & 0x3FFF_FFFF) | ((stream as u32) << 30);
         philox4x32_10([lo, hi, a, b], self.key)
+    }
+
+    /// Four words of the initial state: counter (attempt, stream `Initial`, item, purpose),
+    /// where item is a bead id or the colloid's id and purpose tells the drawn quantities apart
+    /// (the layout is documented where they are drawn, [`crate::sim::Simulation::new`]).
+    #[inline]
+    pub fn initial(&self, attempt: u64, item: u32, purpose: u32) -> [u32; 4] {
+        self.draw(attempt, Stream::Initial, item, purpose)
     }
 
     /// The symmetric pair number θ_ij = θ_ji of unit variance for solvent beads with ids i, j.
@@ -205,6 +232,43 @@ mod tests {
         assert_eq!(
             key.pair_block(3, Stream::SolventPair, 10, 0)[0],
             key.pair(3, 10, 0x8000_0000)
+        );
+    }
+
+    /// The word conversions reach their documented ends, and Box–Muller of Philox words gives
+    /// standard normal numbers: mean 0, variance 1, fourth moment 3, the two of a pair
+    /// uncorrelated (8 × 10⁵ numbers: standard errors 1.1e-3, 1.6e-3, 1.1e-2 and 1.6e-3;
+    /// tolerance 5 of them).
+    #[test]
+    fn box_muller_of_philox_words_is_standard_normal() {
+        assert_eq!(unit_interval(0), 0.0);
+        assert!(unit_interval(u32::MAX) < 1.0);
+        assert_eq!(open_unit(u32::MAX), 1.0);
+        assert!(open_unit(0) > 0.0);
+        assert!(gaussian_pair(0, 0)[0] <= 6.67 && gaussian_pair(u32::MAX, 0) == [0.0, 0.0]);
+        let key = NoiseKey::new(9);
+        let n = 200_000u32;
+        let (mut s1, mut s2, mut s4, mut c) = (0.0, 0.0, 0.0, 0.0);
+        for k in 0..n {
+            let w = key.initial(0, k, 1);
+            for g in [gaussian_pair(w[0], w[1]), gaussian_pair(w[2], w[3])] {
+                for x in g {
+                    s1 += x;
+                    s2 += x * x;
+                    s4 += x * x * x * x;
+                }
+                c += g[0] * g[1];
+            }
+        }
+        let m = 4.0 * n as f64;
+        let (mean, var, kurt) = (s1 / m, s2 / m, s4 / m);
+        assert!(mean.abs() < 5.6e-3, "mean {mean}");
+        assert!((var - 1.0).abs() < 7.9e-3, "variance {var}");
+        assert!((kurt - 3.0).abs() < 5.5e-2, "fourth moment {kurt}");
+        assert!(
+            (2.0 * c / m).abs() < 7.9e-3,
+            "pair correlation {}",
+            2.0 * c / m
         );
     }
 }

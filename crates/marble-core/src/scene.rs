@@ -6,8 +6,15 @@
 //! is validated before a run starts, and every refusal is one line naming the key, the value and
 //! what is allowed.
 //!
+//! Reading a scene is three passes over the merged table: every key's TOML type is checked
+//! against its [`Kind`] (for the error message), the table is deserialised into typed structs
+//! (one per TOML table, `deny_unknown_fields`, the choices as enums), and the typed values are
+//! checked against each other and resolved into a [`Scene`]. A test keeps [`KEYS`] and the
+//! structs in agreement.
+//!
 //! Units are reduced: σ (length), m (mass), ε (energy), τ = σ√(m/ε) (time).
 
+use serde::{Deserialize, Serialize};
 use std::fmt;
 use toml::{Table, Value};
 
@@ -64,7 +71,7 @@ pub const KEYS: &[KeySpec] = &[
     key("run.equilibration", "1000", "steps", Kind::Count, "steps before production, excluded from frames and averages"),
     key("run.seed", "20150623", "-", Kind::Count, "master seed of all noise (counter-based Philox4x32-10)"),
     key("run.kT", "1.0", "ε", Kind::Float, "temperature k_B T"),
-    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(&["velocity-verlet", "shardlow"]), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS; shardlow: Shardlow's S1 splitting, each pair's dissipation and noise solved implicitly in a sequential sweep (no temperature drift with dt), then velocity Verlet for the rest"),
+    key("run.integrator", "\"velocity-verlet\"", "-", Kind::Choice(Integrator::NAMES), "velocity-verlet: half-step velocity in the dissipative force, as ESPResSo and LAMMPS; shardlow: Shardlow's S1 splitting, each pair's dissipation and noise solved implicitly in a sequential sweep (no temperature drift with dt), then velocity Verlet for the rest"),
     key("solvent.density", "3.0", "σ⁻³", Kind::Float, "number density ρ of solvent beads (bead mass m = 1)"),
     key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
     key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
@@ -75,10 +82,10 @@ pub const KEYS: &[KeySpec] = &[
     key("colloid.mass", "\"auto\"", "m", Kind::FloatOrAuto, "M; \"auto\" = ρ(4π/3)R³ (density-matched, 339.29 for R = 3)"),
     key("colloid.inertia", "\"auto\"", "mσ²", Kind::FloatOrAuto, "I; \"auto\" = (2/5)MR² (solid sphere)"),
     key("colloid.gamma", "5.0", "m/τ", Kind::Float, "surface friction γ: 0 = full slip, ≳ 20 practically no slip"),
-    key("colloid.coupling", "\"tunable-slip\"", "-", Kind::Choice(&["tunable-slip", "transverse", "central"]), "surface force: tunable-slip (Eqs. 12-13), transverse (10-11), central (8-9)"),
-    key("colloid.weight", "\"squared\"", "-", Kind::Choice(&["squared", "linear"]), "surface weight w(r_iA): squared (1 - r/r_c)² of Eq. 3, or linear (1 - r/r_c) of ESPResSo's planar code"),
+    key("colloid.coupling", "\"tunable-slip\"", "-", Kind::Choice(Coupling::NAMES), "surface force: tunable-slip (Eqs. 12-13), transverse (10-11), central (8-9)"),
+    key("colloid.weight", "\"squared\"", "-", Kind::Choice(Weight::NAMES), "surface weight w(r_iA): squared (1 - r/r_c)² of Eq. 3, or linear (1 - r/r_c) of ESPResSo's planar code"),
     key("colloid.coupling_cutoff", "1.0", "σ", Kind::Float, "range r_c of the surface coupling, measured from the surface"),
-    key("colloid.torque_arm", "\"surface\"", "-", Kind::Choice(&["surface", "bead"]), "lever arm of the torque: surface (r_A - r_O, Eq. 15) or bead (r_i - r_O, conserves angular momentum)"),
+    key("colloid.torque_arm", "\"surface\"", "-", Kind::Choice(TorqueArm::NAMES), "lever arm of the torque: surface (r_A - r_O, Eq. 15) or bead (r_i - r_O, conserves angular momentum)"),
     key("colloid.external_force", "[0.0, 0.0, 0.0]", "ε/σ", Kind::Vec3, "constant force on the colloid; -F/N_s on every bead balances it"),
     key("colloid.lj.epsilon", "1.0", "ε", Kind::Float, "ε of the shifted LJ repulsion (Eq. 5)"),
     key("colloid.lj.sigma", "1.0", "σ", Kind::Float, "σ of the shifted LJ repulsion (Eq. 5)"),
@@ -105,45 +112,220 @@ fn err<T>(msg: String) -> Result<T, SceneError> {
     Err(SceneError(msg))
 }
 
-/// Surface coupling of the colloid (paper Eqs. 8–13).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Coupling {
-    /// Eqs. 12–13: friction on the full relative velocity, three-component noise.
-    TunableSlip,
-    /// Eqs. 10–11: friction and noise projected perpendicular to r̂_iA.
-    Transverse,
-    /// Eqs. 8–9: traditional DPD along r̂_iA.
-    Central,
+/// Defines a scene choice: the enum, its one name table (`NAMES`, [`name`](Coupling::name),
+/// `FromStr`, `Display`) and serde through that table, so the spelling of every choice lives in
+/// one place.
+macro_rules! choice {
+    ($(#[$meta:meta])* $vis:vis enum $ty:ident { $($(#[$vmeta:meta])* $variant:ident = $text:literal,)+ }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        $vis enum $ty {
+            $($(#[$vmeta])* $variant,)+
+        }
+
+        impl $ty {
+            /// The scene names of the variants, in declaration order.
+            pub const NAMES: &'static [&'static str] = &[$($text),+];
+
+            /// The variant's name in a scene file.
+            pub fn name(&self) -> &'static str {
+                match self {
+                    $($ty::$variant => $text,)+
+                }
+            }
+        }
+
+        impl std::str::FromStr for $ty {
+            type Err = SceneError;
+
+            /// The variant named `s`; the error names the value and the allowed names.
+            fn from_str(s: &str) -> Result<$ty, SceneError> {
+                match s {
+                    $($text => Ok($ty::$variant),)+
+                    _ => err(format!("\"{s}\": must be one of {}", quote_list($ty::NAMES))),
+                }
+            }
+        }
+
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl Serialize for $ty {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.name())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<$ty, D::Error> {
+                let s = String::deserialize(d)?;
+                s.parse().map_err(|e: SceneError| serde::de::Error::custom(e.0))
+            }
+        }
+    };
 }
 
-/// Weight of the surface coupling as a function of the distance from the surface.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Weight {
-    /// (1 − r/r_c)², Eq. 3.
-    Squared,
-    /// 1 − r/r_c, ESPResSo's planar tunable-slip code.
-    Linear,
+choice! {
+    /// Surface coupling of the colloid (paper Eqs. 8–13).
+    pub enum Coupling {
+        /// Eqs. 12–13: friction on the full relative velocity, three-component noise.
+        TunableSlip = "tunable-slip",
+        /// Eqs. 10–11: friction and noise projected perpendicular to r̂_iA.
+        Transverse = "transverse",
+        /// Eqs. 8–9: traditional DPD along r̂_iA.
+        Central = "central",
+    }
 }
 
-/// Lever arm of the surface torque.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TorqueArm {
-    /// r_A − r_O (paper Eq. 15): |arm| = R.
-    Surface,
-    /// r_i − r_O: total angular momentum is conserved exactly.
-    Bead,
+choice! {
+    /// Weight of the surface coupling as a function of the distance from the surface.
+    pub enum Weight {
+        /// (1 − r/r_c)², Eq. 3.
+        Squared = "squared",
+        /// 1 − r/r_c, ESPResSo's planar tunable-slip code.
+        Linear = "linear",
+    }
 }
 
-/// Time integrator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Integrator {
-    /// Velocity Verlet with the dissipative force at the half-step velocity (Groot–Warren λ = ½).
-    VelocityVerlet,
-    /// Shardlow splitting (S1): a sweep over all pairs in which each pair's dissipative and
-    /// random forces are integrated over Δt by the implicit midpoint rule (an Ornstein–Uhlenbeck
-    /// step of the pair's relative velocity along r̂_ij that keeps its variance exact), then
-    /// velocity Verlet for the conservative and colloid forces.
-    Shardlow,
+choice! {
+    /// Lever arm of the surface torque.
+    pub enum TorqueArm {
+        /// r_A − r_O (paper Eq. 15): |arm| = R.
+        Surface = "surface",
+        /// r_i − r_O: total angular momentum is conserved exactly.
+        Bead = "bead",
+    }
+}
+
+choice! {
+    /// Time integrator.
+    pub enum Integrator {
+        /// Velocity Verlet with the dissipative force at the half-step velocity (Groot–Warren λ = ½).
+        VelocityVerlet = "velocity-verlet",
+        /// Shardlow splitting (S1): a sweep over all pairs in which each pair's dissipative and
+        /// random forces are integrated over Δt by the implicit midpoint rule (an Ornstein–Uhlenbeck
+        /// step of the pair's relative velocity along r̂_ij that keeps its variance exact), then
+        /// velocity Verlet for the conservative and colloid forces.
+        Shardlow = "shardlow",
+    }
+}
+
+choice! {
+    /// The word "auto" where a number may be derived from other keys.
+    enum AutoWord {
+        Auto = "auto",
+    }
+}
+
+choice! {
+    /// The word "wca" for the LJ cutoff 2^(1/6) σ.
+    enum WcaWord {
+        Wca = "wca",
+    }
+}
+
+/// `colloid.mass` and `colloid.inertia`: a number, or "auto" (derived).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+enum OrAuto {
+    Auto(AutoWord),
+    Value(f64),
+}
+
+/// `colloid.lj.cutoff`: a length, or "wca" (2^(1/6) σ).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+enum LjCutoff {
+    Wca(WcaWord),
+    Value(f64),
+}
+
+/// The scene file's tables as typed structs (field names are the TOML keys of [`KEYS`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    #[serde(rename = "box")]
+    box_: BoxTable,
+    run: RunTable,
+    solvent: SolventTable,
+    colloid: ColloidTable,
+    output: OutputTable,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoxTable {
+    length: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunTable {
+    dt: f64,
+    steps: u64,
+    equilibration: u64,
+    seed: u64,
+    #[serde(rename = "kT")]
+    kt: f64,
+    integrator: Integrator,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SolventTable {
+    density: f64,
+    gamma: f64,
+    cutoff: f64,
+    conservative: f64,
+    shear_force: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColloidTable {
+    enabled: bool,
+    radius: f64,
+    mass: OrAuto,
+    inertia: OrAuto,
+    gamma: f64,
+    coupling: Coupling,
+    weight: Weight,
+    coupling_cutoff: f64,
+    torque_arm: TorqueArm,
+    external_force: [f64; 3],
+    lj: LjTable,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LjTable {
+    epsilon: f64,
+    sigma: f64,
+    offset: f64,
+    cutoff: LjCutoff,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OutputTable {
+    every: u64,
+    snapshot_every: u64,
+    checkpoint_every: u64,
+}
+
+impl SceneFile {
+    /// Deserialises a merged table whose keys and types [`check_kind`] has accepted.
+    fn from_table(table: &Table) -> Result<SceneFile, SceneError> {
+        Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                let msg = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+                SceneError(format!("scene: {msg}"))
+            })
+    }
 }
 
 /// The colloid's parameters, resolved.
@@ -244,33 +426,37 @@ impl Scene {
     pub fn to_resolved_toml(&self) -> String {
         let mut t = self.table.clone();
         if let Some(c) = &self.colloid {
-            let _ = set_path(&mut t, "colloid.mass", Value::Float(c.mass));
-            let _ = set_path(&mut t, "colloid.inertia", Value::Float(c.inertia));
+            set_path_unchecked(&mut t, "colloid.mass", Value::Float(c.mass));
+            set_path_unchecked(&mut t, "colloid.inertia", Value::Float(c.inertia));
         }
-        toml::to_string(&t).unwrap_or_default()
+        toml::to_string(&t).expect("a table of TOML values serialises")
     }
 
     /// Validates a merged table (all keys present and known) into a scene.
     fn from_table(table: Table) -> Result<Scene, SceneError> {
         for k in KEYS {
-            check_kind(k, get_path(&table, k.path).expect("merged over builtin"))?;
+            match get_path(&table, k.path) {
+                Some(v) => check_kind(k, v)?,
+                None => return err(format!("scene key `{}` is missing", k.path)),
+            }
         }
-        let f = |p: &str| -> f64 { as_f64(get_path(&table, p).unwrap()).unwrap() };
-        let n = |p: &str| -> u64 { get_path(&table, p).unwrap().as_integer().unwrap() as u64 };
-        let s = |p: &str| -> String { get_path(&table, p).unwrap().as_str().unwrap().to_string() };
-        let b = |p: &str| -> bool { get_path(&table, p).unwrap().as_bool().unwrap() };
-
-        let box_length = f("box.length");
+        let file = SceneFile::from_table(&table)?;
+        let SceneFile {
+            box_,
+            run,
+            solvent,
+            colloid: c,
+            output,
+        } = file;
+        let box_length = box_.length;
         positive("box.length", box_length, "σ")?;
-        let dt = f("run.dt");
+        let dt = run.dt;
         positive("run.dt", dt, "τ")?;
-        let kt = f("run.kT");
-        positive("run.kT", kt, "ε")?;
-        let density = f("solvent.density");
+        positive("run.kT", run.kt, "ε")?;
+        let density = solvent.density;
         positive("solvent.density", density, "σ⁻³")?;
-        let solvent_gamma = f("solvent.gamma");
-        non_negative("solvent.gamma", solvent_gamma)?;
-        let cutoff = f("solvent.cutoff");
+        non_negative("solvent.gamma", solvent.gamma)?;
+        let cutoff = solvent.cutoff;
         positive("solvent.cutoff", cutoff, "σ")?;
         if cutoff > box_length / 3.0 {
             return err(format!(
@@ -278,19 +464,12 @@ impl Scene {
                 box_length / 3.0
             ));
         }
-        let conservative = f("solvent.conservative");
-        non_negative("solvent.conservative", conservative)?;
-        let output_every = n("output.every");
-        if output_every == 0 {
+        non_negative("solvent.conservative", solvent.conservative)?;
+        if output.every == 0 {
             return err("scene key `output.every` = 0: must be a whole number ≥ 1".into());
         }
-        let integrator = match s("run.integrator").as_str() {
-            "shardlow" => Integrator::Shardlow,
-            _ => Integrator::VelocityVerlet,
-        };
-        let steps = n("run.steps");
         let n_beads_guess = density * box_length.powi(3);
-        if n_beads_guess > 2.0e8 {
+        if n_beads_guess > MAX_BEADS {
             return err(format!(
                 "scene key `box.length` = {box_length} with solvent.density = {density}: {n_beads_guess:.3e} beads; at most 2e8 are allowed"
             ));
@@ -301,27 +480,25 @@ impl Scene {
             ));
         }
 
-        let colloid = if b("colloid.enabled") {
-            let radius = f("colloid.radius");
+        let colloid = if c.enabled {
+            let radius = c.radius;
             positive("colloid.radius", radius, "σ")?;
-            let lj_offset = f("colloid.lj.offset");
+            let lj_offset = c.lj.offset;
             non_negative("colloid.lj.offset", lj_offset)?;
             if radius <= lj_offset {
                 return err(format!(
                     "scene key `colloid.radius` = {radius}: must be larger than colloid.lj.offset = {lj_offset} (r₀ is the hard core inside the surface)"
                 ));
             }
-            let coupling_cutoff = f("colloid.coupling_cutoff");
+            let coupling_cutoff = c.coupling_cutoff;
             positive("colloid.coupling_cutoff", coupling_cutoff, "σ")?;
-            let lj_cutoff = match get_path(&table, "colloid.lj.cutoff").unwrap() {
-                Value::String(_) => WCA_CUTOFF,
-                v => as_f64(v).unwrap(),
+            let lj_cutoff = match c.lj.cutoff {
+                LjCutoff::Wca(WcaWord::Wca) => WCA_CUTOFF,
+                LjCutoff::Value(x) => x,
             };
             positive("colloid.lj.cutoff", lj_cutoff, "σ")?;
-            let lj_epsilon = f("colloid.lj.epsilon");
-            non_negative("colloid.lj.epsilon", lj_epsilon)?;
-            let lj_sigma = f("colloid.lj.sigma");
-            positive("colloid.lj.sigma", lj_sigma, "σ")?;
+            non_negative("colloid.lj.epsilon", c.lj.epsilon)?;
+            positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
             let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
             if reach + cutoff >= box_length / 2.0 {
                 return err(format!(
@@ -331,79 +508,69 @@ impl Scene {
                 ));
             }
             let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-            let mass = match get_path(&table, "colloid.mass").unwrap() {
-                Value::String(_) => density * volume,
-                v => as_f64(v).unwrap(),
+            let mass = match c.mass {
+                OrAuto::Auto(AutoWord::Auto) => density * volume,
+                OrAuto::Value(x) => x,
             };
             positive("colloid.mass", mass, "m")?;
-            let inertia = match get_path(&table, "colloid.inertia").unwrap() {
-                Value::String(_) => 0.4 * mass * radius * radius,
-                v => as_f64(v).unwrap(),
+            let inertia = match c.inertia {
+                OrAuto::Auto(AutoWord::Auto) => 0.4 * mass * radius * radius,
+                OrAuto::Value(x) => x,
             };
             positive("colloid.inertia", inertia, "mσ²")?;
-            let gamma = f("colloid.gamma");
-            non_negative("colloid.gamma", gamma)?;
-            let coupling = match s("colloid.coupling").as_str() {
-                "transverse" => Coupling::Transverse,
-                "central" => Coupling::Central,
-                _ => Coupling::TunableSlip,
-            };
-            let weight = match s("colloid.weight").as_str() {
-                "linear" => Weight::Linear,
-                _ => Weight::Squared,
-            };
-            let torque_arm = match s("colloid.torque_arm").as_str() {
-                "bead" => TorqueArm::Bead,
-                _ => TorqueArm::Surface,
-            };
-            let arr = get_path(&table, "colloid.external_force")
-                .unwrap()
-                .as_array()
-                .unwrap();
-            let external_force = [
-                as_f64(&arr[0]).unwrap(),
-                as_f64(&arr[1]).unwrap(),
-                as_f64(&arr[2]).unwrap(),
-            ];
+            non_negative("colloid.gamma", c.gamma)?;
             Some(ColloidSpec {
                 radius,
                 mass,
                 inertia,
-                gamma,
-                coupling,
-                weight,
+                gamma: c.gamma,
+                coupling: c.coupling,
+                weight: c.weight,
                 coupling_cutoff,
-                torque_arm,
-                external_force,
-                lj_epsilon,
-                lj_sigma,
+                torque_arm: c.torque_arm,
+                external_force: c.external_force,
+                lj_epsilon: c.lj.epsilon,
+                lj_sigma: c.lj.sigma,
                 lj_offset,
                 lj_cutoff,
             })
         } else {
             None
         };
-        Ok(Scene {
+        let scene = Scene {
             box_length,
             dt,
-            steps,
-            equilibration: n("run.equilibration"),
-            seed: n("run.seed"),
-            kt,
-            integrator,
+            steps: run.steps,
+            equilibration: run.equilibration,
+            seed: run.seed,
+            kt: run.kt,
+            integrator: run.integrator,
             density,
-            solvent_gamma,
+            solvent_gamma: solvent.gamma,
             cutoff,
-            conservative,
-            shear_force: f("solvent.shear_force"),
+            conservative: solvent.conservative,
+            shear_force: solvent.shear_force,
             colloid,
-            output_every,
-            snapshot_every: n("output.snapshot_every"),
-            checkpoint_every: n("output.checkpoint_every"),
+            output_every: output.every,
+            snapshot_every: output.snapshot_every,
+            checkpoint_every: output.checkpoint_every,
             table,
-        })
+        };
+        let n = scene.n_solvent() as u64;
+        if scene.snapshot_every > 0 && n > crate::frames::MAX_SNAPSHOT_BEADS {
+            return err(format!(
+                "scene key `output.snapshot_every` = {}: a snapshot holds at most {} beads (its record size is a u32 of the trajectory format) and this scene has {n}; set it to 0 or make the box smaller",
+                scene.snapshot_every,
+                crate::frames::MAX_SNAPSHOT_BEADS
+            ));
+        }
+        Ok(scene)
     }
 }
+
+/// Most solvent beads a scene may have (ρ L³); bead ids stay far below 2³¹ (the noise counter
+/// layout of [`crate::philox::NoiseKey::pair_block`] needs that).
+pub const MAX_BEADS: f64 = 2.0e8;
 
 /// The built-in scene as a TOML table (from [`KEYS`]).
 pub fn builtin_table() -> Table {
@@ -635,7 +802,7 @@ fn parse_value(text: &str) -> Result<Value, String> {
     let t: Table = doc
         .parse()
         .map_err(|e: toml::de::Error| e.message().to_string())?;
-    Ok(t.get("v").cloned().unwrap())
+    t.get("v").cloned().ok_or_else(|| "no value".to_string())
 }
 
 /// Parses `KEY=VALUE` (VALUE a TOML value; a bare word is taken as a string).
@@ -786,5 +953,146 @@ mod tests {
             .with_overrides(&["colloid.lj.cutoff=\"wca\"".into()])
             .unwrap();
         assert_eq!(s.colloid.unwrap().lj_cutoff, WCA_CUTOFF);
+    }
+
+    /// The leaf paths of a table (arrays are leaves), dotted.
+    fn leaves(t: &Table, prefix: &str, out: &mut Vec<String>) {
+        for (k, v) in t {
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                Value::Table(sub) => leaves(sub, &path, out),
+                _ => out.push(path),
+            }
+        }
+    }
+
+    /// [`KEYS`] and the typed structs describe the same keys: the defaults of every KEYS path
+    /// deserialise (`deny_unknown_fields` refuses a KEYS path the structs lack, a missing field
+    /// one they have beyond KEYS), and the structs serialise back to exactly the KEYS paths.
+    #[test]
+    fn key_table_and_typed_structs_have_the_same_keys() {
+        let file = SceneFile::from_table(&builtin_table()).expect("the defaults deserialise");
+        let mut from_structs = Vec::new();
+        leaves(&Table::try_from(&file).unwrap(), "", &mut from_structs);
+        let mut from_keys: Vec<String> = KEYS.iter().map(|k| k.path.to_string()).collect();
+        from_structs.sort();
+        from_keys.sort();
+        assert_eq!(from_structs, from_keys);
+        // Each key is required: without it the table does not deserialise.
+        for k in KEYS {
+            let mut t = builtin_table();
+            let (tab, leaf) = k.path.rsplit_once('.').unwrap();
+            let mut cur = &mut t;
+            for part in tab.split('.') {
+                cur = cur.get_mut(part).unwrap().as_table_mut().unwrap();
+            }
+            cur.remove(leaf);
+            assert!(SceneFile::from_table(&t).is_err(), "{} is optional", k.path);
+        }
+    }
+
+    /// Every key's [`Kind`] accepts exactly the TOML types its struct field deserialises from:
+    /// for a set of probe values of every type, the kind check and serde agree.
+    #[test]
+    fn key_kinds_agree_with_the_typed_fields() {
+        let mut probes: Vec<&str> = vec![
+            "1",
+            "2.0",
+            "1.5",
+            "-1",
+            "true",
+            "\"auto\"",
+            "\"wca\"",
+            "\"x\"",
+            "[1.0, 2.0, 3.0]",
+            "[1, 2, 3]",
+            "[1.0, 2.0]",
+            "{}",
+        ];
+        let names: Vec<String> = [
+            Coupling::NAMES,
+            Weight::NAMES,
+            TorqueArm::NAMES,
+            Integrator::NAMES,
+        ]
+        .concat()
+        .iter()
+        .map(|n| format!("\"{n}\""))
+        .collect();
+        probes.extend(names.iter().map(String::as_str));
+        let mut accepted = 0;
+        for k in KEYS {
+            for p in &probes {
+                let v = normalise(k.path, parse_value(p).unwrap());
+                let mut t = builtin_table();
+                set_path_unchecked(&mut t, k.path, v.clone());
+                let by_kind = check_kind(k, &v).is_ok();
+                let by_serde = SceneFile::from_table(&t).is_ok();
+                assert_eq!(by_kind, by_serde, "{} = {p}", k.path);
+                accepted += by_kind as usize;
+            }
+        }
+        assert!(accepted > KEYS.len(), "the probes exercised only refusals");
+    }
+
+    /// One spelling per choice: `name`, `FromStr` and serde use the same table, and a wrong
+    /// name is refused with the allowed ones.
+    #[test]
+    fn choice_names_round_trip() {
+        for c in [
+            Coupling::TunableSlip,
+            Coupling::Transverse,
+            Coupling::Central,
+        ] {
+            assert_eq!(c.name().parse::<Coupling>(), Ok(c));
+            assert_eq!(Value::try_from(c).unwrap(), Value::String(c.name().into()));
+        }
+        assert_eq!(Coupling::TunableSlip.name(), "tunable-slip");
+        assert_eq!(Integrator::VelocityVerlet.to_string(), "velocity-verlet");
+        assert_eq!(
+            "sideways".parse::<Coupling>().unwrap_err().0,
+            "\"sideways\": must be one of \"tunable-slip\", \"transverse\", \"central\""
+        );
+        let s = Scene::builtin()
+            .with_overrides(&[
+                "colloid.coupling=central".into(),
+                "colloid.weight=linear".into(),
+                "colloid.torque_arm=bead".into(),
+                "run.integrator=shardlow".into(),
+            ])
+            .unwrap();
+        let c = s.colloid.unwrap();
+        assert_eq!(
+            (c.coupling, c.weight, c.torque_arm, s.integrator),
+            (
+                Coupling::Central,
+                Weight::Linear,
+                TorqueArm::Bead,
+                Integrator::Shardlow
+            )
+        );
+    }
+
+    /// A scene whose snapshot record would not fit the format's u32 record size is refused
+    /// when it asks for snapshots, and allowed without them.
+    #[test]
+    fn snapshots_of_too_many_beads_are_refused() {
+        let big = ["box.length=395".to_string(), "colloid.enabled=false".into()];
+        let s = Scene::builtin().with_overrides(&big).unwrap();
+        assert!(s.n_solvent() as u64 > crate::frames::MAX_SNAPSHOT_BEADS);
+        let e = s
+            .with_overrides(&["output.snapshot_every=100".into()])
+            .unwrap_err()
+            .0;
+        assert!(
+            e.starts_with(
+                "scene key `output.snapshot_every` = 100: a snapshot holds at most 178956968 beads"
+            ),
+            "{e}"
+        );
     }
 }

@@ -12,14 +12,44 @@
 //! The colloid follows the same scheme for translation and rotation (isotropic inertia).
 
 use crate::cells::{gather_all, CellList};
-use crate::colloid::{self, ColloidParams, ColloidState};
-use crate::philox::NoiseKey;
+use crate::colloid::{self, ColloidParams, ColloidState, COLLOID_ID};
+use crate::frames::{self, FrameSample};
+use crate::philox::{gaussian_pair, unit_interval, NoiseKey};
 use crate::scene::{Integrator, Scene};
 use crate::solvent::{self, BeadView, PairParams, SweepParams, Virial, CHUNK};
 use crate::team::{self, Shared};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
+
+/// Purposes of the initial-state draws ([`NoiseKey::initial`]).
+const INITIAL_POSITION: u32 = 0;
+const INITIAL_VELOCITY: u32 = 1;
+const INITIAL_OMEGA: u32 = 2;
+
+/// Bead `id`'s initial position: uniform in the box outside the colloid's exclusion sphere
+/// (squared radius `excl2` around `centre`; 0 = none). Attempt t = 0, 1, … uses the words
+/// (t, Initial, id, 0) → x, y, z = L · word/2³²; the first attempt outside the sphere is kept.
+fn initial_position(key: &NoiseKey, id: u32, l: f64, centre: f64, excl2: f64) -> [f64; 3] {
+    let mut attempt = 0u64;
+    loop {
+        let w = key.initial(attempt, id, INITIAL_POSITION);
+        let p = [w[0], w[1], w[2]].map(|w| l * unit_interval(w));
+        let d2: f64 = p.iter().map(|q| (q - centre) * (q - centre)).sum();
+        if d2 >= excl2 {
+            return p;
+        }
+        attempt += 1;
+    }
+}
+
+/// Three standard normal numbers for item `id` (bead or colloid) and a purpose: Box–Muller of
+/// the words (0, Initial, id, purpose): (w₀, w₁) → the first two, (w₂, w₃) → the third (its
+/// sine partner unused).
+fn initial_gaussians(key: &NoiseKey, id: u32, purpose: u32) -> [f64; 3] {
+    let w = key.initial(0, id, purpose);
+    let [a, b] = gaussian_pair(w[0], w[1]);
+    let [c, _] = gaussian_pair(w[2], w[3]);
+    [a, b, c]
+}
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,54 +134,51 @@ pub struct Simulation {
     perm: Vec<u32>,
     scratch_f: [Vec<f64>; 6],
     scratch_u: Vec<u32>,
+    /// Steps whose parallel region was called off ([`Simulation::region_fallbacks`]).
+    region_fallbacks: u64,
 }
 
 impl Simulation {
     /// Builds the initial state: uniform beads outside the colloid (no bead inside r < R),
     /// Maxwell–Boltzmann velocities with zero total momentum, the colloid at the box centre.
     ///
+    /// Every number comes from Philox stream `Initial` keyed by the seed (bead k has id k):
+    /// positions by `initial_position`, velocities √(kT/m) × `initial_gaussians` with purpose
+    /// 1 (beads: m = 1; the colloid, id [`COLLOID_ID`]: M, and √(kT/I) × purpose 2 for ω).
+    /// Then the centre-of-mass velocity is subtracted from all. Each bead's draws depend only
+    /// on the seed and its id, so they are made in parallel and the state does not depend on
+    /// the thread count.
+    ///
     /// # Errors
     /// The initial forces fail (cannot happen for a validated scene, but is not assumed).
     pub fn new(scene: &Scene) -> Result<Simulation, StepError> {
         let n = scene.n_solvent();
         let l = scene.box_length;
-        let mut rng = StdRng::seed_from_u64(scene.seed ^ 0x6d61_7262_6c65_0001);
-        let colloid = scene.colloid.as_ref().map(|_| ColloidState::at_centre(l));
-        let (mut x, mut y, mut z) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-        );
+        let key = NoiseKey::new(scene.seed);
+        let mut colloid = scene.colloid.as_ref().map(|_| ColloidState::at_centre(l));
         let centre = 0.5 * l;
         let excl2 = scene
             .colloid
             .as_ref()
             .map(|c| c.radius * c.radius)
             .unwrap_or(0.0);
-        while x.len() < n {
-            let p: [f64; 3] = [
-                rng.random::<f64>() * l,
-                rng.random::<f64>() * l,
-                rng.random::<f64>() * l,
-            ];
-            let d2: f64 = p.iter().map(|q| (q - centre) * (q - centre)).sum();
-            if colloid.is_some() && d2 < excl2 {
-                continue;
-            }
-            x.push(p[0]);
-            y.push(p[1]);
-            z.push(p[2]);
-        }
         let sd = scene.kt.sqrt();
-        let mut gauss = move || -> f64 {
-            let u1: f64 = 1.0 - rng.random::<f64>();
-            let u2: f64 = rng.random::<f64>();
-            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-        };
-        let mut vx: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
-        let mut vy: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
-        let mut vz: Vec<f64> = (0..n).map(|_| sd * gauss()).collect();
-        let mut colloid = colloid;
+        let mut columns: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
+        {
+            let out = columns.each_mut().map(|v| Shared::new(v));
+            team::for_each(n.div_ceil(CHUNK), |c| {
+                let r = team::chunk_range(c, CHUNK, n);
+                // SAFETY: chunk c runs once and touches only its own range r of each column.
+                let [x, y, z, vx, vy, vz] = out.each_ref().map(|s| unsafe { s.slice(r.clone()) });
+                for (k, id) in r.enumerate() {
+                    let id = id as u32;
+                    [x[k], y[k], z[k]] = initial_position(&key, id, l, centre, excl2);
+                    let v = initial_gaussians(&key, id, INITIAL_VELOCITY);
+                    [vx[k], vy[k], vz[k]] = v.map(|g| sd * g);
+                }
+            });
+        }
+        let [x, y, z, mut vx, mut vy, mut vz] = columns;
         let mut total_mass = n as f64;
         let mut p = [
             vx.iter().sum::<f64>(),
@@ -161,8 +188,8 @@ impl Simulation {
         if let (Some(c), Some(spec)) = (colloid.as_mut(), scene.colloid.as_ref()) {
             let sv = (scene.kt / spec.mass).sqrt();
             let sw = (scene.kt / spec.inertia).sqrt();
-            c.velocity = [sv * gauss(), sv * gauss(), sv * gauss()];
-            c.omega = [sw * gauss(), sw * gauss(), sw * gauss()];
+            c.velocity = initial_gaussians(&key, COLLOID_ID, INITIAL_VELOCITY).map(|g| sv * g);
+            c.omega = initial_gaussians(&key, COLLOID_ID, INITIAL_OMEGA).map(|g| sw * g);
             total_mass += spec.mass;
             for a in 0..3 {
                 p[a] += spec.mass * c.velocity[a];
@@ -203,13 +230,14 @@ impl Simulation {
                 scene.kt,
                 scene.dt,
             ),
-            key: NoiseKey::new(scene.seed),
+            key,
             balance,
             virial: [0.0; 6],
             moments: Moments::default(),
             perm: Vec::new(),
             scratch_f: Default::default(),
             scratch_u: Vec::new(),
+            region_fallbacks: 0,
         };
         sim.sort();
         sim.compute_forces(true)?;
@@ -387,7 +415,18 @@ impl Simulation {
     pub fn step(&mut self, virial: bool) -> Result<(), StepError> {
         // One parallel region for the whole step: the pool's threads stay awake between its
         // loops (crate::team).
-        crate::team::region(|| self.step_in_region(virial))
+        let (result, how) = team::region_outcome(|| self.step_in_region(virial));
+        if how == team::Outcome::Fallback {
+            self.region_fallbacks += 1;
+        }
+        result
+    }
+
+    /// How many of this simulation's steps ran without the team: their region was called off
+    /// because the pool's other threads did not arrive within 2 ms (busy, or descheduled), so
+    /// the step ran on plain rayon loops: the same result, more slowly ([`crate::team`]).
+    pub fn region_fallbacks(&self) -> u64 {
+        self.region_fallbacks
     }
 
     fn step_in_region(&mut self, virial: bool) -> Result<(), StepError> {
@@ -616,24 +655,47 @@ impl Simulation {
         }
     }
 
-    /// The frame record of the current state (fields of [`crate::frames::frame_fields`]).
-    pub fn frame_values(&self) -> Vec<f64> {
+    /// What a frame records of the current state (the quantities of
+    /// [`crate::frames::frame_layout`]).
+    pub fn frame_sample(&self) -> FrameSample {
         let o = self.observables();
-        let mut v = vec![self.step as f64 * self.scene.dt, o.temperature];
-        v.extend_from_slice(&o.momentum);
-        v.extend_from_slice(&o.pressure);
+        let mut s = FrameSample {
+            step: self.step,
+            t: self.step as f64 * self.scene.dt,
+            temperature: o.temperature,
+            momentum: o.momentum,
+            pressure: o.pressure,
+            ..FrameSample::default()
+        };
         if let Some(c) = &self.colloid {
-            v.extend_from_slice(&c.unwrapped(self.scene.box_length));
-            v.extend_from_slice(&c.velocity);
-            v.extend_from_slice(&c.omega);
-            v.extend_from_slice(&c.rotation_vector);
             let q = c.orientation.quaternion();
-            v.extend_from_slice(&[q.w, q.i, q.j, q.k]);
-            v.extend_from_slice(&c.force);
-            v.extend_from_slice(&c.torque);
-            v.extend_from_slice(&o.solvent_velocity);
+            s.position = c.unwrapped(self.scene.box_length);
+            s.velocity = c.velocity;
+            s.omega = c.omega;
+            s.rotation_vector = c.rotation_vector;
+            s.orientation = [q.w, q.i, q.j, q.k];
+            s.force = c.force;
+            s.torque = c.torque;
+            s.solvent_velocity = o.solvent_velocity;
         }
-        v
+        s
+    }
+
+    /// The frame record of the current state, encoded by the layout table.
+    pub fn frame_record(&self) -> Vec<u8> {
+        frames::encode_sample(&self.frame_sample(), self.colloid.is_some())
+    }
+
+    /// The f64 slots of the frame record after the step, in layout order (for
+    /// [`crate::frames::encode_frame`]; [`Simulation::frame_record`] encodes the whole record).
+    pub fn frame_values(&self) -> Vec<f64> {
+        let s = self.frame_sample();
+        frames::frame_layout(self.colloid.is_some())
+            .filter_map(|f| match f.get {
+                frames::Getter::Step => None,
+                frames::Getter::F64(g) => Some(g(&s)),
+            })
+            .collect()
     }
 
     /// Snapshot record: step, t, colloid centre, then per bead in id order (f32).
@@ -650,7 +712,8 @@ impl Simulation {
                 self.vz[k] as f32,
             ];
         }
-        let mut b = Vec::with_capacity(40 + 24 * n);
+        let bytes = frames::SNAPSHOT_HEAD_BYTES + frames::SNAPSHOT_BEAD_BYTES * n as u64;
+        let mut b = Vec::with_capacity(bytes as usize);
         b.extend_from_slice(&self.step.to_le_bytes());
         b.extend_from_slice(&(self.step as f64 * self.scene.dt).to_le_bytes());
         let c = self

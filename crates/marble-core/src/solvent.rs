@@ -24,8 +24,9 @@
 //! covariance ⟨F_i·F_j⟩ covers the production noise.
 
 use crate::cells::{CellList, HalfStencil};
-use crate::colour::{Block, SharedSlice};
+use crate::colour::Block;
 use crate::philox::{NoiseKey, Stream};
+use crate::team::Shared;
 use rayon::prelude::*;
 
 /// The solvent's pair parameters, with the derived noise amplitude.
@@ -160,6 +161,10 @@ pub fn forces_cells<const VIRIAL: bool>(
 /// [`crate::colour::Colouring`] (deterministic for any thread count). Writes the forces
 /// (overwriting) and, when `VIRIAL`, returns the pair virial; otherwise zeros. Noise: one
 /// Philox block per four pairs of a bead's list (module documentation).
+///
+/// # Panics
+/// Unless every array has the beads of `b.x` and the cell list was sorted for that many beads
+/// (checked once per call: the loop's unchecked and concurrent accesses rely on it).
 pub fn forces_half<const VIRIAL: bool>(
     cells: &CellList,
     b: &BeadView,
@@ -175,6 +180,10 @@ pub fn forces_half<const VIRIAL: bool>(
 
 /// [`forces_half`] with the per-pair keyed noise θ(step, min id, max id) of the references
 /// ([`NoiseKey::pair`]), for testing the loop against [`forces_all_pairs`]. Not used by the step.
+///
+/// # Panics
+/// Unless every array has the beads of `b.x` and the cell list was sorted for that many beads
+/// (checked once per call: the loop's unchecked and concurrent accesses rely on it).
 pub fn forces_half_keyed<const VIRIAL: bool>(
     cells: &CellList,
     b: &BeadView,
@@ -199,9 +208,17 @@ fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
     fy: &mut [f64],
     fz: &mut [f64],
 ) -> Virial {
+    let n = b.x.len();
+    let lens = [b.y, b.z, b.vx, b.vy, b.vz].map(<[f64]>::len);
+    assert!(
+        lens.iter()
+            .chain(&[b.id.len(), fx.len(), fy.len(), fz.len()])
+            .all(|&l| l == n),
+        "the bead and force arrays must all have the {n} beads of x"
+    );
+    cells.assert_indexes(n);
     {
-        let n = fx.len();
-        let [sx, sy, sz] = [&mut *fx, &mut *fy, &mut *fz].map(crate::team::Shared::new);
+        let [sx, sy, sz] = [&mut *fx, &mut *fy, &mut *fz].map(Shared::new);
         crate::team::for_each(n.div_ceil(CHUNK), |c| {
             let r = crate::team::chunk_range(c, CHUNK, n);
             // SAFETY: chunk c runs once and touches only its own range r.
@@ -212,11 +229,7 @@ fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
             }
         });
     }
-    let out = [
-        SharedSlice::new(fx),
-        SharedSlice::new(fy),
-        SharedSlice::new(fz),
-    ];
+    let out = [Shared::new(fx), Shared::new(fy), Shared::new(fz)];
     let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
         block_forces::<VIRIAL, KEYED>(nb, blk, cells, b, p, key, step, &out)
     });
@@ -238,9 +251,10 @@ pub(crate) fn add_virial(vir: &mut Virial, d: [f64; 3], g: [f64; 3]) {
 /// force or impulse).
 ///
 /// # Safety
-/// As for [`SharedSlice::add`]: no other thread touches element `j` concurrently.
+/// As for [`Shared::add`]: `j` is below the arrays' length and no other thread reads or writes
+/// element `j` concurrently.
 #[inline(always)]
-unsafe fn sub3(out: &[SharedSlice; 3], j: usize, g: [f64; 3]) {
+unsafe fn sub3(out: &[Shared<f64>; 3], j: usize, g: [f64; 3]) {
     unsafe {
         out[0].add(j, -g[0]);
         out[1].add(j, -g[1]);
@@ -270,7 +284,7 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
     p: &PairParams,
     key: &NoiseKey,
     step: u64,
-    out: &[SharedSlice; 3],
+    out: &[Shared<f64>; 3],
 ) -> Virial {
     let mut vir = [0.0; 6];
     nb.for_each_in_block(blk, cells, [b.x, b.y, b.z], p.cutoff, |nb, i| {
@@ -288,7 +302,8 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
             let j = j as usize;
             let r = r2.sqrt();
             let inv_r = 1.0 / r;
-            // SAFETY: j is a bead index from the cell ranges (< N).
+            // SAFETY: `collect` took j from a range it sliced out of x (bounds-checked), so
+            // j < x.len(), the length of every bead array (asserted on entry).
             let (vxj, vyj, vzj) = unsafe {
                 (
                     *b.vx.get_unchecked(j),
@@ -302,13 +317,16 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
             fxi += gx;
             fyi += gy;
             fzi += gz;
-            // SAFETY: j lies in this block's write footprint (colour module).
+            // SAFETY: j < n as above, and j lies in a cell of this block's write footprint
+            // (the cells are contiguous index ranges: `start` is non-decreasing, asserted),
+            // which no other block of this colour writes or reads (colour module).
             unsafe { sub3(out, j, [gx, gy, gz]) };
             if VIRIAL {
                 add_virial(&mut vir, [dx, dy, dz], [gx, gy, gz]);
             }
         }
-        // SAFETY: i lies in this block.
+        // SAFETY: i < n (`collect` read x[i] bounds-checked) and i lies in a cell of this
+        // block, inside its footprint.
         unsafe {
             out[0].add(i, fxi);
             out[1].add(i, fyi);
@@ -356,9 +374,14 @@ impl SweepParams {
 /// exact update of [`SweepParams::delta_u`], sequentially (each update sees the velocities
 /// left by the previous ones). The order is fixed by the state alone, so the result is the
 /// same for any thread count. Noise: Philox stream `Split`, one block per four pairs of a
-/// bead's list as in [`forces_half`], a uniform number of unit variance (the update keeps the variance exact for any noise distribution of unit variance).
+/// bead's list as in [`forces_half`], a uniform number of unit variance (the update keeps the
+/// variance exact for any noise distribution of unit variance).
 /// With `VIRIAL`, returns Σ r_ij ⊗ J_ij/Δt of the pair impulses J_ij (the dissipative and
 /// random part of the pressure tensor); otherwise zeros.
+///
+/// # Panics
+/// Unless every array has the beads of `pos[0]` and the cell list was sorted for that many
+/// beads (checked once per call: the sweep's unchecked and concurrent accesses rely on it).
 pub fn shardlow_sweep<const VIRIAL: bool>(
     cells: &CellList,
     pos: [&[f64]; 3],
@@ -368,18 +391,29 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
     key: &NoiseKey,
     step: u64,
 ) -> Virial {
-    let [vx, vy, vz] = vel;
-    let v = [
-        SharedSlice::new(vx),
-        SharedSlice::new(vy),
-        SharedSlice::new(vz),
+    let n = pos[0].len();
+    let lens = [
+        pos[1].len(),
+        pos[2].len(),
+        vel[0].len(),
+        vel[1].len(),
+        vel[2].len(),
     ];
+    assert!(
+        lens.iter().chain(&[id.len()]).all(|&l| l == n),
+        "the position, velocity and id arrays must all have the {n} beads of x"
+    );
+    cells.assert_indexes(n);
+    let [vx, vy, vz] = vel;
+    let v = [Shared::new(vx), Shared::new(vy), Shared::new(vz)];
     let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
         let mut vir = [0.0; 6];
         nb.for_each_in_block(blk, cells, pos, p.cutoff, |nb, i| {
             let idi = id[i];
-            // SAFETY (all accesses below): i and every j lie in this block's
-            // footprint, disjoint from the other blocks of its colour.
+            // SAFETY (all accesses below): i and every j are below n (`collect` read them
+            // from x, bounds-checked; every array has n elements, asserted on entry) and lie
+            // in this block's footprint, disjoint from the other blocks of its colour
+            // (colour module; `start` non-decreasing, asserted).
             let (mut vxi, mut vyi, mut vzi) = unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
             nb.draw_noise(key, step, Stream::Split, idi);
             let len = nb.len;
@@ -578,4 +612,79 @@ pub fn forces_all_pairs(
         }
     }
     (f, vir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+    use crate::sim::Simulation;
+
+    fn small() -> Simulation {
+        let sc = Scene::builtin()
+            .with_overrides(&["colloid.enabled=false".into(), "box.length=4.0".into()])
+            .unwrap();
+        Simulation::new(&sc).unwrap()
+    }
+
+    fn half_with(sim: &Simulation, cells: &CellList, n_force: usize) {
+        let mut f = [vec![0.0; n_force], vec![0.0; n_force], vec![0.0; n_force]];
+        let [fx, fy, fz] = &mut f;
+        forces_half::<false>(cells, &sim.beads(), &sim.pair, &sim.key, 0, fx, fy, fz);
+    }
+
+    /// The matching call runs (the panics below come from the checks, not from the setup).
+    #[test]
+    fn half_stencil_kernel_runs_on_matching_arrays() {
+        let sim = small();
+        half_with(&sim, &sim.cells, sim.n_solvent());
+    }
+
+    #[test]
+    #[should_panic(expected = "must all have the")]
+    fn half_stencil_kernel_refuses_a_short_force_array() {
+        let sim = small();
+        half_with(&sim, &sim.cells, sim.n_solvent() - 1);
+    }
+
+    #[test]
+    #[should_panic(expected = "the cell list holds")]
+    fn half_stencil_kernel_refuses_a_cell_list_of_other_beads() {
+        let sim = small();
+        let other = CellList::new(sim.scene.box_length, sim.scene.cutoff, sim.n_solvent());
+        half_with(&sim, &other, sim.n_solvent());
+    }
+
+    #[test]
+    #[should_panic(expected = "not sorted")]
+    fn half_stencil_kernel_refuses_a_tampered_cell_list() {
+        let sim = small();
+        let mut cells = sim.cells.clone();
+        let k = cells.start.len() / 2;
+        cells.start[k] = cells.start[k + 1] + 1;
+        half_with(&sim, &cells, sim.n_solvent());
+    }
+
+    #[test]
+    #[should_panic(expected = "must all have the")]
+    fn shardlow_sweep_refuses_a_short_velocity_array() {
+        let sim = small();
+        let n = sim.n_solvent();
+        let (mut vx, mut vy, mut vz) = (vec![0.0; n], vec![0.0; n - 1], vec![0.0; n]);
+        let p = SweepParams {
+            cutoff: 1.0,
+            gamma: 1.0,
+            kt: 1.0,
+            dt: 0.01,
+        };
+        shardlow_sweep::<false>(
+            &sim.cells,
+            [&sim.x, &sim.y, &sim.z],
+            [&mut vx, &mut vy, &mut vz],
+            &sim.id,
+            &p,
+            &sim.key,
+            0,
+        );
+    }
 }

@@ -12,7 +12,10 @@
 //! takes items from the front of its own range and, when that is empty, steals from the back
 //! of the others' ranges (so a slow thread does not hold up the loop, and neighbouring items
 //! mostly stay on one thread). If the helpers do not all arrive within 2 ms,
-//! the region is called off and the step runs on plain rayon loops (same results).
+//! the region is called off and the step runs on plain rayon loops (same results, slower on
+//! small systems). Call-offs are counted: [`fallbacks`] for the process,
+//! [`crate::sim::Simulation::region_fallbacks`] for one simulation's steps, so that a
+//! benchmark can say how many of its steps ran without the team.
 //!
 //! Determinism: which thread runs an item never changes a result, because every item writes
 //! only its own outputs (a chunk of beads, a block of one colour, a slot of a partial-sum
@@ -26,9 +29,30 @@
 
 use rayon::prelude::*;
 use std::cell::Cell;
+use std::marker::PhantomData;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
+
+/// Regions of this process called off because their helpers did not arrive in time.
+static FALLBACKS: AtomicU64 = AtomicU64::new(0);
+
+/// How many regions of this process (all pools, all simulations) were called off because the
+/// helpers did not arrive within 2 ms, and so ran on plain rayon loops.
+pub fn fallbacks() -> u64 {
+    FALLBACKS.load(Ordering::Relaxed)
+}
+
+/// How a [`region`] ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// With all threads of the pool as a team.
+    Team,
+    /// As a plain call: no pool, one thread, or nested in another region.
+    Inline,
+    /// Called off because the helpers did not all arrive within 2 ms: plain rayon loops.
+    Fallback,
+}
 
 /// Spins before a waiting thread starts yielding its core (a few µs). Yielding at once keeps
 /// an oversubscribed machine usable: with 3 or 4 threads on 2 cores, or two 2-thread runs at
@@ -187,11 +211,16 @@ impl Drop for Finish<'_> {
 /// Without a pool (`f` not called from a rayon worker), with one thread, or inside another
 /// region, it just calls `f`.
 pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    region_outcome(f).0
+}
+
+/// [`region`], also telling how it ran (a call-off is also counted in [`fallbacks`]).
+pub fn region_outcome<R: Send>(f: impl FnOnce() -> R + Send) -> (R, Outcome) {
     let threads = rayon::current_num_threads();
     let master = rayon::current_thread_index();
     let nested = CURRENT.with(|c| c.get().is_some());
     let Some(master) = master.filter(|_| threads > 1 && !nested) else {
-        return f();
+        return (f(), Outcome::Inline);
     };
     let team = Team {
         members: threads,
@@ -205,6 +234,7 @@ pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     };
     let task = Mutex::new(Some(f));
     let out = Mutex::new(None);
+    let outcome = Mutex::new(Outcome::Team);
     rayon::broadcast(|ctx| {
         let index = ctx.index();
         if index == master {
@@ -236,6 +266,8 @@ pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
                 CURRENT.with(|c| c.set(Some((&team as *const Team, 0))));
             } else {
                 team.finish();
+                FALLBACKS.fetch_add(1, Ordering::Relaxed);
+                *outcome.lock().unwrap_or_else(|e| e.into_inner()) = Outcome::Fallback;
             }
             let f = task.lock().unwrap_or_else(|e| e.into_inner()).take();
             if let Some(f) = f {
@@ -247,9 +279,11 @@ pub fn region<R: Send>(f: impl FnOnce() -> R + Send) -> R {
             team.serve(member);
         }
     });
-    out.into_inner()
+    let r = out
+        .into_inner()
         .unwrap_or_else(|e| e.into_inner())
-        .expect("the region's closure ran")
+        .expect("the region's closure ran");
+    (r, outcome.into_inner().unwrap_or_else(|e| e.into_inner()))
 }
 
 /// Runs `body(&mut scratch, i)` for every i in 0..n, in parallel, each item exactly once; every
@@ -320,60 +354,83 @@ where
     map_collect_init(n, || (), |_, i| body(i))
 }
 
-/// A raw pointer to a slice whose disjoint parts are written by distinct loop items.
-pub struct Shared<T> {
+/// A slice whose elements are written by several threads at once, each to its own elements:
+/// the loops of a step hand each item (a chunk of beads, a block of cells, a result slot) a
+/// part no other item touches. It borrows the slice mutably for `'a`, so it cannot outlive it
+/// and nothing else can use the slice meanwhile; the accessors are `unsafe` because only the
+/// caller knows that the parts of concurrent items are disjoint.
+pub struct Shared<'a, T> {
     ptr: *mut T,
     len: usize,
+    _slice: PhantomData<&'a mut [T]>,
 }
 
-// SAFETY: the users give distinct items disjoint parts (each use says why).
-unsafe impl<T: Send> Send for Shared<T> {}
-unsafe impl<T: Send> Sync for Shared<T> {}
+// SAFETY: a Shared is a &mut [T] handed to several threads; every access is an unsafe method
+// whose contract makes the accesses of different threads disjoint, so sending or sharing it is
+// as safe as sending the &mut [T] (T: Send).
+unsafe impl<T: Send> Send for Shared<'_, T> {}
+unsafe impl<T: Send> Sync for Shared<'_, T> {}
 
-impl<T> Shared<T> {
-    pub fn new(v: &mut [T]) -> Shared<T> {
+impl<'a, T> Shared<'a, T> {
+    /// Shares `v` (borrowed mutably for as long as the `Shared` lives).
+    pub fn new(v: &'a mut [T]) -> Shared<'a, T> {
         Shared {
             ptr: v.as_mut_ptr(),
             len: v.len(),
+            _slice: PhantomData,
         }
     }
 
-    /// The elements `r` as a mutable slice (bounds checked).
+    /// The elements `r` as a mutable slice. Panics unless `r.start ≤ r.end ≤ len`.
     ///
     /// # Safety
-    /// No other thread accesses any element of `r` while the slice lives.
+    /// While the returned slice lives, no other thread and no other call on this `Shared`
+    /// reads or writes any element of `r` (the ranges of concurrent items are disjoint).
     #[inline(always)]
     #[allow(clippy::mut_from_ref)]
     pub unsafe fn slice(&self, r: std::ops::Range<usize>) -> &mut [T] {
         assert!(r.start <= r.end && r.end <= self.len);
+        // SAFETY: in bounds (asserted); exclusive by the caller's contract.
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
     }
 
+    /// Writes element `i`.
+    ///
     /// # Safety
-    /// No other thread accesses element `i` concurrently.
+    /// `i < len` (checked only in debug builds), and no other thread reads or writes element
+    /// `i` concurrently.
     #[inline(always)]
     pub unsafe fn set(&self, i: usize, v: T) {
         debug_assert!(i < self.len);
+        // SAFETY: in bounds and exclusive by the caller's contract.
         unsafe { *self.ptr.add(i) = v }
     }
 }
 
-impl<T: Copy> Shared<T> {
+impl<T: Copy> Shared<'_, T> {
+    /// Reads element `i`.
+    ///
     /// # Safety
-    /// As for [`Shared::set`].
+    /// `i < len` (checked only in debug builds), and no other thread writes element `i`
+    /// concurrently.
     #[inline(always)]
     pub unsafe fn get(&self, i: usize) -> T {
         debug_assert!(i < self.len);
+        // SAFETY: in bounds and not written concurrently by the caller's contract.
         unsafe { *self.ptr.add(i) }
     }
 }
 
-impl<T: Copy + std::ops::AddAssign> Shared<T> {
+impl<T: Copy + std::ops::AddAssign> Shared<'_, T> {
+    /// Adds `v` to element `i`.
+    ///
     /// # Safety
-    /// As for [`Shared::set`].
+    /// As for [`Shared::set`]: `i < len`, and no other thread reads or writes element `i`
+    /// concurrently.
     #[inline(always)]
     pub unsafe fn add(&self, i: usize, v: T) {
         debug_assert!(i < self.len);
+        // SAFETY: in bounds and exclusive by the caller's contract.
         unsafe { *self.ptr.add(i) += v }
     }
 }
@@ -474,14 +531,21 @@ mod tests {
         while !started.load(Ordering::Acquire) {
             std::thread::yield_now();
         }
-        let sum = p.install(|| {
-            region(|| {
+        let before = fallbacks();
+        let (sum, how) = p.install(|| {
+            region_outcome(|| {
                 let v = map_collect(100, |i| i);
                 release.store(true, Ordering::Release);
                 v.iter().sum::<usize>()
             })
         });
         assert_eq!(sum, 4950);
+        assert_eq!(how, Outcome::Fallback);
+        assert!(fallbacks() > before);
+        // Now that the helper is free, a region runs as a team again (a late helper could
+        // still call it off, so only the value is certain), and outside a pool it is inline.
+        assert_eq!(p.install(|| region(|| 7)), 7);
+        assert_eq!(region_outcome(|| 1), (1, Outcome::Inline));
     }
 
     /// A region returns its closure's value, nests (the inner one runs inline), and a panic in

@@ -83,8 +83,15 @@ proptest! {
 /// Regression inputs found while fuzzing, kept as plain tests.
 #[test]
 fn regressions() {
-    // A snapshots header claiming a gigantic record must not allocate it.
-    let mut h = marble_core::frames::Header::snapshots(u32::MAX as u64 / 24, false, "").to_bytes();
+    // A snapshots header claiming a gigantic record (the largest the format holds, 4.3 GB)
+    // must not allocate it; one more bead does not fit and is refused in one line.
+    let max = marble_core::frames::MAX_SNAPSHOT_BEADS;
+    one_line(
+        &marble_core::frames::Header::try_snapshots(max + 1, false, "")
+            .unwrap_err()
+            .0,
+    );
+    let mut h = marble_core::frames::Header::snapshots(max, false, "").to_bytes();
     h.extend_from_slice(&[0u8; 64]);
     let p = std::env::temp_dir().join(format!("marble-fuzz-reg-{}.mtrj", std::process::id()));
     std::fs::write(&p, &h).unwrap();
