@@ -262,10 +262,14 @@ fn colloid_equipartition_translation_and_rotation() {
         (tt, tr, ts)
     });
     let n = sc.n_solvent() as f64;
-    let (t_s, _) = block_mean(&ts, 20);
+    let block_mean = |x: &[f64]| {
+        let e = marble_core::stats::block_mean(x, 20);
+        (e.value, e.stderr.unwrap())
+    };
+    let (t_s, _) = block_mean(&ts);
     let expect_t = t_s * (1.0 - 100.0 / (100.0 + n));
-    let (a, ea) = block_mean(&tt, 20);
-    let (b, eb) = block_mean(&tr, 20);
+    let (a, ea) = block_mean(&tt);
+    let (b, eb) = block_mean(&tr);
     println!("M<v²>/3 = {a:.4} ± {ea:.4} (expected {expect_t:.4}); I<ω²>/3 = {b:.4} ± {eb:.4} (expected {t_s:.4})");
     assert!(
         (a - expect_t).abs() < 3.0 * ea,

@@ -27,17 +27,6 @@ pub fn run_steps(scene: &Scene, steps: u64, threads: usize) -> Simulation {
     })
 }
 
-/// Mean and standard error of a series from `blocks` block means.
-pub fn block_mean(x: &[f64], blocks: usize) -> (f64, f64) {
-    let b = x.len() / blocks;
-    let means: Vec<f64> = (0..blocks)
-        .map(|k| x[k * b..(k + 1) * b].iter().sum::<f64>() / b as f64)
-        .collect();
-    let m = means.iter().sum::<f64>() / blocks as f64;
-    let var = means.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (blocks - 1) as f64;
-    (m, (var / blocks as f64).sqrt())
-}
-
 /// Error function (Abramowitz & Stegun 7.1.26 refined by one Newton-free series switch; |error| < 1.5e-7).
 pub fn erf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.3275911 * x.abs());

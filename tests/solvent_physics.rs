@@ -7,6 +7,7 @@ use marble_core::solvent::{
     forces_all_pairs, forces_cells, forces_half, forces_half_keyed, shardlow_sweep, BeadView,
     PairParams, SweepParams,
 };
+use marble_core::stats::{block_mean, difference, mean_and_stderr, Estimate};
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
@@ -167,9 +168,8 @@ fn pair_noise_has_the_fluctuation_dissipation_covariance() {
         );
     }
     let stats = |v: &[f64]| {
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64;
-        (m, (var / v.len() as f64).sqrt())
+        let e = mean_and_stderr(v);
+        (e.value, e.stderr.unwrap())
     };
     let ((ma, ea), (mb, eb)) = (stats(&a), stats(&b));
     println!(
@@ -224,7 +224,7 @@ fn dpd_conserves_total_momentum() {
 
 /// Kinetic temperature at dt = 0.01 (L = 10, 3000 beads) is within 1 % of kT.
 /// Velocity Verlet with the half-step dissipative force has a small known bias: LAMMPS
-/// (`../shared/bench/lammps/RESULTS.md`, same scheme) measures T = 1.00786 ± 0.00040. The test
+/// (fix nve + dpd/tstat, the same scheme, on this fluid) measures T = 1.00786 ± 0.00040. The test
 /// prints marble's value and its standard error (block averages) for comparison.
 #[test]
 fn thermostat_reaches_target_temperature() {
@@ -245,16 +245,21 @@ fn thermostat_reaches_target_temperature() {
             })
             .collect::<Vec<f64>>()
     });
-    let (t, err) = block_mean(&temps, 20);
+    let e = block_mean(&temps, 20);
+    let (t, err) = (e.value, e.stderr.unwrap());
     println!(
         "T_kin = {t:.5} ± {err:.5} at dt = 0.01 (LAMMPS: 1.00786 ± 0.00040); bias {:+.3} %",
         100.0 * (t - 1.0)
     );
     assert!((t - 1.0).abs() < 0.01, "T = {t} ± {err}");
     // Same scheme as LAMMPS fix nve + dpd/tstat: agree within 4 combined standard errors.
-    let comb = (err * err + 0.0004f64 * 0.0004).sqrt();
+    let lammps = Estimate {
+        value: 1.00786,
+        stderr: Some(0.0004),
+    };
+    let d = difference(&e, &lammps);
     assert!(
-        (t - 1.00786).abs() < 4.0 * comb,
+        d.value.abs() < 4.0 * d.stderr.unwrap(),
         "T = {t} ± {err} differs from LAMMPS 1.00786 ± 0.0004"
     );
 }
@@ -361,7 +366,7 @@ fn shardlow_sweep_is_the_dissipative_force_at_small_dt() {
 /// The Shardlow integrator samples k_BT exactly at any Δt for this purely dissipative fluid
 /// (each pair update leaves the Maxwell–Boltzmann distribution invariant; free streaming does
 /// not change velocities). At Δt = 0.05, where velocity Verlet is 4.9 % hot (LAMMPS, same
-/// fluid: T = 1.04914 ± 0.00047, ../shared/bench/lammps/RESULTS.md), T must equal 1 within
+/// fluid: T = 1.04914 ± 0.00047), T must equal 1 within
 /// 4 standard errors (block averages over 200 τ, L = 10).
 #[test]
 fn shardlow_temperature_is_exact_at_large_dt() {
@@ -382,7 +387,8 @@ fn shardlow_temperature_is_exact_at_large_dt() {
             })
             .collect::<Vec<f64>>()
     });
-    let (t, err) = block_mean(&temps, 20);
+    let e = block_mean(&temps, 20);
+    let (t, err) = (e.value, e.stderr.unwrap());
     println!("shardlow, dt = 0.05: T_kin = {t:.5} ± {err:.5} (velocity Verlet: 1.049)");
     assert!((t - 1.0).abs() < 4.0 * err, "T = {t} ± {err}");
     assert!(err < 0.002, "too noisy to tell: ± {err}");

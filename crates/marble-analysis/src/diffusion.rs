@@ -6,30 +6,10 @@
 use crate::correlation::{mean_squared_displacement, running_integral, vector_autocorrelation};
 use faer::prelude::*;
 use faer::Mat;
+use marble_core::stats::{block_means, mean};
 
-/// A value with its standard error (None when it cannot be estimated, e.g. one short block).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Estimate {
-    pub value: f64,
-    pub stderr: Option<f64>,
-}
-
-/// Mean and standard error of the mean of independent values (None for fewer than two).
-pub fn mean_and_stderr(x: &[f64]) -> Estimate {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n.max(1) as f64;
-    if n < 2 {
-        return Estimate {
-            value: mean,
-            stderr: None,
-        };
-    }
-    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    Estimate {
-        value: mean,
-        stderr: Some((var / n as f64).sqrt()),
-    }
-}
+// The statistics live in marble_core::stats; re-exported here for the estimators' users.
+pub use marble_core::stats::{block_estimate, block_values, mean_and_stderr, Estimate};
 
 /// Options of the estimators.
 #[derive(Clone, Copy, Debug)]
@@ -84,11 +64,7 @@ pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool, tail: Tail) -
     let centred: Vec<Vec<f64>> = v
         .iter()
         .map(|c| {
-            let m = if driven {
-                c.iter().sum::<f64>() / c.len().max(1) as f64
-            } else {
-                0.0
-            };
+            let m = if driven { mean(c) } else { 0.0 };
             c.iter().map(|x| x - m).collect()
         })
         .collect();
@@ -97,7 +73,7 @@ pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool, tail: Tail) -
     let running: Vec<f64> = running_integral(&acf, dt).iter().map(|x| x / 3.0).collect();
     let (lo, hi) = window(running.len(), dt, t_c, 2.0 * t_c);
     let total = dt * v[0].len() as f64;
-    let value = (lo..hi)
+    let plateau: Vec<f64> = (lo..hi)
         .map(|k| {
             let t = k as f64 * dt;
             let d = if driven {
@@ -107,9 +83,8 @@ pub fn green_kubo(v: [&[f64]; 3], dt: f64, t_c: f64, driven: bool, tail: Tail) -
             };
             d + tail.map_or(0.0, |f| f(t))
         })
-        .sum::<f64>()
-        / (hi - lo) as f64;
-    (running, value)
+        .collect();
+    (running, mean(&plateau))
 }
 
 /// Lag index window [a, b) for times [t0, t1], falling back to the middle third of the
@@ -207,7 +182,7 @@ pub fn line_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
     if n < 2 {
         return (0.0, y.first().copied().unwrap_or(0.0));
     }
-    let x0 = x.iter().sum::<f64>() / n as f64;
+    let x0 = mean(x);
     let a = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { 1.0 } else { x[i] - x0 });
     let b = Mat::<f64>::from_fn(n, 1, |i, _| y[i]);
     let sol = a.qr().solve_lstsq(&b);
@@ -241,47 +216,11 @@ pub fn drag(
                 .sum::<f64>()
         })
         .collect();
-    let mean = proj.iter().sum::<f64>() / proj.len().max(1) as f64;
-    let per_block = block_values(&proj, blocks, |s| s.iter().sum::<f64>() / s.len() as f64);
-    let err = mean_and_stderr(&per_block).stderr;
+    let err = mean_and_stderr(&block_means(&proj, blocks)).stderr;
     Some(Estimate {
-        value: kt * mean / f,
+        value: kt * mean(&proj) / f,
         stderr: err.map(|e| kt * e / f),
     })
-}
-
-/// Applies `estimator` to `blocks` equal consecutive blocks of a series.
-pub fn block_values<F: Fn(&[f64]) -> f64>(x: &[f64], blocks: usize, estimator: F) -> Vec<f64> {
-    let b = x.len() / blocks.max(1);
-    if b == 0 {
-        return Vec::new();
-    }
-    (0..blocks)
-        .map(|k| estimator(&x[k * b..(k + 1) * b]))
-        .collect()
-}
-
-/// Within-run error of a multi-component estimator by blocks: the run is cut into `blocks`
-/// consecutive pieces and the estimator applied to each.
-pub fn block_estimate<F: Fn([&[f64]; 3]) -> f64>(
-    x: [&[f64]; 3],
-    blocks: usize,
-    estimator: F,
-) -> Vec<f64> {
-    let n = x[0].len();
-    let b = n / blocks.max(1);
-    if b < 4 {
-        return Vec::new();
-    }
-    (0..blocks)
-        .map(|k| {
-            estimator([
-                &x[0][k * b..(k + 1) * b],
-                &x[1][k * b..(k + 1) * b],
-                &x[2][k * b..(k + 1) * b],
-            ])
-        })
-        .collect()
 }
 
 #[cfg(test)]

@@ -174,9 +174,8 @@ fn combine(values: &[f64], within: &[Option<f64>]) -> (Estimate, &'static str) {
         // an independent estimate of the same spread, are pooled and the larger of the two is
         // reported. From FEW_RUNS runs on, the scatter alone (block errors of short blocks are
         // inflated by the short-block corrections, e.g. 1.6× for GK at L = 11 with 15 runs).
-        let pooled = if values.len() < FEW_RUNS && within.iter().all(Option::is_some) {
-            let sum: f64 = within.iter().map(|s| s.unwrap().powi(2)).sum();
-            Some(sum.sqrt() / within.len() as f64)
+        let pooled = if values.len() < FEW_RUNS {
+            marble_core::stats::pooled_stderr(within)
         } else {
             None
         };

@@ -3,7 +3,11 @@
 //! Units: η in m/(στ), A in ε/σ, u₀ in σ/τ, P in ε/σ³, V in σ³, kT in ε.
 
 use crate::correlation::{running_integral, vector_autocorrelation};
-use crate::diffusion::{block_values, mean_and_stderr, Estimate};
+use marble_core::stats::{block_estimate, block_means, mean, mean_and_stderr, Estimate};
+
+/// Inverse-variance weighted mean of estimates of η with errors
+/// ([`marble_core::stats::inverse_variance_mean`]).
+pub use marble_core::stats::inverse_variance_mean as combine;
 
 /// Periodic shear: η = ρA/(k² ⟨u₀⟩), k = 2π/L; error by block averaging of u₀ (blocks long
 /// against the momentum relaxation time ρ/(ηk²)).
@@ -15,8 +19,7 @@ pub fn from_shear(
     blocks: usize,
 ) -> Estimate {
     let k = 2.0 * std::f64::consts::PI / length;
-    let per: Vec<f64> = block_values(u0, blocks, |b| b.iter().sum::<f64>() / b.len() as f64);
-    let m = mean_and_stderr(&per);
+    let m = mean_and_stderr(&block_means(u0, blocks));
     let eta = density * amplitude / (k * k * m.value);
     Estimate {
         value: eta,
@@ -46,20 +49,10 @@ pub fn green_kubo(
             ((2.0 * t_c / dt).round() as usize + 1).min(run.len()),
         );
         let a = a.min(b.saturating_sub(1));
-        (run[a..b].iter().sum::<f64>() / (b - a).max(1) as f64, run)
+        (mean(&run[a..b]), run)
     };
     let (value, running) = eta_of(p);
-    let n = p[0].len() / blocks.max(1);
-    let per: Vec<f64> = (0..blocks)
-        .map(|k| {
-            eta_of([
-                &p[0][k * n..(k + 1) * n],
-                &p[1][k * n..(k + 1) * n],
-                &p[2][k * n..(k + 1) * n],
-            ])
-            .0
-        })
-        .collect();
+    let per = block_estimate(p, blocks, |b| eta_of(b).0);
     (
         Estimate {
             value,
@@ -67,23 +60,6 @@ pub fn green_kubo(
         },
         running,
     )
-}
-
-/// Inverse-variance weighted mean of estimates with errors.
-pub fn combine(estimates: &[Estimate]) -> Estimate {
-    let with: Vec<(f64, f64)> = estimates
-        .iter()
-        .filter_map(|e| e.stderr.filter(|s| *s > 0.0).map(|s| (e.value, s)))
-        .collect();
-    if with.is_empty() {
-        return mean_and_stderr(&estimates.iter().map(|e| e.value).collect::<Vec<_>>());
-    }
-    let w: f64 = with.iter().map(|(_, s)| 1.0 / (s * s)).sum();
-    let v = with.iter().map(|(x, s)| x / (s * s)).sum::<f64>() / w;
-    Estimate {
-        value: v,
-        stderr: Some(1.0 / w.sqrt()),
-    }
 }
 
 #[cfg(test)]
@@ -97,21 +73,5 @@ mod tests {
         let u0 = 3.0 * 0.05 / (1.2 * k * k);
         let e = from_shear(&vec![u0; 1000], 0.05, 3.0, 10.0, 5);
         assert!((e.value - 1.2).abs() < 1e-12);
-    }
-
-    #[test]
-    fn combined_estimate_weights_by_inverse_variance() {
-        let c = combine(&[
-            Estimate {
-                value: 1.0,
-                stderr: Some(0.1),
-            },
-            Estimate {
-                value: 2.0,
-                stderr: Some(0.2),
-            },
-        ]);
-        assert!((c.value - 1.2).abs() < 1e-12);
-        assert!((c.stderr.unwrap() - (1.0f64 / 125.0).sqrt()).abs() < 1e-12);
     }
 }

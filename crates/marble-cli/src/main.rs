@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-mod bench;
+mod cmd;
 mod sweep;
 mod validate;
 
@@ -193,49 +193,7 @@ enum Command {
         no_tail_correction: bool,
     },
     /// Throughput of whole steps (no frames written); the last line is particle-steps/s.
-    Bench {
-        #[command(flatten)]
-        scene: SceneArgs,
-        /// Timed steps.
-        #[arg(long, default_value_t = 300)]
-        steps: u64,
-        /// Untimed warm-up steps.
-        #[arg(long, default_value_t = 50)]
-        warmup: u64,
-        /// Print a JSON line before the bare number.
-        #[arg(long)]
-        json: bool,
-        /// The matrix: L = 20 and 40, solvent and colloid, 1 and N threads (N = --threads, 2).
-        #[arg(long, conflicts_with_all = ["vs_lammps", "accuracy"])]
-        matrix: bool,
-        /// Side by side with LAMMPS dpd/tstat on the same fluid (interleaved runs, medians);
-        /// both run 2000 timed steps after 500 warm-up (bench.sh's lengths) unless --steps or
-        /// --warmup are given; the last line is the ratio marble/LAMMPS at the largest thread count.
-        #[arg(long, conflicts_with = "accuracy")]
-        vs_lammps: bool,
-        /// Directory of the LAMMPS bench.sh (default $MARBLE_LAMMPS_BENCH or ../shared/bench/lammps).
-        #[arg(long, value_name = "DIR")]
-        lammps_dir: Option<PathBuf>,
-        /// Interleaved repetitions for --vs-lammps.
-        #[arg(long, default_value_t = 3)]
-        reps: usize,
-        /// Run time against error for dt = 0.005…0.05 and both integrators (several minutes);
-        /// writes OUT/accuracy.{csv,parquet,svg}.
-        #[arg(long)]
-        accuracy: bool,
-        /// Output directory of --accuracy.
-        #[arg(long, default_value = "marble-accuracy")]
-        out: PathBuf,
-        /// Length of each temperature run of --accuracy (τ).
-        #[arg(long, default_value_t = 100.0)]
-        tau_temperature: f64,
-        /// Length of each colloid diffusion run of --accuracy (τ).
-        #[arg(long, default_value_t = 1000.0)]
-        tau_diffusion: f64,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Bench(cmd::bench::Args),
 }
 
 /// A failure with its exit code: 2 = bad input, 1 = the run failed.
@@ -412,63 +370,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
                 quiet,
             })
         }
-        Command::Bench {
-            scene,
-            steps,
-            warmup,
-            json,
-            matrix,
-            vs_lammps,
-            lammps_dir,
-            reps,
-            accuracy,
-            out,
-            tau_temperature,
-            tau_diffusion,
-            quiet,
-        } => {
-            if steps == 0 {
-                return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
-            }
-            if matrix {
-                bench::matrix(&load_scene(&scene)?, scene.threads, steps, warmup, json)
-            } else if vs_lammps {
-                if reps == 0 {
-                    return Err(bad_input("--reps 0: must be a whole number ≥ 1"));
-                }
-                // Both codes run the same steps: LAMMPS' bench.sh lengths (2000 timed after 500
-                // warm-up) unless --steps or --warmup were given.
-                bench::vs_lammps(
-                    &load_scene(&scene)?,
-                    scene.threads,
-                    if steps == 300 { 2000 } else { steps },
-                    if warmup == 50 { 500 } else { warmup },
-                    reps,
-                    lammps_dir.as_deref(),
-                )
-            } else if accuracy {
-                positive_arg("--tau-temperature", tau_temperature)?;
-                positive_arg("--tau-diffusion", tau_diffusion)?;
-                if tau_diffusion < 100.0 {
-                    return Err(bad_input(format!(
-                        "--tau-diffusion {tau_diffusion}: must be at least 100 τ (5 blocks of ≥ 20 τ for the MSD fit to 20 τ)"
-                    )));
-                }
-                let threads = pool(scene.threads)?.current_num_threads();
-                bench::accuracy(
-                    &load_scene(&scene)?,
-                    &bench::AccuracyOptions {
-                        out,
-                        tau_temperature,
-                        tau_diffusion,
-                        threads,
-                        quiet,
-                    },
-                )
-            } else {
-                bench(&scene, steps, warmup, json)
-            }
-        }
+        Command::Bench(args) => cmd::bench::run(args),
     }
 }
 
@@ -515,29 +417,8 @@ fn simulate(
         ));
     }
     let out = resume.unwrap_or(out);
-    if resume.is_some() {
-        for s in &args.sets {
-            let key = s.split('=').next().unwrap_or("").trim();
-            if key != "run.steps" && key != "output.checkpoint_every" {
-                return Err(bad_input(format!("--resume with --set {key}: only run.steps and output.checkpoint_every may change when a run continues")));
-            }
-        }
-    }
     let scene = match resume {
-        Some(dir) => {
-            let sp = dir.join("scene.toml");
-            let text = std::fs::read_to_string(&sp).map_err(|e| {
-                bad_input(format!(
-                    "{}: cannot read: {e} (is {} a run directory?)",
-                    sp.display(),
-                    dir.display()
-                ))
-            })?;
-            Scene::from_toml_str(&text)
-                .map_err(|e| bad_input(format!("{}: {e}", sp.display())))?
-                .with_overrides(&args.sets)
-                .map_err(|e| bad_input(e.to_string()))?
-        }
+        Some(dir) => run::resume_scene(dir, &args.sets).map_err(|e| bad_input(e.to_string()))?,
         None => load_scene(args)?,
     };
     let pool = pool(args.threads)?;
@@ -589,43 +470,38 @@ fn simulate(
         None => run::run(&scene, &cfg, &mut |p: Progress| bar.set_position(p.done)),
     });
     bar.finish_and_clear();
-    let summary = result.map_err(|e| {
-        Failure(
-            1,
-            format!("{e} (frames written so far are in {})", out.display()),
-        )
+    let outcome = result.map_err(|e| {
+        if e.is_input() {
+            bad_input(e.to_string())
+        } else {
+            Failure(
+                1,
+                format!("{e} (frames written so far are in {})", out.display()),
+            )
+        }
     })?;
-    let j = &summary.json;
+    let s = &outcome.summary;
     println!("run directory: {}", out.display());
     println!(
         "steps: {} production ({} equilibration), {:.3e} particle-steps/s on {} threads, {:.1} s",
-        j["steps"],
-        j["equilibration"],
-        summary.particle_steps_per_second,
-        threads,
-        j["wall_seconds"].as_f64().unwrap_or(0.0)
+        s.steps, s.equilibration, s.particle_steps_per_second, threads, s.wall_seconds
     );
-    let t = &j["temperature"];
+    let t = &s.temperature;
     println!(
         "solvent temperature: {:.5} ± {:.5} ε (target {})",
-        t["solvent"]["mean"].as_f64().unwrap_or(0.0),
-        t["solvent"]["stderr"].as_f64().unwrap_or(0.0),
-        scene.kt
+        t.solvent.mean, t.solvent.stderr, scene.kt
     );
-    if scene.colloid.is_some() {
+    if let (Some(a), Some(b)) = (t.colloid_translational, t.colloid_rotational) {
         println!(
             "colloid temperature: translational {:.4} ± {:.4}, rotational {:.4} ± {:.4} ε",
-            t["colloid_translational"]["mean"].as_f64().unwrap_or(0.0),
-            t["colloid_translational"]["stderr"].as_f64().unwrap_or(0.0),
-            t["colloid_rotational"]["mean"].as_f64().unwrap_or(0.0),
-            t["colloid_rotational"]["stderr"].as_f64().unwrap_or(0.0)
+            a.mean, a.stderr, b.mean, b.stderr
         );
     }
     println!(
         "largest |total momentum| component: {:.3e}",
-        j["momentum_max_abs"].as_f64().unwrap_or(0.0)
+        s.momentum_max_abs
     );
-    if summary.interrupted {
+    if s.interrupted {
         let code = if sigterm.load(Ordering::Relaxed) {
             143
         } else {
@@ -633,7 +509,7 @@ fn simulate(
         };
         eprintln!(
             "marble: interrupted after {} steps; frames so far are readable in {}",
-            summary.steps_done,
+            outcome.steps_done,
             out.display()
         );
         return Ok(ExitCode::from(code));
@@ -641,45 +517,6 @@ fn simulate(
     if !quiet {
         eprintln!("marble: for a longer run: --set run.steps=200000 (about 10× the time)");
     }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn bench(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitCode, Failure> {
-    if steps == 0 {
-        return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
-    }
-    let scene = load_scene(args)?;
-    let pool = pool(args.threads)?;
-    let threads = pool.current_num_threads();
-    let (secs, pss) = pool
-        .install(|| run::bench(&scene, warmup, steps))
-        .map_err(|e| Failure(1, e.to_string()))?;
-    let n = scene.n_solvent();
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(),
-                "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss
-            })
-        );
-    } else {
-        println!(
-            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step",
-            scene.box_length,
-            n,
-            if scene.colloid.is_some() {
-                " + colloid"
-            } else {
-                ""
-            },
-            threads,
-            steps,
-            secs,
-            1e3 * secs / steps as f64
-        );
-    }
-    println!("{pss:.6e}");
     Ok(ExitCode::SUCCESS)
 }
 
@@ -969,10 +806,10 @@ fn sweep_and_analyze(
     for plan in plans {
         let (d, interrupted) =
             sweep::run_plan(plan, out, jobs, quiet, stop.clone()).map_err(|e| {
-                if e.contains("scene key") || e.contains("--set") {
-                    bad_input(e)
+                if e.is_input() {
+                    bad_input(e.to_string())
                 } else {
-                    Failure(1, e)
+                    Failure(1, e.to_string())
                 }
             })?;
         if interrupted {
@@ -1071,9 +908,8 @@ fn reproduce(profile: &str, out: &Path, quiet: bool) -> Result<ExitCode, Failure
         .into_iter()
         .flatten()
         .flatten()
-        .filter_map(|e| std::fs::read_to_string(e.path().join("summary.json")).ok())
-        .filter_map(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .filter_map(|j| j["wall_seconds"].as_f64())
+        .filter_map(|e| run::RunSummary::read(&e.path()).ok())
+        .map(|s| s.wall_seconds)
         .sum();
     let report = report_text(
         profile,

@@ -123,13 +123,32 @@ pub fn expand(plan: &Plan) -> Vec<(String, Vec<String>)> {
 
 /// Whether a run directory holds a finished run of `scene`.
 fn finished(dir: &Path, scene: &Scene) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
-        return false;
-    };
-    let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return false;
-    };
-    j["interrupted"] == false && j["error"].is_null() && j["steps"].as_u64() == Some(scene.steps)
+    run::RunSummary::read(dir)
+        .is_ok_and(|s| !s.interrupted && s.error.is_none() && s.steps == scene.steps)
+}
+
+/// Why a sweep stopped.
+#[derive(Debug)]
+pub enum SweepError {
+    /// A scene of the grid is invalid, or a run directory holds a run of another scene.
+    Input(String),
+    /// A run failed (its directory and error), or its threads could not be started.
+    Failed(String),
+}
+
+impl SweepError {
+    /// Whether the sweep's input is at fault ([`SweepError::Input`]).
+    pub fn is_input(&self) -> bool {
+        matches!(self, SweepError::Input(_))
+    }
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepError::Input(e) | SweepError::Failed(e) => f.write_str(e),
+        }
+    }
 }
 
 /// The first scene key (other than run.steps and output.checkpoint_every, which a resumed run
@@ -181,13 +200,13 @@ pub fn run_plan(
     jobs: Option<usize>,
     quiet: bool,
     stop: Arc<AtomicBool>,
-) -> Result<(Vec<PathBuf>, bool), String> {
+) -> Result<(Vec<PathBuf>, bool), SweepError> {
     let runs = expand(plan);
     let mut scenes = Vec::new();
     for (name, sets) in &runs {
         let sc = Scene::builtin()
             .with_overrides(sets)
-            .map_err(|e| format!("sweep run {name}: {e}"))?;
+            .map_err(|e| SweepError::Input(format!("sweep run {name}: {e}")))?;
         scenes.push(sc);
     }
     let cores = std::thread::available_parallelism()
@@ -212,14 +231,15 @@ pub fn run_plan(
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let next = AtomicUsize::new(0);
-    let failure: Mutex<Option<String>> = Mutex::new(None);
+    let failure: Mutex<Option<SweepError>> = Mutex::new(None);
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| {
                 let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
                     Ok(p) => p,
                     Err(e) => {
-                        *failure.lock().unwrap() = Some(format!("cannot start threads: {e}"));
+                        *failure.lock().unwrap() =
+                            Some(SweepError::Failed(format!("cannot start threads: {e}")));
                         return;
                     }
                 };
@@ -233,10 +253,10 @@ pub fn run_plan(
                     }
                     let (dir, sc) = (&dirs[k], &scenes[k]);
                     if let Some((key, old, new)) = scene_difference(dir, sc) {
-                        *failure.lock().unwrap() = Some(format!(
+                        *failure.lock().unwrap() = Some(SweepError::Input(format!(
                             "sweep run {}: already holds a run of a different scene (scene key `{key}` = {old}, this sweep wants {new}); use another --out or remove that directory",
                             dir.display()
-                        ));
+                        )));
                         return;
                     }
                     if finished(dir, sc) {
@@ -267,11 +287,15 @@ pub fn run_plan(
                     });
                     bar.finish_and_clear();
                     match result {
-                        Ok(sm) if !sm.interrupted => overall.inc(1),
+                        Ok(o) if !o.summary.interrupted => overall.inc(1),
                         Ok(_) => return,
                         Err(e) => {
-                            *failure.lock().unwrap() =
-                                Some(format!("sweep run {}: {e}", dir.display()));
+                            let msg = format!("sweep run {}: {e}", dir.display());
+                            *failure.lock().unwrap() = Some(if e.is_input() {
+                                SweepError::Input(msg)
+                            } else {
+                                SweepError::Failed(msg)
+                            });
                             return;
                         }
                     }

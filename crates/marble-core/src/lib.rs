@@ -34,5 +34,6 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod solvent;
+pub mod stats;
 pub mod team;
 pub mod viscosity;

@@ -4,65 +4,12 @@ use crate::checkpoint::{self, RunState};
 use crate::frames::{encode_frame, FrameWriter, Header, FRAMES_FILE, SNAPSHOTS_FILE};
 use crate::scene::Scene;
 use crate::sim::{Simulation, StepError};
+use crate::stats::BlockAverage;
+use serde::{Deserialize, Deserializer, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
-
-/// Block averages of a time series: mean and the standard error from the scatter of block means.
-#[derive(Clone, Debug)]
-pub struct BlockAverage {
-    block: u64,
-    sum: f64,
-    count: u64,
-    means: Vec<f64>,
-}
-
-impl BlockAverage {
-    /// Blocks of `block` samples (at least 1).
-    pub fn new(block: u64) -> BlockAverage {
-        BlockAverage {
-            block: block.max(1),
-            sum: 0.0,
-            count: 0,
-            means: Vec::new(),
-        }
-    }
-
-    pub fn push(&mut self, x: f64) {
-        self.sum += x;
-        self.count += 1;
-        if self.count == self.block {
-            self.means.push(self.sum / self.block as f64);
-            self.sum = 0.0;
-            self.count = 0;
-        }
-    }
-
-    /// (mean, standard error) over complete blocks; stderr is NaN-free (0 with < 2 blocks).
-    pub fn result(&self) -> (f64, f64) {
-        let n = self.means.len();
-        if n == 0 {
-            let m = if self.count > 0 {
-                self.sum / self.count as f64
-            } else {
-                0.0
-            };
-            return (m, 0.0);
-        }
-        let mean = self.means.iter().sum::<f64>() / n as f64;
-        if n < 2 {
-            return (mean, 0.0);
-        }
-        let var = self
-            .means
-            .iter()
-            .map(|m| (m - mean) * (m - mean))
-            .sum::<f64>()
-            / (n - 1) as f64;
-        (mean, (var / n as f64).sqrt())
-    }
-}
 
 /// How a run is carried out.
 #[derive(Clone, Debug, Default)]
@@ -82,30 +29,147 @@ pub struct Progress {
     pub total: u64,
 }
 
-/// How a run ended.
+/// The scene keys a resumed run may change; every other key must stay as the run started.
+pub const RESUMABLE_KEYS: [&str; 2] = ["run.steps", "output.checkpoint_every"];
+
+/// File name of the run summary in a run directory.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// Why a run could not be carried out, or how it ended early.
 #[derive(Debug)]
 pub enum RunError {
+    /// The input is wrong: a scene that does not parse or validate, a directory that holds no
+    /// run, a resumed run asked to end before its checkpoint. Nothing was run.
+    Input(String),
+    /// [`resume`] was asked to change `key`, which is not one of [`RESUMABLE_KEYS`].
+    ForbiddenChange { key: String },
+    /// A step failed (overlap, blow-up); the frames written so far stay readable.
     Step(StepError),
+    /// A file could not be read or written (the message names it).
     Io(String),
+}
+
+impl RunError {
+    /// Whether the error is the caller's input ([`RunError::Input`],
+    /// [`RunError::ForbiddenChange`]) rather than a run or a file that failed.
+    pub fn is_input(&self) -> bool {
+        matches!(self, RunError::Input(_) | RunError::ForbiddenChange { .. })
+    }
 }
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            RunError::Input(e) | RunError::Io(e) => f.write_str(e),
+            RunError::ForbiddenChange { key } => write!(
+                f,
+                "--resume with --set {key}: only {} may change when a run continues",
+                RESUMABLE_KEYS.join(" and ")
+            ),
             RunError::Step(e) => write!(f, "{e}"),
-            RunError::Io(e) => f.write_str(e),
         }
     }
 }
 impl std::error::Error for RunError {}
 
-/// The run's results (written as `summary.json`).
-#[derive(Clone, Debug)]
-pub struct Summary {
-    pub json: serde_json::Value,
-    pub interrupted: bool,
-    pub steps_done: u64,
+/// Mean and standard error of a quantity over the production run, from block averages
+/// ([`BlockAverage`], 40 blocks).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeanStderr {
+    #[serde(deserialize_with = "number_or_nan")]
+    pub mean: f64,
+    #[serde(deserialize_with = "number_or_nan")]
+    pub stderr: f64,
+}
+
+impl From<(f64, f64)> for MeanStderr {
+    fn from((mean, stderr): (f64, f64)) -> Self {
+        MeanStderr { mean, stderr }
+    }
+}
+
+/// Kinetic temperatures (ε): the solvent's, and the colloid's translational M v²/3 and
+/// rotational I ω²/3 when the scene has a colloid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Temperatures {
+    pub solvent: MeanStderr,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colloid_translational: Option<MeanStderr>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colloid_rotational: Option<MeanStderr>,
+}
+
+/// The run's results, written as `summary.json` ([`SUMMARY_FILE`]) in the run directory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Production steps done (after the equilibration).
+    pub steps: u64,
+    /// Equilibration steps done.
+    pub equilibration: u64,
+    /// Time step (τ).
+    pub dt: f64,
+    /// Solvent beads.
+    pub n_solvent: u64,
+    /// Whether the scene has a colloid.
+    pub colloid: bool,
+    /// Worker threads of the (last) invocation.
+    pub threads: usize,
+    /// Wall time of the (last) invocation (s).
+    pub wall_seconds: f64,
+    /// Beads (the colloid counted as one) × steps per second of the step loop.
     pub particle_steps_per_second: f64,
+    /// Kinetic temperatures over the production steps.
+    pub temperature: Temperatures,
+    /// Largest |component of the total momentum| seen in production (m σ/τ).
+    #[serde(deserialize_with = "number_or_nan")]
+    pub momentum_max_abs: f64,
+    /// Stopped by a signal before the end; resumable.
+    pub interrupted: bool,
+    /// Continued from a checkpoint.
+    pub resumed: bool,
+    /// The failed step's error, or null.
+    pub error: Option<String>,
+    /// Name of the frames file in the run directory.
+    pub frames_file: String,
+    /// Frames in the frames file.
+    pub frames: u64,
+}
+
+/// A number, or null for NaN (serde_json writes a non-finite number as null).
+fn number_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl RunSummary {
+    /// Reads `dir/summary.json`.
+    ///
+    /// # Errors
+    /// The file is missing or is not a marble run summary (one line naming the file).
+    pub fn read(dir: &Path) -> Result<RunSummary, RunError> {
+        let path = dir.join(SUMMARY_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+        serde_json::from_str(&text)
+            .map_err(|e| RunError::Io(format!("{}: not a marble run summary: {e}", path.display())))
+    }
+
+    /// Writes `dir/summary.json` (pretty-printed, one key per line).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn write(&self, dir: &Path) -> Result<(), RunError> {
+        let path = dir.join(SUMMARY_FILE);
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| RunError::Io(format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, text + "\n").map_err(|e| io(&path, e))
+    }
+}
+
+/// What [`run`] and [`resume`] return: the summary (also written to the run directory) and the
+/// steps this call took.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub summary: RunSummary,
+    pub steps_done: u64,
 }
 
 fn io(path: &Path, e: std::io::Error) -> RunError {
@@ -121,12 +185,49 @@ pub fn run(
     scene: &Scene,
     cfg: &RunConfig,
     progress: &mut dyn FnMut(Progress),
-) -> Result<Summary, RunError> {
+) -> Result<Outcome, RunError> {
     drive(scene, cfg, progress, false)
 }
 
-/// Continues the run in `cfg.out_dir` from its checkpoint. `sets` may change only `run.steps`
-/// and `output.checkpoint_every`: everything else must stay as the run was started.
+/// Checks the overrides of a resumed run: each `KEY=VALUE` may set only one of
+/// [`RESUMABLE_KEYS`].
+///
+/// # Errors
+/// [`RunError::ForbiddenChange`] naming the first other key.
+pub fn check_resume_overrides(sets: &[String]) -> Result<(), RunError> {
+    for s in sets {
+        let key = s.split('=').next().unwrap_or("").trim();
+        if !RESUMABLE_KEYS.contains(&key) {
+            return Err(RunError::ForbiddenChange { key: key.into() });
+        }
+    }
+    Ok(())
+}
+
+/// The scene a run in `dir` continues with: its `scene.toml` with the overrides `sets`, which
+/// [`check_resume_overrides`] allows.
+///
+/// # Errors
+/// A forbidden override, no readable `dir/scene.toml`, or a bad override value (all
+/// [`RunError::is_input`]).
+pub fn resume_scene(dir: &Path, sets: &[String]) -> Result<Scene, RunError> {
+    check_resume_overrides(sets)?;
+    let sp = dir.join("scene.toml");
+    let text = std::fs::read_to_string(&sp).map_err(|e| {
+        RunError::Input(format!(
+            "{}: cannot read: {e} (is {} a run directory?)",
+            sp.display(),
+            dir.display()
+        ))
+    })?;
+    Scene::from_toml_str(&text)
+        .map_err(|e| RunError::Input(format!("{}: {e}", sp.display())))?
+        .with_overrides(sets)
+        .map_err(|e| RunError::Input(e.to_string()))
+}
+
+/// Continues the run in `cfg.out_dir` from its checkpoint, with the scene of
+/// [`resume_scene`]: `sets` may change only [`RESUMABLE_KEYS`].
 ///
 /// # Errors
 /// No run directory or checkpoint, a forbidden change, or the errors of [`run`].
@@ -134,32 +235,14 @@ pub fn resume(
     sets: &[String],
     cfg: &RunConfig,
     progress: &mut dyn FnMut(Progress),
-) -> Result<(Scene, Summary), RunError> {
+) -> Result<(Scene, Outcome), RunError> {
     let dir = cfg
         .out_dir
         .as_ref()
-        .ok_or_else(|| RunError::Io("resume needs a run directory".into()))?;
-    let sp = dir.join("scene.toml");
-    let text = std::fs::read_to_string(&sp).map_err(|e| {
-        RunError::Io(format!(
-            "{}: cannot read: {e} (is {} a run directory?)",
-            sp.display(),
-            dir.display()
-        ))
-    })?;
-    let base =
-        Scene::from_toml_str(&text).map_err(|e| RunError::Io(format!("{}: {e}", sp.display())))?;
-    for s in sets {
-        let key = s.split('=').next().unwrap_or("").trim();
-        if key != "run.steps" && key != "output.checkpoint_every" {
-            return Err(RunError::Io(format!("--resume with --set {key}: only run.steps and output.checkpoint_every may change when a run continues")));
-        }
-    }
-    let scene = base
-        .with_overrides(sets)
-        .map_err(|e| RunError::Io(e.to_string()))?;
-    let summary = drive(&scene, cfg, progress, true)?;
-    Ok((scene, summary))
+        .ok_or_else(|| RunError::Input("resume needs a run directory".into()))?;
+    let scene = resume_scene(dir, sets)?;
+    let outcome = drive(&scene, cfg, progress, true)?;
+    Ok((scene, outcome))
 }
 
 fn truncate_records(path: &Path, header: &Header, records: u64) -> Result<(), RunError> {
@@ -183,7 +266,7 @@ fn drive(
     cfg: &RunConfig,
     progress: &mut dyn FnMut(Progress),
     resuming: bool,
-) -> Result<Summary, RunError> {
+) -> Result<Outcome, RunError> {
     let started = Instant::now();
     let mut sim = Simulation::new(scene).map_err(RunError::Step)?;
     let n = sim.n_solvent() as u64;
@@ -202,16 +285,11 @@ fn drive(
     if resuming {
         let dir = cfg.out_dir.as_ref().unwrap();
         state = checkpoint::read(dir, &mut sim).map_err(RunError::Io)?;
-        for (b, saved) in blocks.iter_mut().zip(&state.blocks) {
-            *b = BlockAverage {
-                block: saved.0,
-                sum: saved.1,
-                count: saved.2,
-                means: saved.3.clone(),
-            };
+        for (b, (block, sum, count, means)) in blocks.iter_mut().zip(&state.blocks) {
+            *b = BlockAverage::from_parts(*block, *sum, *count, means.clone());
         }
         if sim.step > total {
-            return Err(RunError::Io(format!("{}: the checkpoint is at step {}, beyond run.equilibration + run.steps = {total}; raise run.steps", dir.display(), sim.step)));
+            return Err(RunError::Input(format!("{}: the checkpoint is at step {}, beyond run.equilibration + run.steps = {total}; raise run.steps", dir.display(), sim.step)));
         }
         truncate_records(&dir.join(FRAMES_FILE), &frames_header, state.frames_written)?;
         if scene.snapshot_every > 0 {
@@ -273,10 +351,7 @@ fn drive(
      -> Result<(), RunError> {
         if let (Some(dir), Some(w)) = (&cfg.out_dir, w) {
             w.flush();
-            st.blocks = blocks
-                .iter()
-                .map(|b| (b.block, b.sum, b.count, b.means.clone()))
-                .collect();
+            st.blocks = blocks.iter().map(BlockAverage::parts).collect();
             checkpoint::write(dir, sim, st).map_err(RunError::Io)?;
         }
         Ok(())
@@ -332,46 +407,37 @@ fn drive(
     } else {
         0.0
     };
-    let ts = blocks[0].result();
-    let mut temps = serde_json::json!({
-        "solvent": {"mean": ts.0, "stderr": ts.1},
-    });
-    if scene.colloid.is_some() {
-        let a = blocks[1].result();
-        let b = blocks[2].result();
-        temps["colloid_translational"] = serde_json::json!({"mean": a.0, "stderr": a.1});
-        temps["colloid_rotational"] = serde_json::json!({"mean": b.0, "stderr": b.1});
-    }
-    let json = serde_json::json!({
-        "steps": sim.step.saturating_sub(equil),
-        "equilibration": equil.min(sim.step),
-        "dt": scene.dt,
-        "n_solvent": n,
-        "colloid": scene.colloid.is_some(),
-        "threads": cfg.threads,
-        "wall_seconds": started.elapsed().as_secs_f64(),
-        "particle_steps_per_second": pss,
-        "temperature": temps,
-        "momentum_max_abs": state.momentum_max,
-        "interrupted": interrupted,
-        "resumed": resuming,
-        "error": failure.as_ref().map(|e| e.to_string()),
-        "frames_file": FRAMES_FILE,
-        "frames": state.frames_written,
-    });
+    let colloid = scene.colloid.is_some();
+    let summary = RunSummary {
+        steps: sim.step.saturating_sub(equil),
+        equilibration: equil.min(sim.step),
+        dt: scene.dt,
+        n_solvent: n,
+        colloid,
+        threads: cfg.threads,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        particle_steps_per_second: pss,
+        temperature: Temperatures {
+            solvent: blocks[0].result().into(),
+            colloid_translational: colloid.then(|| blocks[1].result().into()),
+            colloid_rotational: colloid.then(|| blocks[2].result().into()),
+        },
+        momentum_max_abs: state.momentum_max,
+        interrupted,
+        resumed: resuming,
+        error: failure.as_ref().map(|e| e.to_string()),
+        frames_file: FRAMES_FILE.into(),
+        frames: state.frames_written,
+    };
     if let Some(dir) = &cfg.out_dir {
-        let p = dir.join("summary.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&json).unwrap() + "\n")
-            .map_err(|e| io(&p, e))?;
+        summary.write(dir)?;
     }
     if let Some(e) = failure {
         return Err(RunError::Step(e));
     }
-    Ok(Summary {
-        json,
-        interrupted,
+    Ok(Outcome {
+        summary,
         steps_done: done,
-        particle_steps_per_second: pss,
     })
 }
 
@@ -392,4 +458,136 @@ pub fn bench(scene: &Scene, warmup: u64, steps: u64) -> Result<(f64, f64), StepE
     let s = t0.elapsed().as_secs_f64();
     let particles = (sim.n_solvent() + sim.colloid.is_some() as usize) as f64;
     Ok((s, particles * steps as f64 / s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("marble-run-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn summary(colloid: bool) -> RunSummary {
+        let t = MeanStderr {
+            mean: 1.01,
+            stderr: 0.002,
+        };
+        RunSummary {
+            steps: 200,
+            equilibration: 10,
+            dt: 0.01,
+            n_solvent: 3993,
+            colloid,
+            threads: 2,
+            wall_seconds: 1.5,
+            particle_steps_per_second: 2.5e6,
+            temperature: Temperatures {
+                solvent: t,
+                colloid_translational: colloid.then_some(t),
+                colloid_rotational: colloid.then_some(t),
+            },
+            momentum_max_abs: 3e-12,
+            interrupted: false,
+            resumed: false,
+            error: None,
+            frames_file: FRAMES_FILE.into(),
+            frames: 21,
+        }
+    }
+
+    /// summary.json is written with the documented keys (colloid temperatures only with a
+    /// colloid, `error` null) and reads back equal.
+    #[test]
+    fn run_summary_round_trips_through_summary_json() {
+        let d = tmp("summary");
+        for colloid in [true, false] {
+            let s = summary(colloid);
+            s.write(&d).unwrap();
+            let j: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(d.join(SUMMARY_FILE)).unwrap())
+                    .unwrap();
+            for k in [
+                "steps",
+                "equilibration",
+                "dt",
+                "n_solvent",
+                "colloid",
+                "threads",
+                "wall_seconds",
+                "particle_steps_per_second",
+                "momentum_max_abs",
+                "interrupted",
+                "resumed",
+                "frames_file",
+                "frames",
+            ] {
+                assert!(j.get(k).is_some(), "summary.json lacks {k}");
+            }
+            assert!(j["error"].is_null());
+            assert_eq!(j["temperature"]["solvent"]["stderr"], 0.002);
+            assert_eq!(
+                j["temperature"].get("colloid_rotational").is_some(),
+                colloid
+            );
+            assert_eq!(RunSummary::read(&d).unwrap(), s);
+        }
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// A NaN temperature (written as null) reads back as NaN; a missing or foreign file gives
+    /// one line naming it.
+    #[test]
+    fn run_summary_reads_null_as_nan_and_names_a_bad_file() {
+        let d = tmp("summary-bad");
+        let mut s = summary(false);
+        s.temperature.solvent.mean = f64::NAN;
+        s.write(&d).unwrap();
+        assert!(RunSummary::read(&d)
+            .unwrap()
+            .temperature
+            .solvent
+            .mean
+            .is_nan());
+        std::fs::write(d.join(SUMMARY_FILE), "{\"steps\": 3}").unwrap();
+        let e = RunSummary::read(&d).unwrap_err().to_string();
+        assert!(
+            e.contains("summary.json: not a marble run summary") && e.lines().count() == 1,
+            "{e}"
+        );
+        let e = RunSummary::read(&d.join("nothing"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nothing/summary.json"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn resume_overrides_allow_only_the_resumable_keys() {
+        let ok = [
+            "run.steps=10".to_string(),
+            "output.checkpoint_every=5".into(),
+        ];
+        assert!(check_resume_overrides(&ok).is_ok());
+        let e = check_resume_overrides(&["run.steps=10".into(), " colloid.gamma = 1".into()])
+            .unwrap_err();
+        assert!(
+            matches!(&e, RunError::ForbiddenChange { key } if key == "colloid.gamma"),
+            "{e:?}"
+        );
+        assert!(e.is_input());
+        assert_eq!(
+            e.to_string(),
+            "--resume with --set colloid.gamma: only run.steps and output.checkpoint_every may change when a run continues"
+        );
+        let e = resume_scene(Path::new("/nonexistent-run"), &ok).unwrap_err();
+        assert!(
+            e.is_input()
+                && e.to_string()
+                    .contains("is /nonexistent-run a run directory?")
+        );
+    }
 }

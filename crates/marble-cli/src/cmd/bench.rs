@@ -1,21 +1,129 @@
-//! `marble bench` beyond one scene: the throughput matrix (L = 20 and 40, 1 and 2 threads,
-//! solvent and colloid), side by side with LAMMPS, and run time against error (`--accuracy`).
+//! `marble bench`: throughput of whole steps of one scene, the throughput matrix (L = 20 and
+//! 40, 1 and 2 threads, solvent and colloid), side by side with LAMMPS, and run time against
+//! error (`--accuracy`). Every mode ends with one bare number on its last line.
 
-use crate::{bad_input, progress_bar, Failure};
-use marble_analysis::diffusion::{block_estimate, mean_and_stderr, msd_fit};
+use crate::{bad_input, load_scene, pool, positive_arg, progress_bar, Failure, SceneArgs};
+use marble_analysis::diffusion::msd_fit;
 use marble_analysis::plot::{self, Curve, ErrorSeries};
 use marble_analysis::table;
 use marble_core::run;
 use marble_core::scene::Scene;
 use marble_core::sim::Simulation;
+use marble_core::stats::{self, block_estimate, mean_and_stderr, median, Estimate};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
-fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Failure(1, format!("cannot start {threads} threads: {e}")))
+/// Timed and warm-up steps of a plain bench and of the matrix (at L = 20).
+const STEPS: u64 = 300;
+const WARMUP: u64 = 50;
+/// Timed and warm-up steps of `--vs-lammps`: the lengths of LAMMPS' bench.sh.
+const LAMMPS_STEPS: u64 = 2000;
+const LAMMPS_WARMUP: u64 = 500;
+
+/// `marble bench` (its about text is the subcommand's doc in main.rs).
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Timed steps (default 300; --matrix: 300 at L = 20 and an eighth of it at L = 40;
+    /// --vs-lammps: 2000, the length of LAMMPS' bench.sh; not used by --accuracy).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Untimed warm-up steps (default 50; --matrix: 50, at most the timed steps; --vs-lammps:
+    /// 500, as LAMMPS' bench.sh; not used by --accuracy).
+    #[arg(long)]
+    pub warmup: Option<u64>,
+    /// Print a JSON line before the bare number (per case with --matrix).
+    #[arg(long)]
+    pub json: bool,
+    /// The matrix: L = 20 and 40, solvent and colloid, 1 and N threads (N = --threads, 2).
+    #[arg(long, conflicts_with_all = ["vs_lammps", "accuracy"])]
+    pub matrix: bool,
+    /// Side by side with LAMMPS dpd/tstat on the same fluid (interleaved runs, medians);
+    /// the last line is the ratio marble/LAMMPS at the largest thread count.
+    #[arg(long, conflicts_with = "accuracy")]
+    pub vs_lammps: bool,
+    /// Directory of the LAMMPS bench.sh (default: $MARBLE_LAMMPS_BENCH, else bench/lammps in
+    /// the current directory if there is one, else the bench/lammps of marble's source tree).
+    #[arg(long, value_name = "DIR")]
+    pub lammps_dir: Option<PathBuf>,
+    /// Interleaved repetitions for --vs-lammps.
+    #[arg(long, default_value_t = 3)]
+    pub reps: usize,
+    /// Run time against error for dt = 0.005…0.05 and both integrators (several minutes);
+    /// writes OUT/accuracy.{csv,parquet,svg}.
+    #[arg(long)]
+    pub accuracy: bool,
+    /// Output directory of --accuracy.
+    #[arg(long, default_value = "marble-accuracy")]
+    pub out: PathBuf,
+    /// Length of each temperature run of --accuracy (τ).
+    #[arg(long, default_value_t = 100.0)]
+    pub tau_temperature: f64,
+    /// Length of each colloid diffusion run of --accuracy (τ).
+    #[arg(long, default_value_t = 1000.0)]
+    pub tau_diffusion: f64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs the mode `args` asks for.
+///
+/// # Errors
+/// Bad options or scene (exit code 2), a failed step or LAMMPS run (1).
+pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    if args.steps == Some(0) {
+        return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
+    }
+    if args.matrix {
+        matrix(
+            &load_scene(&args.scene)?,
+            args.scene.threads,
+            args.steps.unwrap_or(STEPS),
+            args.warmup.unwrap_or(WARMUP),
+            args.json,
+        )
+    } else if args.vs_lammps {
+        if args.reps == 0 {
+            return Err(bad_input("--reps 0: must be a whole number ≥ 1"));
+        }
+        vs_lammps(
+            &load_scene(&args.scene)?,
+            args.scene.threads,
+            args.steps.unwrap_or(LAMMPS_STEPS),
+            args.warmup.unwrap_or(LAMMPS_WARMUP),
+            args.reps,
+            args.lammps_dir.as_deref(),
+        )
+    } else if args.accuracy {
+        positive_arg("--tau-temperature", args.tau_temperature)?;
+        positive_arg("--tau-diffusion", args.tau_diffusion)?;
+        if args.tau_diffusion < 100.0 {
+            return Err(bad_input(format!(
+                "--tau-diffusion {}: must be at least 100 τ (5 blocks of ≥ 20 τ for the MSD fit to 20 τ)",
+                args.tau_diffusion
+            )));
+        }
+        let threads = pool(args.scene.threads)?.current_num_threads();
+        accuracy(
+            &load_scene(&args.scene)?,
+            &AccuracyOptions {
+                out: args.out,
+                tau_temperature: args.tau_temperature,
+                tau_diffusion: args.tau_diffusion,
+                threads,
+                quiet: args.quiet,
+            },
+        )
+    } else {
+        single(
+            &args.scene,
+            args.steps.unwrap_or(STEPS),
+            args.warmup.unwrap_or(WARMUP),
+            args.json,
+        )
+    }
 }
 
 fn with(scene: &Scene, sets: &[String]) -> Result<Scene, Failure> {
@@ -31,9 +139,46 @@ fn throughput(
     warmup: u64,
     steps: u64,
 ) -> Result<(f64, f64), Failure> {
-    pool(threads)?
+    pool(Some(threads))?
         .install(|| run::bench(scene, warmup, steps))
         .map_err(|e| Failure(1, e.to_string()))
+}
+
+/// One scene: a line (or with `json` a JSON object) and then the bare particle-steps/s.
+fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitCode, Failure> {
+    let scene = load_scene(args)?;
+    let pool = pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    let (secs, pss) = pool
+        .install(|| run::bench(&scene, warmup, steps))
+        .map_err(|e| Failure(1, e.to_string()))?;
+    let n = scene.n_solvent();
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(),
+                "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss
+            })
+        );
+    } else {
+        println!(
+            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step",
+            scene.box_length,
+            n,
+            if scene.colloid.is_some() {
+                " + colloid"
+            } else {
+                ""
+            },
+            threads,
+            steps,
+            secs,
+            1e3 * secs / steps as f64
+        );
+    }
+    println!("{pss:.6e}");
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Thread counts of the matrix: 1 and 2, or 1 and `max` when given.
@@ -49,7 +194,7 @@ fn thread_list(max: Option<usize>) -> Vec<usize> {
 /// L = 20 and 40, solvent and colloid, 1 and 2 threads; `steps` at L = 20 (L = 40 runs an
 /// eighth as many, the same work). Prints a table; the last line is the L = 20 solvent
 /// throughput at the largest thread count.
-pub fn matrix(
+fn matrix(
     base: &Scene,
     threads: Option<usize>,
     steps: u64,
@@ -95,14 +240,26 @@ pub fn matrix(
     Ok(ExitCode::SUCCESS)
 }
 
-/// The LAMMPS benchmark script: `--lammps-dir`, else $MARBLE_LAMMPS_BENCH, else
-/// ../shared/bench/lammps relative to the working directory.
+/// The directory of LAMMPS' bench.sh: `--lammps-dir`, else $MARBLE_LAMMPS_BENCH, else
+/// `bench/lammps` under the current directory if it exists, else the `bench/lammps` of the
+/// source tree marble was built from.
+fn lammps_dir(given: Option<&Path>) -> PathBuf {
+    if let Some(d) = given {
+        return d.to_path_buf();
+    }
+    if let Some(d) = std::env::var_os("MARBLE_LAMMPS_BENCH").filter(|d| !d.is_empty()) {
+        return PathBuf::from(d);
+    }
+    let local = Path::new("bench/lammps");
+    if local.is_dir() {
+        return local.to_path_buf();
+    }
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../bench/lammps"))
+}
+
+/// The LAMMPS benchmark script, `bench.sh` in [`lammps_dir`].
 fn lammps_script(dir: Option<&Path>) -> Result<PathBuf, Failure> {
-    let dir = dir
-        .map(Path::to_path_buf)
-        .or_else(|| std::env::var_os("MARBLE_LAMMPS_BENCH").map(PathBuf::from))
-        .unwrap_or_else(|| PathBuf::from("../shared/bench/lammps"));
-    let script = dir.join("bench.sh");
+    let script = lammps_dir(dir).join("bench.sh");
     if script.is_file() {
         Ok(script)
     } else {
@@ -146,20 +303,10 @@ fn lammps_once(
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// marble and LAMMPS on the same fluid, interleaved (`reps` alternating runs each, medians),
 /// for 1 and 2 threads. The scene's colloid is switched off (LAMMPS runs the pure solvent).
 /// The last line is the ratio at the largest thread count.
-pub fn vs_lammps(
+fn vs_lammps(
     base: &Scene,
     threads: Option<usize>,
     steps: u64,
@@ -193,7 +340,7 @@ pub fn vs_lammps(
             lmp.push(lammps_once(&script, scene.box_length, t, warmup, steps)?);
             m.push(throughput(&scene, t, warmup, steps)?.1);
         }
-        let (m, lmp) = (median(m), median(lmp));
+        let (m, lmp) = (median(&m), median(&lmp));
         ratio = m / lmp;
         println!("| {t} | {m:.3e} | {lmp:.3e} | {ratio:.2} |");
     }
@@ -202,14 +349,14 @@ pub fn vs_lammps(
 }
 
 /// Options of `marble bench --accuracy`.
-pub struct AccuracyOptions {
-    pub out: PathBuf,
+struct AccuracyOptions {
+    out: PathBuf,
     /// Duration of each temperature run (τ).
-    pub tau_temperature: f64,
+    tau_temperature: f64,
     /// Duration of each colloid diffusion run (τ).
-    pub tau_diffusion: f64,
-    pub threads: usize,
-    pub quiet: bool,
+    tau_diffusion: f64,
+    threads: usize,
+    quiet: bool,
 }
 
 const DTS: [f64; 5] = [0.005, 0.01, 0.02, 0.04, 0.05];
@@ -222,14 +369,14 @@ const SAMPLE_TAU: f64 = 0.2;
 struct Row {
     integrator: &'static str,
     dt: f64,
-    temperature: (f64, f64),
-    diffusion: Option<(f64, f64)>,
+    temperature: Estimate,
+    diffusion: Option<Estimate>,
     note: String,
     seconds_per_tau: f64,
 }
 
 /// Mean and standard error of the kinetic temperature over `tau` after 10 τ (20 blocks).
-fn temperature_run(scene: &Scene) -> Result<(f64, f64), String> {
+fn temperature_run(scene: &Scene) -> Result<Estimate, String> {
     let mut sim = Simulation::new(scene).map_err(|e| e.to_string())?;
     let equil = (10.0 / scene.dt).round() as u64;
     for _ in 0..equil {
@@ -240,16 +387,11 @@ fn temperature_run(scene: &Scene) -> Result<(f64, f64), String> {
         sim.step(false).map_err(|e| e.to_string())?;
         t.push(sim.observables().temperature);
     }
-    let b = t.len() / 20;
-    let means: Vec<f64> = (0..20)
-        .map(|k| t[k * b..(k + 1) * b].iter().sum::<f64>() / b as f64)
-        .collect();
-    let e = mean_and_stderr(&means);
-    Ok((e.value, e.stderr.unwrap_or(f64::NAN)))
+    Ok(stats::block_mean(&t, 20))
 }
 
 /// The colloid's D from the MSD (fit window 5–20 τ) and its error from 5 blocks.
-fn diffusion_run(scene: &Scene) -> Result<(f64, f64), String> {
+fn diffusion_run(scene: &Scene) -> Result<Estimate, String> {
     let mut sim = Simulation::new(scene).map_err(|e| e.to_string())?;
     let every = (SAMPLE_TAU / scene.dt).round() as u64;
     let equil = (20.0 / scene.dt).round() as u64;
@@ -268,10 +410,11 @@ fn diffusion_run(scene: &Scene) -> Result<(f64, f64), String> {
         sim.step(false).map_err(|e| e.to_string())?;
     }
     let fit = |x: [&[f64]; 3]| msd_fit(x, SAMPLE_TAU, 5.0, false, None).d;
-    let d = fit([&r[0], &r[1], &r[2]]);
-    let blocks = block_estimate([&r[0], &r[1], &r[2]], 5, fit);
-    let e = mean_and_stderr(&blocks);
-    Ok((d, e.stderr.unwrap_or(f64::NAN)))
+    let r = [&r[0][..], &r[1][..], &r[2][..]];
+    Ok(Estimate {
+        value: fit(r),
+        stderr: mean_and_stderr(&block_estimate(r, 5, fit)).stderr,
+    })
 }
 
 /// Run time against error: for each dt and integrator, the solvent's kinetic-temperature error
@@ -279,10 +422,10 @@ fn diffusion_run(scene: &Scene) -> Result<(f64, f64), String> {
 /// reference, and the wall time per τ of the L = 20 solvent. Writes OUT/accuracy.{csv,parquet,svg}
 /// and prints a table; the last line is how many times less wall time per τ the cheapest
 /// setting with |T − kT| < 1 % needs than velocity Verlet at dt = 0.01.
-pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> {
+fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> {
     std::fs::create_dir_all(&o.out)
         .map_err(|e| Failure(1, format!("{}: cannot create: {e}", o.out.display())))?;
-    let pool = pool(o.threads)?;
+    let pool = pool(Some(o.threads))?;
     let cases: Vec<(&'static str, f64)> = INTEGRATORS
         .iter()
         .flat_map(|&i| DTS.iter().map(move |&dt| (i, dt)))
@@ -358,14 +501,20 @@ pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> 
     let mut names = Vec::new();
     let mut notes = Vec::new();
     for r in &rows {
-        let (t, te) = r.temperature;
-        let (d, de) = r.diffusion.unwrap_or((f64::NAN, f64::NAN));
+        let nan = f64::NAN;
+        let (t, te) = (r.temperature.value, r.temperature.stderr.unwrap_or(nan));
+        let (d, de) = r
+            .diffusion
+            .map_or((nan, nan), |e| (e.value, e.stderr.unwrap_or(nan)));
         let (rel, sig) = match (reference, r.diffusion) {
-            (Some((d0, e0)), Some(_)) => (
-                100.0 * (d - d0) / d0,
-                (d - d0) / (de * de + e0 * e0).sqrt().max(1e-300),
-            ),
-            _ => (f64::NAN, f64::NAN),
+            (Some(d0), Some(d1)) => {
+                let diff = stats::difference(&d1, &d0);
+                (
+                    100.0 * diff.value / d0.value,
+                    diff.stderr.map_or(nan, |s| diff.value / s.max(1e-300)),
+                )
+            }
+            _ => (nan, nan),
         };
         let show = |v: f64, p: usize| {
             if v.is_finite() {
@@ -378,8 +527,8 @@ pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> 
             "| {} | {} | {:+.3} | {:.3} | {} | {} | {} | {} | {:.4} |{}",
             r.integrator,
             r.dt,
-            100.0 * (t - 1.0),
-            100.0 * te,
+            100.0 * (t - base.kt) / base.kt,
+            100.0 * te / base.kt,
             show(d, 5),
             show(de, 5),
             show(rel, 1),
@@ -427,8 +576,8 @@ pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> 
                 .map(|r| {
                     (
                         1e3 * r.seconds_per_tau,
-                        100.0 * (r.temperature.0 - base.kt),
-                        100.0 * r.temperature.1,
+                        100.0 * (r.temperature.value - base.kt) / base.kt,
+                        100.0 * r.temperature.stderr.unwrap_or(0.0) / base.kt,
                     )
                 })
                 .collect(),
@@ -461,7 +610,10 @@ pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> 
         .unwrap_or(f64::NAN);
     let best = rows
         .iter()
-        .filter(|r| (r.temperature.0 - base.kt).abs() + 2.0 * r.temperature.1 < 0.01 * base.kt)
+        .filter(|r| {
+            let t = r.temperature;
+            (t.value - base.kt).abs() + 2.0 * t.stderr.unwrap_or(f64::NAN) < 0.01 * base.kt
+        })
         .min_by(|a, b| a.seconds_per_tau.total_cmp(&b.seconds_per_tau));
     match best {
         Some(b) => {
@@ -482,4 +634,28 @@ pub fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> 
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--lammps-dir` wins; without it and without $MARBLE_LAMMPS_BENCH or ./bench/lammps the
+    /// harness is the source tree's bench/lammps, found from any working directory.
+    #[test]
+    fn lammps_dir_prefers_the_option_then_falls_back_to_the_source_tree() {
+        assert_eq!(
+            lammps_dir(Some(Path::new("/opt/lmp"))),
+            PathBuf::from("/opt/lmp")
+        );
+        if std::env::var_os("MARBLE_LAMMPS_BENCH").is_none() && !Path::new("bench/lammps").is_dir()
+        {
+            let d = lammps_dir(None);
+            assert!(d.starts_with(env!("CARGO_MANIFEST_DIR")), "{d:?}");
+            assert!(
+                d.is_absolute() && d.ends_with("../../bench/lammps"),
+                "{d:?}"
+            );
+        }
+    }
 }
