@@ -227,37 +227,23 @@ pub fn drag(
 mod tests {
     use super::*;
 
-    /// A deterministic Gaussian stream (splitmix64 + Box–Muller) for synthetic processes.
-    struct Gauss(u64);
-    impl Gauss {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn next(&mut self) -> f64 {
-            let (u1, u2) = (1.0 - self.uniform(), self.uniform());
-            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-        }
-    }
+    use marble_core::philox::PhiloxRng;
 
     /// An exact Ornstein–Uhlenbeck velocity: ⟨v_a(0)v_a(t)⟩ = (kT/M) e^(−t/τ_v), so
     /// D = (kT/M) τ_v exactly; positions are the exact integral of v.
     fn ou(n: usize, dt: f64, tau: f64, s2: f64, seed: u64) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
-        let mut g = Gauss(seed);
+        let mut g = PhiloxRng::seeded(seed);
         let a = (-dt / tau).exp();
         let b = (s2 * (1.0 - a * a)).sqrt();
         let mut v: [Vec<f64>; 3] = Default::default();
         let mut r: [Vec<f64>; 3] = Default::default();
         for c in 0..3 {
-            let mut x = s2.sqrt() * g.next();
+            let mut x = s2.sqrt() * g.gaussian();
             let mut pos = 0.0;
             for _ in 0..n {
                 v[c].push(x);
                 r[c].push(pos);
-                let xn = a * x + b * g.next();
+                let xn = a * x + b * g.gaussian();
                 pos += 0.5 * dt * (x + xn);
                 x = xn;
             }

@@ -154,6 +154,97 @@ impl NoiseKey {
     }
 }
 
+/// A sequential generator over one Philox stream: the four words of counter (n, stream, a, b)
+/// for n = 0, 1, 2, … in turn. It is a documented function of (seed, stream, a, b) alone, so it
+/// gives the same numbers with any version of any library. It implements `rand::TryRng` (no
+/// error), hence `rand::Rng`, so the rand ecosystem can draw from marble's stream; marble's own
+/// uses are test data and synthetic processes.
+#[derive(Clone, Debug)]
+pub struct PhiloxRng {
+    key: NoiseKey,
+    stream: Stream,
+    a: u32,
+    b: u32,
+    n: u64,
+    words: [u32; 4],
+    used: usize,
+    spare: Option<f64>,
+}
+
+impl PhiloxRng {
+    /// The generator of (seed, stream, a, b), starting at n = 0.
+    pub fn new(seed: u64, stream: Stream, a: u32, b: u32) -> Self {
+        PhiloxRng {
+            key: NoiseKey::new(seed),
+            stream,
+            a,
+            b,
+            n: 0,
+            words: [0; 4],
+            used: 4,
+            spare: None,
+        }
+    }
+
+    /// A generator for data that is not part of a run (tests, synthetic processes): stream
+    /// `Initial` with purpose word u32::MAX, which the initial state never uses.
+    pub fn seeded(seed: u64) -> Self {
+        PhiloxRng::new(seed, Stream::Initial, 0, u32::MAX)
+    }
+
+    /// The next 32-bit word.
+    #[inline]
+    pub fn word(&mut self) -> u32 {
+        if self.used == 4 {
+            self.words = self.key.draw(self.n, self.stream, self.a, self.b);
+            self.n += 1;
+            self.used = 0;
+        }
+        self.used += 1;
+        self.words[self.used - 1]
+    }
+
+    /// A uniform number on [0, 1) with 32 random bits ([`unit_interval`]).
+    pub fn uniform(&mut self) -> f64 {
+        unit_interval(self.word())
+    }
+
+    /// A standard normal number: Box–Muller of two words ([`gaussian_pair`]); the second number
+    /// of each pair is returned by the next call.
+    pub fn gaussian(&mut self) -> f64 {
+        if let Some(g) = self.spare.take() {
+            return g;
+        }
+        let (w0, w1) = (self.word(), self.word());
+        let [g0, g1] = gaussian_pair(w0, w1);
+        self.spare = Some(g1);
+        g0
+    }
+}
+
+impl rand::TryRng for PhiloxRng {
+    type Error = std::convert::Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok(self.word())
+    }
+
+    /// Two words, the first in the low half.
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        let lo = self.word() as u64;
+        Ok(lo | (self.word() as u64) << 32)
+    }
+
+    /// Whole words in little-endian order; the last word's unused bytes are dropped.
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for chunk in dst.chunks_mut(4) {
+            let w = self.word().to_le_bytes();
+            chunk.copy_from_slice(&w[..chunk.len()]);
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,5 +361,34 @@ mod tests {
             "pair correlation {}",
             2.0 * c / m
         );
+    }
+
+    /// The sequential generator walks the counters in order (its words are those of
+    /// [`NoiseKey::draw`] at n = 0, 1, …) and serves rand's traits from the same words.
+    #[test]
+    fn sequential_generator_is_the_counter_stream() {
+        use rand::Rng;
+        let key = NoiseKey::new(42);
+        let mut g = PhiloxRng::new(42, Stream::Initial, 3, 7);
+        let first: Vec<u32> = (0..8).map(|_| g.word()).collect();
+        let expect: Vec<u32> = [
+            key.draw(0, Stream::Initial, 3, 7),
+            key.draw(1, Stream::Initial, 3, 7),
+        ]
+        .concat();
+        assert_eq!(first, expect);
+        let mut h = PhiloxRng::new(42, Stream::Initial, 3, 7);
+        assert_eq!(h.next_u64(), expect[0] as u64 | (expect[1] as u64) << 32);
+        let mut bytes = [0u8; 6];
+        h.fill_bytes(&mut bytes);
+        assert_eq!(bytes[..4], expect[2].to_le_bytes());
+        assert_eq!(bytes[4..], expect[3].to_le_bytes()[..2]);
+        let mut a = PhiloxRng::new(1, Stream::Initial, 0, 0);
+        let [g0, g1] = gaussian_pair(key_words(1)[0], key_words(1)[1]);
+        assert_eq!((a.gaussian(), a.gaussian()), (g0, g1));
+    }
+
+    fn key_words(seed: u64) -> [u32; 4] {
+        NoiseKey::new(seed).draw(0, Stream::Initial, 0, 0)
     }
 }

@@ -202,35 +202,23 @@ impl BlockAverage {
 mod tests {
     use super::*;
 
-    /// A deterministic N(0, 1) stream (splitmix64 and Box–Muller).
-    struct Gauss(u64);
-    impl Gauss {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn next(&mut self) -> f64 {
-            let (u1, u2) = (1.0 - self.uniform(), self.uniform());
-            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-        }
-        fn sample(&mut self, n: usize) -> Vec<f64> {
-            (0..n).map(|_| self.next()).collect()
-        }
+    use crate::philox::PhiloxRng;
+
+    /// n standard normal numbers of marble's Philox test stream.
+    fn sample(g: &mut PhiloxRng, n: usize) -> Vec<f64> {
+        (0..n).map(|_| g.gaussian()).collect()
     }
 
     /// AR(1) series of unit variance, x' = φx + √(1 − φ²) ε: its correlation is φ^|k|, so the
     /// variance of the mean of n values is (1 + φ)/(1 − φ) / n for n ≫ 1/(1 − φ).
     fn ar1(phi: f64, n: usize, seed: u64) -> Vec<f64> {
-        let mut g = Gauss(seed);
+        let mut g = PhiloxRng::seeded(seed);
         let c = (1.0 - phi * phi).sqrt();
-        let mut x = g.next();
+        let mut x = g.gaussian();
         (0..n)
             .map(|_| {
                 let v = x;
-                x = phi * x + c * g.next();
+                x = phi * x + c * g.gaussian();
                 v
             })
             .collect()
@@ -259,13 +247,13 @@ mod tests {
     #[test]
     fn stderr_of_normal_samples_is_one_over_root_n() {
         let n = 10_000;
-        let mut g = Gauss(11);
-        let e = mean_and_stderr(&g.sample(n));
+        let mut g = PhiloxRng::seeded(11);
+        let e = mean_and_stderr(&sample(&mut g, n));
         let rel = 1.0 / (2.0 * (n - 1) as f64).sqrt();
         let s = e.stderr.unwrap();
         assert!((s * (n as f64).sqrt() - 1.0).abs() < 4.0 * rel, "{e:?}");
         assert!(e.value.abs() < 4.0 * s, "{e:?}");
-        let means: Vec<f64> = (0..400).map(|_| mean(&g.sample(n))).collect();
+        let means: Vec<f64> = (0..400).map(|_| mean(&sample(&mut g, n))).collect();
         let scatter = variance(&means).unwrap().sqrt();
         let rel = 1.0 / (2.0 * 399.0f64).sqrt();
         assert!((scatter / s - 1.0).abs() < 4.0 * rel, "{scatter} vs {s}");
@@ -285,7 +273,7 @@ mod tests {
     #[test]
     fn median_of_normal_samples_has_its_asymptotic_error() {
         let n = 10_001;
-        let m = median(&Gauss(5).sample(n));
+        let m = median(&sample(&mut PhiloxRng::seeded(5), n));
         let se = (std::f64::consts::PI / 2.0).sqrt() / (n as f64).sqrt();
         assert!(m.abs() < 4.0 * se, "median {m}, stderr {se}");
     }
@@ -370,9 +358,9 @@ mod tests {
     #[test]
     fn pooled_stderr_is_the_scatter_of_a_mean_of_estimates() {
         let s = [0.1, 0.2, 0.4];
-        let mut g = Gauss(21);
+        let mut g = PhiloxRng::seeded(21);
         let means: Vec<f64> = (0..4000)
-            .map(|_| s.iter().map(|s| s * g.next()).sum::<f64>() / 3.0)
+            .map(|_| s.iter().map(|s| s * g.gaussian()).sum::<f64>() / 3.0)
             .collect();
         let pooled = pooled_stderr(&s.map(Some)).unwrap();
         let scatter = variance(&means).unwrap().sqrt();
@@ -409,12 +397,12 @@ mod tests {
     #[test]
     fn inverse_variance_mean_has_its_stated_scatter() {
         let s = [0.1, 0.2, 0.4];
-        let mut g = Gauss(33);
+        let mut g = PhiloxRng::seeded(33);
         let mut stated = 0.0;
         let values: Vec<f64> = (0..4000)
             .map(|_| {
                 let est = s.map(|s| Estimate {
-                    value: s * g.next(),
+                    value: s * g.gaussian(),
                     stderr: Some(s),
                 });
                 let c = inverse_variance_mean(&est);
