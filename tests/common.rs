@@ -41,3 +41,30 @@ pub fn erf(x: f64) -> f64 {
         -y
     }
 }
+
+/// LAMMPS' kinetic temperature of marble's solvent at time step `dt`
+/// (`data/reference/lammps.toml`, section `temperature`: LAMMPS `fix nve` + `dpd/tstat`, the same
+/// scheme as marble's velocity Verlet, L = 10).
+pub fn lammps_temperature(dt: f64) -> marble_core::stats::Estimate {
+    let r: toml::Table = toml::from_str(include_str!("../data/reference/lammps.toml"))
+        .expect("data/reference/lammps.toml parses");
+    let t = r["temperature"].as_table().expect("[temperature]");
+    let col = |k: &str| -> Vec<f64> {
+        t[k].as_array()
+            .expect("an array")
+            .iter()
+            .map(|v| v.as_float().expect("a number"))
+            .collect()
+    };
+    let (dts, mean, stderr) = (col("dt"), col("mean"), col("stderr"));
+    let k = dts
+        .iter()
+        .position(|&d| (d - dt).abs() < 1e-12)
+        .unwrap_or_else(|| {
+            panic!("no LAMMPS temperature at dt = {dt} in data/reference/lammps.toml")
+        });
+    marble_core::stats::Estimate {
+        value: mean[k],
+        stderr: Some(stderr[k]),
+    }
+}

@@ -7,7 +7,7 @@ use marble_core::solvent::{
     forces_all_pairs, forces_cells, forces_half, forces_half_keyed, shardlow_sweep, BeadView,
     PairParams, SweepParams,
 };
-use marble_core::stats::{block_mean, difference, mean_and_stderr, Estimate};
+use marble_core::stats::{block_mean, difference, mean_and_stderr};
 
 const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed=7"];
 
@@ -223,9 +223,10 @@ fn dpd_conserves_total_momentum() {
 }
 
 /// Kinetic temperature at dt = 0.01 (L = 10, 3000 beads) is within 1 % of kT.
-/// Velocity Verlet with the half-step dissipative force has a small known bias: LAMMPS
-/// (fix nve + dpd/tstat, the same scheme, on this fluid) measures T = 1.00786 ± 0.00040. The test
-/// prints marble's value and its standard error (block averages) for comparison.
+/// Velocity Verlet with the half-step dissipative force has a small known bias, which LAMMPS
+/// (fix nve + dpd/tstat, the same scheme, on this fluid) measures as T = 1.00786 ± 0.00040
+/// (`data/reference/lammps.toml`): marble's T (block averages) must agree with it within 4
+/// combined standard errors.
 #[test]
 fn thermostat_reaches_target_temperature() {
     let sc = scene(SOLVENT);
@@ -247,20 +248,20 @@ fn thermostat_reaches_target_temperature() {
     });
     let e = block_mean(&temps, 20);
     let (t, err) = (e.value, e.stderr.unwrap());
+    let lammps = lammps_temperature(0.01);
+    let lammps_err = lammps.stderr.unwrap();
     println!(
-        "T_kin = {t:.5} ± {err:.5} at dt = 0.01 (LAMMPS: 1.00786 ± 0.00040); bias {:+.3} %",
+        "T_kin = {t:.5} ± {err:.5} at dt = 0.01 (LAMMPS: {:.5} ± {lammps_err:.5}); bias {:+.3} %",
+        lammps.value,
         100.0 * (t - 1.0)
     );
     assert!((t - 1.0).abs() < 0.01, "T = {t} ± {err}");
     // Same scheme as LAMMPS fix nve + dpd/tstat: agree within 4 combined standard errors.
-    let lammps = Estimate {
-        value: 1.00786,
-        stderr: Some(0.0004),
-    };
     let d = difference(&e, &lammps);
     assert!(
         d.value.abs() < 4.0 * d.stderr.unwrap(),
-        "T = {t} ± {err} differs from LAMMPS 1.00786 ± 0.0004"
+        "T = {t} ± {err} differs from LAMMPS {} ± {lammps_err}",
+        lammps.value
     );
 }
 
@@ -366,7 +367,7 @@ fn shardlow_sweep_is_the_dissipative_force_at_small_dt() {
 /// The Shardlow integrator samples k_BT exactly at any Δt for this purely dissipative fluid
 /// (each pair update leaves the Maxwell–Boltzmann distribution invariant; free streaming does
 /// not change velocities). At Δt = 0.05, where velocity Verlet is 4.9 % hot (LAMMPS, same
-/// fluid: T = 1.04914 ± 0.00047), T must equal 1 within
+/// fluid: T = 1.04914 ± 0.00047, `data/reference/lammps.toml`), T must equal 1 within
 /// 4 standard errors (block averages over 200 τ, L = 10).
 #[test]
 fn shardlow_temperature_is_exact_at_large_dt() {
@@ -389,7 +390,10 @@ fn shardlow_temperature_is_exact_at_large_dt() {
     });
     let e = block_mean(&temps, 20);
     let (t, err) = (e.value, e.stderr.unwrap());
-    println!("shardlow, dt = 0.05: T_kin = {t:.5} ± {err:.5} (velocity Verlet: 1.049)");
+    println!(
+        "shardlow, dt = 0.05: T_kin = {t:.5} ± {err:.5} (LAMMPS' velocity Verlet: {:.5})",
+        lammps_temperature(0.05).value
+    );
     assert!((t - 1.0).abs() < 4.0 * err, "T = {t} ± {err}");
     assert!(err < 0.002, "too noisy to tell: ± {err}");
 }
