@@ -19,7 +19,9 @@
 //! header_bytes + k·record_bytes: record k
 //! ```
 //! All numbers little-endian. A frames record is `n_fields` 8-byte slots: slot 0 is the step
-//! (u64), every other slot an f64. Records are appended whole and never rewritten, so a run that
+//! (u64), every other slot an f64. The fields are [`SOLVENT_LAYOUT`] and, with a colloid,
+//! [`COLLOID_LAYOUT`]: the writer encodes a [`FrameSample`] by these tables and the reader
+//! types the slots by them. Records are appended whole and never rewritten, so a run that
 //! is killed leaves a readable prefix; a reader ignores a trailing partial record and says so.
 //! Nothing in a file depends on the wall clock, the host or the thread count.
 
