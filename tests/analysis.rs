@@ -94,7 +94,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
         }
     }
     let out = tmp("figs");
-    let result = analyze(&trs, &ou_settings(), &out).unwrap();
+    let result = serde_json::to_value(analyze(&trs, &ou_settings(), &out).unwrap()).unwrap();
     let groups = result["groups"].as_array().unwrap();
     assert_eq!(groups.len(), 3);
     for g in groups {
@@ -188,7 +188,8 @@ fn green_kubo_and_msd_use_motion_relative_to_the_solvent() {
     }));
     let run = |t: Trajectory, name: &str| {
         let out = tmp(name);
-        let a = marble_analysis::analyze(&[t], &ou_settings(), &out).unwrap();
+        let a = serde_json::to_value(marble_analysis::analyze(&[t], &ou_settings(), &out).unwrap())
+            .unwrap();
         let d = &a["groups"][0]["diffusion"];
         let _ = std::fs::remove_dir_all(&out);
         (

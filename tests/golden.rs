@@ -28,7 +28,7 @@ fn analyse(dir: &std::path::Path, out: &std::path::Path) -> serde_json::Value {
     // The stored D are of the estimators themselves: a 20 τ run is far shorter than the
     // hydrodynamic tail's regime (t ≫ R²/ν ≈ 22 τ), whose model is tested in theory.rs.
     s.options.tail_correction = false;
-    marble_analysis::analyze(&[tr], &s, out).unwrap()
+    serde_json::to_value(marble_analysis::analyze(&[tr], &s, out).unwrap()).unwrap()
 }
 
 #[test]

@@ -2,22 +2,36 @@
 //! tables and figures (paper section 3).
 //!
 //! Numerics take plain slices ([`correlation`], [`diffusion`], [`theory`]); only [`table`]
-//! touches polars and only [`plot`] touches plotters. This crate prints nothing.
+//! touches polars and only [`plot`] touches plotters. [`analyze`] returns the typed
+//! [`result::AnalysisResult`] it writes as `analysis.json`. The study design lives here too,
+//! unit-tested without the binary: the sweep plans of `sweep`, `reproduce` and `validate`
+//! ([`study`]), the viscosity measurement ([`viscosity_study`]), the acceptance checks
+//! ([`acceptance`]) and the REPORT.md / VALIDATION.md writers ([`report`]). This crate prints
+//! nothing.
 
+pub mod acceptance;
 pub mod correlation;
 pub mod diffusion;
 pub mod input;
 pub mod plot;
+pub mod report;
+pub mod result;
+pub mod study;
 pub mod table;
 pub mod theory;
 pub mod viscosity;
+pub mod viscosity_study;
 
-use correlation::{running_integral, vector_autocorrelation};
+use correlation::vector_autocorrelation;
 use diffusion::{
     block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options, Tail,
 };
 use input::Trajectory;
-use serde_json::{json, Value};
+pub use result::AnalysisResult;
+use result::{
+    AnalysisSettings, Comparison, Diffusion, GroupParams, GroupResult, Hasimoto, Method,
+    MethodEstimate, MsdFitWindow, RadiusByMethod, SlipLength,
+};
 use std::path::Path;
 
 /// The paper's solvent viscosity η_s = 1.23 m/(στ), used until a measured one is given.
@@ -210,10 +224,6 @@ fn block_error(blocks: &[f64]) -> Option<f64> {
     }
 }
 
-fn est_json(e: &Estimate, method: &str) -> Value {
-    json!({"value": e.value, "stderr": e.stderr, "error_from": method})
-}
-
 /// A group's summary, kept for figures across groups.
 struct GroupSummary {
     gamma: f64,
@@ -260,7 +270,7 @@ fn rows(dt: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
 
 /// Analyses trajectories: groups them by parameters, computes the three D's with errors,
 /// compares with theory, writes `analysis.json`, the tables and the figures into `out`.
-/// Returns the JSON.
+/// Returns the result written to `analysis.json`.
 ///
 /// # Errors
 /// An output file cannot be written.
@@ -268,7 +278,7 @@ pub fn analyze(
     trajectories: &[Trajectory],
     settings: &Settings,
     out: &Path,
-) -> Result<Value, String> {
+) -> Result<AnalysisResult, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut keys: Vec<String> = Vec::new();
     for t in trajectories {
@@ -278,7 +288,7 @@ pub fn analyze(
         }
     }
     let eta = settings.eta;
-    let mut groups_json = Vec::new();
+    let mut groups: Vec<GroupResult> = Vec::new();
     let mut summaries = Vec::new();
     let mut vacf_rows: Vec<[f64; 4]> = Vec::new();
     let mut msd_rows: Vec<[f64; 3]> = Vec::new();
@@ -314,62 +324,105 @@ pub fn analyze(
         };
         let hasimoto = theory::hasimoto(p.kt, eta, p.radius, p.box_length);
         let relative = theory::hasimoto_relative(p.kt, eta, p.radius, p.box_length);
-        let mut diffusion = json!({
-            "green_kubo": est_json(&gk, gk_from),
-            "msd": est_json(&msd, msd_from),
-        });
-        if let Some((d, from)) = &drag_est {
-            diffusion["drag"] = est_json(d, from);
-        }
         // Effective slip length from the most precise available estimate.
         let best = drag_est.map(|d| d.0).unwrap_or(gk);
         let slip =
             theory::slip_length_from_diffusion(p.kt, eta, p.radius, p.box_length, best.value);
-        let comparisons: Vec<Value> = [
-            ("green_kubo", Some(gk)),
-            ("msd", Some(msd)),
-            ("drag", drag_est.map(|d| d.0)),
+        let comparisons: Vec<Comparison> = [
+            (Method::GreenKubo, Some(gk)),
+            (Method::Msd, Some(msd)),
+            (Method::Drag, drag_est.map(|d| d.0)),
         ]
         .iter()
-        .filter_map(|(name, e)| {
+        .filter_map(|(m, e)| {
             let e = (*e)?;
             let s = e.stderr?;
-            Some(
-                json!({"method": name, "deviation_sigma": (e.value - hasimoto) / s,
-                        "deviation_sigma_relative_frame": (e.value - relative) / s}),
-            )
+            Some(Comparison {
+                method: m.key().into(),
+                deviation_sigma: (e.value - hasimoto) / s,
+                deviation_sigma_relative_frame: (e.value - relative) / s,
+            })
         })
         .collect();
-        groups_json.push(json!({
-            "inputs": members.iter().map(|t| t.source.clone()).collect::<Vec<_>>(),
-            "params": {"gamma": p.gamma, "box_length": p.box_length, "radius": p.radius, "kT": p.kt, "mass": p.mass,
-                        "inertia": p.inertia, "coupling": p.coupling, "external_force": p.external_force, "frame_dt": dt},
-            "diffusion": diffusion,
-            "hasimoto": {"value": hasimoto, "eta": eta, "eta_source": settings.eta_source,
-                          "next_term": theory::hasimoto_with_next_term(p.kt, eta, p.radius, p.box_length),
-                          "relative_frame": relative,
-                          "volume_fraction": theory::volume_fraction(p.radius, p.box_length),
-                          "full_slip": theory::diffusion_with_slip(p.kt, eta, p.radius, p.box_length, f64::INFINITY)},
-            "comparison_with_hasimoto": comparisons,
-            "slip_length": if slip.is_finite() { json!(slip) } else { json!("infinite") },
-            "hydrodynamic_radius": {
-                "green_kubo": theory::hydrodynamic_radius(p.kt, eta, p.box_length, gk.value),
-                "msd": theory::hydrodynamic_radius(p.kt, eta, p.box_length, msd.value),
-                "drag": drag_est.and_then(|d| theory::hydrodynamic_radius(p.kt, eta, p.box_length, d.0.value)),
+        let radii = |invert: &dyn Fn(f64) -> Option<f64>| RadiusByMethod {
+            green_kubo: invert(gk.value),
+            msd: invert(msd.value),
+            drag: drag_est.and_then(|d| invert(d.0.value)),
+        };
+        let tail_added = if settings.options.tail_correction {
+            let tc = settings.options.gk_cutoff;
+            (0..=50)
+                .map(|k| {
+                    theory::vacf_tail_integral(
+                        tc * (1.0 + k as f64 / 50.0),
+                        p.box_length,
+                        eta,
+                        p.density,
+                        p.kt,
+                        p.radius,
+                    )
+                })
+                .sum::<f64>()
+                / 51.0
+        } else {
+            0.0
+        };
+        groups.push(GroupResult {
+            inputs: members.iter().map(|t| t.source.clone()).collect(),
+            params: GroupParams {
+                gamma: p.gamma,
+                box_length: p.box_length,
+                radius: p.radius,
+                kt: p.kt,
+                mass: p.mass,
+                inertia: p.inertia,
+                density: p.density,
+                coupling: p.coupling.clone(),
+                external_force: p.external_force,
+                frame_dt: dt,
             },
-            "hydrodynamic_radius_relative_frame": {
-                "green_kubo": theory::hydrodynamic_radius_relative(p.kt, eta, p.box_length, gk.value),
-                "msd": theory::hydrodynamic_radius_relative(p.kt, eta, p.box_length, msd.value),
-                "drag": drag_est.and_then(|d| theory::hydrodynamic_radius_relative(p.kt, eta, p.box_length, d.0.value)),
+            diffusion: Diffusion {
+                green_kubo: MethodEstimate::new(&gk, gk_from),
+                msd: MethodEstimate::new(&msd, msd_from),
+                drag: drag_est.map(|(d, from)| MethodEstimate::new(&d, from)),
             },
-            "rotational_diffusion_no_slip": theory::rotational_diffusion(p.kt, eta, p.radius, p.box_length, 0.0),
-            "msd_fit": {"t_min": results[0].msd_fit.2, "t_max": results[0].msd_fit.3},
-            "green_kubo_window": [settings.options.gk_cutoff, 2.0 * settings.options.gk_cutoff],
-            "green_kubo_tail_added": if settings.options.tail_correction {
-                let tc = settings.options.gk_cutoff;
-                (0..=50).map(|k| theory::vacf_tail_integral(tc * (1.0 + k as f64 / 50.0), p.box_length, eta, p.density, p.kt, p.radius)).sum::<f64>() / 51.0
-            } else { 0.0 },
-        }));
+            hasimoto: Hasimoto {
+                value: hasimoto,
+                eta,
+                eta_source: settings.eta_source.clone(),
+                next_term: theory::hasimoto_with_next_term(p.kt, eta, p.radius, p.box_length),
+                relative_frame: relative,
+                volume_fraction: theory::volume_fraction(p.radius, p.box_length),
+                full_slip: theory::diffusion_with_slip(
+                    p.kt,
+                    eta,
+                    p.radius,
+                    p.box_length,
+                    f64::INFINITY,
+                ),
+            },
+            comparison_with_hasimoto: comparisons,
+            slip_length: SlipLength::from_value(slip),
+            hydrodynamic_radius: radii(&|d| {
+                theory::hydrodynamic_radius(p.kt, eta, p.box_length, d)
+            }),
+            hydrodynamic_radius_relative_frame: radii(&|d| {
+                theory::hydrodynamic_radius_relative(p.kt, eta, p.box_length, d)
+            }),
+            rotational_diffusion_no_slip: theory::rotational_diffusion(
+                p.kt,
+                eta,
+                p.radius,
+                p.box_length,
+                0.0,
+            ),
+            msd_fit: MsdFitWindow {
+                t_min: results[0].msd_fit.2,
+                t_max: results[0].msd_fit.3,
+            },
+            green_kubo_window: [settings.options.gk_cutoff, 2.0 * settings.options.gk_cutoff],
+            green_kubo_tail_added: tail_added,
+        });
         summaries.push(GroupSummary {
             gamma: p.gamma,
             box_length: p.box_length,
@@ -508,20 +561,7 @@ pub fn analyze(
         "summary",
         &[(
             "inputs",
-            groups_json
-                .iter()
-                .map(|g| {
-                    g["inputs"]
-                        .as_array()
-                        .map(|a| {
-                            a.iter()
-                                .filter_map(|s| s.as_str())
-                                .collect::<Vec<_>>()
-                                .join(";")
-                        })
-                        .unwrap_or_default()
-                })
-                .collect(),
+            groups.iter().map(|g| g.inputs.join(";")).collect(),
         )],
         &[
             ("group", (0..summaries.len()).map(|g| g as f64).collect()),
@@ -541,17 +581,11 @@ pub fn analyze(
             ),
             (
                 "d_hasimoto",
-                groups_json
-                    .iter()
-                    .map(|g| g["hasimoto"]["value"].as_f64().unwrap_or(f64::NAN))
-                    .collect(),
+                groups.iter().map(|g| g.hasimoto.value).collect(),
             ),
             (
                 "d_hasimoto_relative_frame",
-                groups_json
-                    .iter()
-                    .map(|g| g["hasimoto"]["relative_frame"].as_f64().unwrap_or(f64::NAN))
-                    .collect(),
+                groups.iter().map(|g| g.hasimoto.relative_frame).collect(),
             ),
         ],
     )?;
@@ -573,15 +607,19 @@ pub fn analyze(
         &[],
     )?;
     figures_across_groups(out, &summaries, trajectories, eta)?;
-    let result = json!({
-        "groups": groups_json,
-        "settings": {"eta": eta, "eta_source": settings.eta_source, "msd_t_min": settings.options.msd_t_min,
-                      "gk_cutoff": settings.options.gk_cutoff, "drag_transient": settings.options.drag_transient, "blocks": settings.options.blocks,
-                      "tail_correction": settings.options.tail_correction},
-    });
-    let path = out.join("analysis.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&result).unwrap() + "\n")
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let result = AnalysisResult {
+        groups,
+        settings: AnalysisSettings {
+            eta,
+            eta_source: settings.eta_source.clone(),
+            msd_t_min: settings.options.msd_t_min,
+            gk_cutoff: settings.options.gk_cutoff,
+            drag_transient: settings.options.drag_transient,
+            blocks: settings.options.blocks,
+            tail_correction: settings.options.tail_correction,
+        },
+    };
+    result.write(&out.join("analysis.json"))?;
     Ok(result)
 }
 
@@ -723,9 +761,4 @@ fn figures_across_groups(
         )?;
     }
     Ok(())
-}
-
-/// Helper for tests and the CLI: the running integral re-exported for table consumers.
-pub fn green_kubo_running(acf: &[f64], dt: f64) -> Vec<f64> {
-    running_integral(acf, dt).iter().map(|x| x / 3.0).collect()
 }

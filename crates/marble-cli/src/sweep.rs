@@ -1,6 +1,9 @@
-//! `marble sweep`: a grid of scenes run on this machine, with resume, then one analysis.
+//! Runs the scenes of a plan (`marble_analysis::study`) on this machine: several runs at
+//! once sharing the cores, finished runs skipped, interrupted ones resumed.
 
+use crate::cmd::common::{pool, Failure, SummaryView};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use marble_analysis::study::{expand, Plan};
 use marble_core::run::{self, Progress, RunConfig};
 use marble_core::scene::Scene;
 use std::io::IsTerminal;
@@ -8,128 +11,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// Base overrides and grid axes (key, values as TOML text).
-#[derive(Clone, Debug, Default)]
-pub struct Plan {
-    pub base: Vec<String>,
-    pub grid: Vec<(String, Vec<String>)>,
-}
-
-/// Splits `KEY=V1,V2,...` at top-level commas (arrays such as [1,0,0] stay whole).
-///
-/// # Errors
-/// No `=` or no values.
-pub fn parse_grid(s: &str) -> Result<(String, Vec<String>), String> {
-    let (k, v) = s.split_once('=').ok_or_else(|| {
-        format!("--grid `{s}`: expected KEY=V1,V2,... e.g. --grid colloid.gamma=0,1,5")
-    })?;
-    let (mut depth, mut cur, mut out) = (0i32, String::new(), Vec::new());
-    for c in v.chars() {
-        match c {
-            '[' => depth += 1,
-            ']' => depth -= 1,
-            _ => {}
-        }
-        if c == ',' && depth == 0 {
-            out.push(cur.trim().to_string());
-            cur.clear();
-        } else {
-            cur.push(c);
-        }
-    }
-    out.push(cur.trim().to_string());
-    out.retain(|x| !x.is_empty());
-    if k.trim().is_empty() || out.is_empty() {
-        return Err(format!("--grid `{s}`: needs a key and at least one value"));
-    }
-    Ok((k.trim().to_string(), out))
-}
-
-/// Reads a sweep file: `[base]` with dotted keys and values, `[grid]` with dotted keys and arrays.
-///
-/// ```toml
-/// [base]
-/// "run.steps" = 20000
-/// [grid]
-/// "colloid.gamma" = [0.0, 1.0, 5.0]
-/// "run.seed" = [1, 2, 3]
-/// ```
-///
-/// # Errors
-/// Unreadable file, bad TOML, a grid entry that is not an array, an unknown table.
-pub fn load_plan(path: &Path) -> Result<Plan, String> {
-    let name = path.display();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{name}: cannot read sweep file: {e}"))?;
-    let t: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| format!("{name}: not valid TOML: {}", e.message().trim()))?;
-    let mut plan = Plan::default();
-    for (k, v) in &t {
-        match (k.as_str(), v) {
-            ("base", toml::Value::Table(b)) => {
-                plan.base.extend(b.iter().map(|(k, v)| format!("{k}={v}")))
-            }
-            ("grid", toml::Value::Table(g)) => {
-                for (k, v) in g {
-                    let a = v.as_array().ok_or_else(|| {
-                        format!("{name}: grid key `{k}` = {v}: must be an array of values")
-                    })?;
-                    plan.grid
-                        .push((k.clone(), a.iter().map(|x| x.to_string()).collect()));
-                }
-            }
-            _ => {
-                return Err(format!(
-                    "{name}: unknown table `{k}`: a sweep file has [base] and [grid]"
-                ))
-            }
-        }
-    }
-    Ok(plan)
-}
-
-/// One run of the grid: its directory name and its overrides.
-pub fn expand(plan: &Plan) -> Vec<(String, Vec<String>)> {
-    let mut runs: Vec<(String, Vec<String>)> = vec![(String::new(), plan.base.clone())];
-    for (k, values) in &plan.grid {
-        let mut next = Vec::new();
-        for (name, sets) in &runs {
-            for v in values {
-                let clean: String = v
-                    .chars()
-                    .map(|c| {
-                        if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
-                            c
-                        } else {
-                            '_'
-                        }
-                    })
-                    .collect();
-                let n = if name.is_empty() {
-                    format!("{k}={clean}")
-                } else {
-                    format!("{name}__{k}={clean}")
-                };
-                let mut s = sets.clone();
-                s.push(format!("{k}={v}"));
-                next.push((n, s));
-            }
-        }
-        runs = next;
-    }
-    runs
-}
-
 /// Whether a run directory holds a finished run of `scene`.
 fn finished(dir: &Path, scene: &Scene) -> bool {
-    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
-        return false;
-    };
-    let Ok(j) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return false;
-    };
-    j["interrupted"] == false && j["error"].is_null() && j["steps"].as_u64() == Some(scene.steps)
+    SummaryView::read(dir).is_some_and(|s| s.finished(scene.steps))
 }
 
 /// The first scene key (other than run.steps and output.checkpoint_every, which a resumed run
@@ -216,10 +100,10 @@ pub fn run_plan(
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| {
-                let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                let pool = match pool(Some(threads)) {
                     Ok(p) => p,
-                    Err(e) => {
-                        *failure.lock().unwrap() = Some(format!("cannot start threads: {e}"));
+                    Err(Failure(_, e)) => {
+                        *failure.lock().unwrap() = Some(e);
                         return;
                     }
                 };

@@ -417,8 +417,21 @@ fn export_formats_round_trip() {
             "0.5",
         ];
         args.extend_from_slice(extra);
-        let (code, _, stderr) = marble(&args);
+        let (code, stdout, stderr) = marble(&args);
         assert_eq!(code, 0, "{stderr}");
+        // The group line ends with the slip length to 3 significant digits and its unit.
+        let line = stdout
+            .lines()
+            .find(|l| l.contains("run(s): D_GK = "))
+            .unwrap();
+        let b = line.rsplit("slip length = ").next().unwrap();
+        if let Some(num) = b.strip_suffix(" σ") {
+            let x: f64 = num.parse().unwrap_or_else(|_| panic!("{line}"));
+            let digits = num.trim_start_matches(['-', '0', '.']).replace('.', "");
+            assert!(digits.len() <= 3 || x.abs() >= 1000.0, "{line}");
+        } else {
+            assert_eq!(b, "∞ (perfect slip)", "{line}");
+        }
         serde_json::from_str(&std::fs::read_to_string(out.join("analysis.json")).unwrap()).unwrap()
     };
     let base = analyse(run.to_str().unwrap(), &[]);

@@ -1,0 +1,393 @@
+//! The Markdown reports: `REPORT.md` of `marble reproduce` and `VALIDATION.md` of
+//! `marble validate`. Every number comes from the analysis, the plan or the scene.
+
+use crate::acceptance::Acceptance;
+use crate::result::{AnalysisResult, GroupResult, Method, MethodEstimate};
+use crate::study::{reproduce_plan, Profile, ReproducePlan, ValidatePlan};
+use crate::theory;
+use marble_core::scene::Scene;
+use std::f64::consts::PI;
+
+/// `x` with `digits` significant digits in plain decimal notation (-0.254, 1.97, 12.3, 1235).
+pub fn significant(x: f64, digits: usize) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let magnitude = x.abs().log10().floor() as i64;
+    let decimals = (digits as i64 - 1 - magnitude).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    // Rounding can add a digit (9.996 → 10.00): one decimal fewer then.
+    let rounded: f64 = s.parse().unwrap_or(x);
+    if decimals > 0 && rounded.abs() >= 10f64.powi(magnitude as i32 + 1) {
+        let d = decimals - 1;
+        return format!("{x:.d$}");
+    }
+    s
+}
+
+/// A ratio as a whole number when it is one (3), else to 2 significant digits.
+fn ratio(x: f64) -> String {
+    if (x - x.round()).abs() < 1e-9 * x.abs().max(1.0) {
+        format!("{}", x.round())
+    } else {
+        significant(x, 2)
+    }
+}
+
+/// `v ± s` of an estimate with 5 decimals, `v` without an error, `–` without a value.
+fn estimate(e: Option<&MethodEstimate>) -> String {
+    let Some(e) = e.filter(|e| e.value.is_finite()) else {
+        return "–".into();
+    };
+    match e.stderr.filter(|s| s.is_finite()) {
+        Some(s) => format!("{:.5} ± {s:.5}", e.value),
+        None => format!("{:.5}", e.value),
+    }
+}
+
+/// (D − t)/σ of the group's drag.
+fn drag_against(g: &GroupResult, t: f64) -> Option<f64> {
+    let (v, s) = g.diffusion.drag.as_ref()?.with_error()?;
+    (v.is_finite() && s > 0.0).then_some((v - t) / s)
+}
+
+fn verdict(x: f64) -> &'static str {
+    if x.abs() <= 2.0 {
+        "agrees within 2σ with"
+    } else {
+        "does not agree with"
+    }
+}
+
+/// Wall times of a `reproduce` invocation (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallTimes {
+    /// This invocation.
+    pub invocation: f64,
+    /// The runs' own wall times, added up.
+    pub runs: f64,
+}
+
+/// The text of `REPORT.md`: the plan, the table of D by method against theory per group,
+/// sentences comparing them, and the scales the comparison rests on. `scene` is the study's
+/// scene (its colloid and solvent).
+pub fn reproduce_markdown(
+    plan: &ReproducePlan,
+    scene: &Scene,
+    a: &AnalysisResult,
+    times: WallTimes,
+) -> String {
+    let s = &plan.study;
+    let profile = plan.profile.name();
+    let eta = a.settings.eta;
+    let (radius, reach, lj_edge, mass, coupling) = match &scene.colloid {
+        Some(c) => (
+            c.radius,
+            c.radius + c.coupling_cutoff,
+            c.lj_offset + c.lj_sigma,
+            c.mass,
+            crate::input::Params::from_scene(scene, "")
+                .map(|p| p.coupling.replace('-', " "))
+                .unwrap_or_default(),
+        ),
+        None => (f64::NAN, f64::NAN, f64::NAN, f64::NAN, String::new()),
+    };
+    let paper_dt = reproduce_plan(Profile::Paper).study.dt;
+    let mut r = format!(
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = {radius}, {coupling}) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {} σ, {} production steps of {} τ ({:.0} τ) per run with the {} integrator, {} seeds per point, constant force F = {} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s (runs share the cores in parallel jobs).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | drag vs Hasimoto | Hasimoto ÷ (1 − φ)² | drag vs it | perfect slip | slip length b | no-slip R_h, marble's frame (GK / MSD / drag) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        s.box_length,
+        s.steps,
+        s.dt,
+        s.production_time(),
+        plan.integrator,
+        s.seeds,
+        s.force,
+        if plan.profile == Profile::Quick {
+            format!(
+                " The quick profile uses a smaller box, the Shardlow integrator at {}× the paper's time step and shorter runs than the paper: error bars are larger.",
+                ratio(s.dt / paper_dt)
+            )
+        } else {
+            String::new()
+        },
+        times.invocation,
+        times.runs,
+        a.settings.eta_source
+    );
+    let mut sentences = Vec::new();
+    for g in &a.groups {
+        let (p, d, h) = (&g.params, &g.diffusion, &g.hasimoto);
+        let (hv, hr) = (h.value, h.relative_frame);
+        let (dev, dev_rel) = (drag_against(g, hv), drag_against(g, hr));
+        let sig = |x: Option<f64>| x.map(|x| format!("{x:+.1} σ")).unwrap_or("–".into());
+        r.push_str(&format!(
+            "| {:?} | {:?} | {} | {} | {} | {hv:.5} | {} | {hr:.5} | {} | {:.5} | {} | {} |\n",
+            p.gamma,
+            p.box_length,
+            estimate(Some(&d.green_kubo)),
+            estimate(Some(&d.msd)),
+            estimate(d.drag.as_ref()),
+            sig(dev),
+            sig(dev_rel),
+            h.full_slip,
+            match g.slip_length.finite() {
+                Some(b) => format!("{b:.2}"),
+                None => "∞".to_string(),
+            },
+            Method::ALL
+                .map(|m| g
+                    .hydrodynamic_radius_relative_frame
+                    .get(m)
+                    .map(|r| format!("{r:.2}"))
+                    .unwrap_or("–".into()))
+                .join(" / ")
+        ));
+        if let Some(x) = dev {
+            let slip = drag_against(g, h.full_slip).unwrap_or(f64::NAN);
+            sentences.push(format!(
+                "- γ = {:?}, L = {:?}: the drag D {} Hasimoto's no-slip value ({:+.1} σ; {:+.1} σ against it in marble's frame, ÷ (1 − φ)²) and {} the perfect-slip value ({:+.1} σ).",
+                p.gamma,
+                p.box_length,
+                verdict(x),
+                x,
+                dev_rel.unwrap_or(f64::NAN),
+                verdict(slip),
+                slip
+            ));
+        }
+        if let (Some((a1, s1)), Some((a2, s2))) = (d.green_kubo.with_error(), d.msd.with_error()) {
+            if a1.is_finite() && a2.is_finite() && s1.is_finite() && s2.is_finite() {
+                let z = (a1 - a2) / (s1 * s1 + s2 * s2).sqrt();
+                sentences.push(format!(
+                    "- γ = {:?}, L = {:?}: Green–Kubo and MSD {} ({z:+.1} σ).",
+                    p.gamma,
+                    p.box_length,
+                    if z.abs() <= 2.0 {
+                        "agree within 2σ"
+                    } else {
+                        "disagree"
+                    }
+                ));
+            }
+        }
+    }
+    r.push_str("\n## Comparisons\n");
+    r.push_str(&sentences.join("\n"));
+    // Kinematic viscosity ν = η/ρ_m (bead mass 1).
+    let nu = eta / scene.density;
+    // The drift V = D|F|/kT and its Reynolds number ρVR/η, largest over the groups.
+    let (mut vmax, mut re) = (0.0f64, 0.0f64);
+    for g in &a.groups {
+        let Some(d) = g.diffusion.drag.as_ref().filter(|d| d.value.is_finite()) else {
+            continue;
+        };
+        let p = &g.params;
+        let v = d.value * p.force() / p.kt;
+        vmax = vmax.max(v);
+        re = re.max(p.density * v * p.radius / eta);
+    }
+    let frame = s
+        .all_boxes()
+        .iter()
+        .map(|&l| {
+            let phi = theory::volume_fraction(radius, l);
+            format!(
+                "+{} % at L = {l}",
+                significant(100.0 * ((1.0 - phi).powi(-2) - 1.0), 2)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    let (tc, tmin) = (a.settings.gk_cutoff, a.settings.msd_t_min);
+    r.push_str(&format!(
+        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The last column inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({tc}–{} τ and {tmin}–{} τ here); the viscous time R²/ν = {:.0} τ and the box time L²/(4πν) = {:.0} τ (main box) set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρVR/η is {re:.2}.\n",
+        2.0 * tc,
+        4.0 * tmin,
+        radius * radius / nu,
+        s.box_length * s.box_length / (4.0 * PI * nu),
+        (scene.kt / mass).sqrt(),
+    ));
+    // The hydrodynamic tail that GK and MSD add beyond their window, per box.
+    let mut tails: Vec<(f64, f64)> = a
+        .groups
+        .iter()
+        .filter(|g| g.green_kubo_tail_added.is_finite())
+        .map(|g| (g.params.box_length, g.green_kubo_tail_added))
+        .collect();
+    tails.sort_by(|x, y| x.0.total_cmp(&y.0));
+    tails.dedup_by(|x, y| x.0 == y.0);
+    if tails.iter().any(|t| t.1 > 0.0) {
+        r.push_str(&format!(
+            "- Tail beyond the window: in a periodic box the slow shear modes keep the Green–Kubo integral rising past 2t_c (decay time L²/(4π²ν)). GK and MSD add the rest of the integral from those modes with the measured η (`marble_analysis::theory::vacf_tail_integral`; `analyze --no-tail-correction` leaves it out); averaged over the GK window it is {} σ²/τ. Uncorrected, a window [25, 50] τ loses 7 % of D at L = 18 and 10 % at L = 20.\n",
+            tails
+                .iter()
+                .map(|(l, t)| format!("{t:.5} at L = {l}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    r.push_str("\n\n## Figures (analysis/)\n- `vacf.svg` (Fig. 2), `msd.svg` (Fig. 3), `diffusion_vs_gamma.svg` (Fig. 4), `diffusion_vs_box.svg` (Fig. 5); tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
+    r
+}
+
+/// The text of `VALIDATION.md`: the plan, every check as a PASS/FAIL item, the count of failed
+/// checks and the hydrodynamic radii.
+pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
+    let (o, s) = (&plan.options, &plan.study);
+    let items = |lines: Vec<String>| {
+        lines
+            .iter()
+            .map(|l| format!("- {l}"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    format!(
+        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ; η = {} ({}).\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n",
+        o.box_length,
+        s.gammas
+            .iter()
+            .map(|g| g.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        o.boxes,
+        s.box_gamma,
+        o.seeds,
+        o.tau,
+        o.force,
+        acc.eta,
+        acc.eta_source,
+        items(acc.checks.iter().map(|c| c.line()).collect()),
+        acc.failed(),
+        acc.checks.len(),
+        items(acc.hydrodynamic_radii.iter().map(|r| r.line()).collect()),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::acceptance::{evaluate, tests as acc_tests};
+    use crate::result::tests::{group, settings};
+    use crate::result::SlipLength;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(significant(-0.25414975210392915, 3), "-0.254");
+        assert_eq!(significant(1.9712, 3), "1.97");
+        assert_eq!(significant(12.345, 3), "12.3");
+        assert_eq!(significant(1234.4, 3), "1234");
+        assert_eq!(significant(9.996, 3), "10.0");
+        assert_eq!(significant(0.000123456, 3), "0.000123");
+        assert_eq!(significant(0.9996, 3), "1.00");
+        assert_eq!(significant(19.44, 2), "19");
+        assert_eq!(significant(8.79, 2), "8.8");
+        assert_eq!(significant(0.0, 3), "0");
+    }
+
+    fn result() -> AnalysisResult {
+        let mut slip = group(
+            0.0,
+            14.0,
+            (0.0137, 0.00199),
+            (0.01295, 0.00249),
+            Some((0.01491, 0.00109)),
+        );
+        slip.slip_length = SlipLength::Infinite;
+        let mut no_drag = group(5.0, 11.0, (0.005, 0.001), (0.0041, 0.0012), None);
+        no_drag.slip_length = SlipLength::Finite(0.8812);
+        no_drag.diffusion.msd.stderr = None;
+        AnalysisResult {
+            groups: vec![slip, no_drag],
+            settings: settings(),
+        }
+    }
+
+    #[test]
+    fn the_report_has_one_row_per_group_with_its_numbers() {
+        let plan = reproduce_plan(Profile::Quick);
+        let scene = plan.study.scene().unwrap();
+        let a = result();
+        let text = reproduce_markdown(
+            &plan,
+            &scene,
+            &a,
+            WallTimes {
+                invocation: 1034.4,
+                runs: 1831.0,
+            },
+        );
+        assert!(text.starts_with("# marble reproduce --profile quick\n"));
+        assert!(text.contains("(R = 3, tunable slip)"));
+        assert!(text.contains("main box L = 14 σ, 33334 production steps of 0.03 τ (1000 τ) per run with the shardlow integrator, 3 seeds per point, constant force F = 3 ε/σ"));
+        assert!(text.contains("Shardlow integrator at 3× the paper's time step"));
+        assert!(text.contains(
+            "Wall time of this invocation: 1034 s; the runs' own wall times add up to 1831 s"
+        ));
+        let rows: Vec<&str> = text
+            .lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| γ"))
+            .collect();
+        assert_eq!(rows.len(), 2, "{text}");
+        let h = &a.groups[0].hasimoto;
+        let dev = (0.01491 - h.value) / 0.00109;
+        let dev_rel = (0.01491 - h.relative_frame) / 0.00109;
+        assert_eq!(
+            rows[0],
+            format!(
+                "| 0.0 | 14.0 | 0.01370 ± 0.00199 | 0.01295 ± 0.00249 | 0.01491 ± 0.00109 | {:.5} | {dev:+.1} σ | {:.5} | {dev_rel:+.1} σ | {:.5} | ∞ | 3.30 / 3.40 / – |",
+                h.value, h.relative_frame, h.full_slip
+            )
+        );
+        assert!(rows[1].starts_with("| 5.0 | 11.0 | 0.00500 ± 0.00100 | 0.00410 | – | "));
+        assert!(rows[1].contains("| – | ") && rows[1].contains("| 0.88 |"));
+        assert!(text.contains(
+            "- γ = 0.0, L = 14.0: the drag D does not agree with Hasimoto's no-slip value"
+        ));
+        assert!(text.contains("- γ = 0.0, L = 14.0: Green–Kubo and MSD agree within 2σ (+0.2 σ)."));
+        // No drag and no MSD error in the second group: no sentences for it.
+        assert!(!text.contains("- γ = 5.0, L = 11.0"));
+        // Scales from the scene and the inputs: R²/ν = 9·3/1.2, V = 3·0.01491, thermal speed
+        // √(1/339.29), the frame conversion at the study's boxes, the tail per box.
+        assert!(
+            text.contains(&format!("R²/ν = {:.0} τ", 9.0 / (1.2 / 3.0))),
+            "{text}"
+        );
+        assert!(text.contains("The largest drift speed V = F·D is 0.045 σ/τ (the colloid's thermal speed √(kT/M) is 0.054 σ/τ) and the largest drift Reynolds number ρVR/η is 0.34."), "{text}");
+        assert!(
+            text.contains("+19 % at L = 11, +8.8 % at L = 14, +4.0 % at L = 18"),
+            "{text}"
+        );
+        assert!(text.contains("(25–50 τ and 25–100 τ here)"));
+        assert!(text.contains("it is 0.00040 at L = 11, 0.00040 at L = 14 σ²/τ"));
+        assert!(text.contains("in the shell 3 < r < 4"));
+    }
+
+    #[test]
+    fn validation_markdown_lists_the_checks_and_the_count_of_failures() {
+        let plan = acc_tests::plan();
+        let mut a = acc_tests::analysis(
+            &|_: f64, l: f64| theory::hasimoto_relative(1.0, 1.2, 3.1, l),
+            0.0002,
+        );
+        a.settings.eta_source = "measured".into();
+        let acc = evaluate(&a, &plan.study, 1.0).unwrap();
+        let text = validation_markdown(&plan, &acc);
+        assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ; η = 1.2 (measured).\n"), "{text}");
+        let items = text
+            .lines()
+            .filter(|l| l.starts_with("- PASS") || l.starts_with("- FAIL"))
+            .count();
+        assert_eq!(items, acc.checks.len());
+        // Equal D at every γ: no drop, no perfect slip at γ = 0.
+        assert!(acc.failed() >= 2);
+        assert!(text.contains(&format!(
+            "\n\n{} of {} checks failed.\n",
+            acc.failed(),
+            acc.checks.len()
+        )));
+        assert!(text.contains("- FAIL the drop from γ = 0 to γ = 20 is significant: 0.00σ"));
+        assert!(text.contains(
+            "## Hydrodynamic radius\n\n- γ = 0.0, L = 14.0: no-slip hydrodynamic radius"
+        ));
+    }
+}

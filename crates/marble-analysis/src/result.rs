@@ -1,0 +1,485 @@
+//! The typed result of [`crate::analyze`], written as `analysis.json` and read back from it.
+//!
+//! Keys and nesting of the file: `groups[]` with `inputs`, `params`, `diffusion.<method>`
+//! (`green_kubo`, `msd`, `drag` when a force was applied) `.{value,stderr,error_from}`,
+//! `hasimoto.{value,eta,…}`, `slip_length` (a number, or the string `"infinite"`), the
+//! hydrodynamic radii, …; `settings` with the options of the analysis.
+//!
+//! JSON has no NaN or ∞: serde_json writes a non-finite number as `null`, and the numbers read
+//! back here turn `null` into NaN.
+
+use crate::diffusion::Estimate;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::path::Path;
+
+/// `null` (how serde_json writes NaN and ±∞) as NaN.
+pub(crate) fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// One of the three estimators of the translational D.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    GreenKubo,
+    Msd,
+    Drag,
+}
+
+impl Method {
+    /// The three, in the order tables and reports list them.
+    pub const ALL: [Method; 3] = [Method::GreenKubo, Method::Msd, Method::Drag];
+
+    /// The method's key in `analysis.json`.
+    pub fn key(self) -> &'static str {
+        match self {
+            Method::GreenKubo => "green_kubo",
+            Method::Msd => "msd",
+            Method::Drag => "drag",
+        }
+    }
+}
+
+/// A group's D by one method: the value, its standard error and where the error comes from
+/// (`runs`: the spread between runs; `blocks`: blocks within the single run).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodEstimate {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub value: f64,
+    pub stderr: Option<f64>,
+    pub error_from: String,
+}
+
+impl MethodEstimate {
+    pub fn new(e: &Estimate, error_from: &str) -> MethodEstimate {
+        MethodEstimate {
+            value: e.value,
+            stderr: e.stderr,
+            error_from: error_from.into(),
+        }
+    }
+
+    pub fn estimate(&self) -> Estimate {
+        Estimate {
+            value: self.value,
+            stderr: self.stderr,
+        }
+    }
+
+    /// (value, stderr) when the error is known.
+    pub fn with_error(&self) -> Option<(f64, f64)> {
+        Some((self.value, self.stderr?))
+    }
+}
+
+/// `diffusion` of a group (σ²/τ).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Diffusion {
+    pub green_kubo: MethodEstimate,
+    pub msd: MethodEstimate,
+    /// Only for driven runs (`colloid.external_force` ≠ 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag: Option<MethodEstimate>,
+}
+
+impl Diffusion {
+    pub fn get(&self, m: Method) -> Option<&MethodEstimate> {
+        match m {
+            Method::GreenKubo => Some(&self.green_kubo),
+            Method::Msd => Some(&self.msd),
+            Method::Drag => self.drag.as_ref(),
+        }
+    }
+}
+
+/// The physical parameters of a group (`params`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroupParams {
+    pub gamma: f64,
+    pub box_length: f64,
+    pub radius: f64,
+    #[serde(rename = "kT")]
+    pub kt: f64,
+    pub mass: f64,
+    pub inertia: f64,
+    /// Solvent number density ρ (σ⁻³; with bead mass 1 also the mass density).
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub density: f64,
+    pub coupling: String,
+    pub external_force: [f64; 3],
+    /// Spacing of the frames (τ).
+    pub frame_dt: f64,
+}
+
+impl GroupParams {
+    /// |F| (ε/σ).
+    pub fn force(&self) -> f64 {
+        self.external_force
+            .iter()
+            .map(|f| f * f)
+            .sum::<f64>()
+            .sqrt()
+    }
+}
+
+/// `hasimoto`: theory for the group's box with the analysis' η (σ²/τ).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hasimoto {
+    /// Eq. 22, no slip.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub value: f64,
+    pub eta: f64,
+    pub eta_source: String,
+    /// Eq. 22 with its (R/L)⁶ term.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub next_term: f64,
+    /// Eq. 22 ÷ (1 − φ)², marble's frame.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub relative_frame: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub volume_fraction: f64,
+    /// Perfect slip (b = ∞), Eq. 22's frame.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub full_slip: f64,
+}
+
+/// One entry of `comparison_with_hasimoto`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub method: String,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub deviation_sigma: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub deviation_sigma_relative_frame: f64,
+}
+
+/// The effective slip length b (σ): a number, or `"infinite"` at or above the perfect-slip D.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SlipLength {
+    Finite(f64),
+    Infinite,
+}
+
+impl SlipLength {
+    /// From [`crate::theory::slip_length_from_diffusion`]: anything not finite is infinite.
+    pub fn from_value(b: f64) -> SlipLength {
+        if b.is_finite() {
+            SlipLength::Finite(b)
+        } else {
+            SlipLength::Infinite
+        }
+    }
+
+    pub fn finite(self) -> Option<f64> {
+        match self {
+            SlipLength::Finite(b) => Some(b),
+            SlipLength::Infinite => None,
+        }
+    }
+}
+
+impl Serialize for SlipLength {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            SlipLength::Finite(b) => s.serialize_f64(*b),
+            SlipLength::Infinite => s.serialize_str("infinite"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SlipLength {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Number(f64),
+            Text(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Number(b) => Ok(SlipLength::Finite(b)),
+            Raw::Text(t) if t == "infinite" => Ok(SlipLength::Infinite),
+            Raw::Text(t) => Err(serde::de::Error::custom(format!(
+                "slip_length `{t}`: must be a number or \"infinite\""
+            ))),
+        }
+    }
+}
+
+/// A no-slip hydrodynamic radius (σ) per method; None where the D is outside the range the
+/// inversion covers (or there is no drag).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RadiusByMethod {
+    pub green_kubo: Option<f64>,
+    pub msd: Option<f64>,
+    pub drag: Option<f64>,
+}
+
+impl RadiusByMethod {
+    pub fn get(&self, m: Method) -> Option<f64> {
+        match m {
+            Method::GreenKubo => self.green_kubo,
+            Method::Msd => self.msd,
+            Method::Drag => self.drag,
+        }
+    }
+}
+
+/// The MSD fit window actually used (τ).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MsdFitWindow {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub t_min: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub t_max: f64,
+}
+
+/// Everything measured and compared for one group of independent runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroupResult {
+    pub inputs: Vec<String>,
+    pub params: GroupParams,
+    pub diffusion: Diffusion,
+    pub hasimoto: Hasimoto,
+    pub comparison_with_hasimoto: Vec<Comparison>,
+    /// From the drag D when there is one, else from Green–Kubo.
+    pub slip_length: SlipLength,
+    pub hydrodynamic_radius: RadiusByMethod,
+    pub hydrodynamic_radius_relative_frame: RadiusByMethod,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub rotational_diffusion_no_slip: f64,
+    pub msd_fit: MsdFitWindow,
+    pub green_kubo_window: [f64; 2],
+    /// The periodic box's tail beyond the window added to GK and MSD, averaged over the GK
+    /// window (σ²/τ; 0 without the tail correction).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub green_kubo_tail_added: f64,
+}
+
+/// The options an analysis ran with (`settings`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisSettings {
+    pub eta: f64,
+    pub eta_source: String,
+    pub msd_t_min: f64,
+    pub gk_cutoff: f64,
+    pub drag_transient: f64,
+    pub blocks: usize,
+    pub tail_correction: bool,
+}
+
+/// The content of `analysis.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisResult {
+    pub groups: Vec<GroupResult>,
+    pub settings: AnalysisSettings,
+}
+
+impl AnalysisResult {
+    /// The group at friction γ in the box of side L, if analysed.
+    pub fn group(&self, gamma: f64, box_length: f64) -> Option<&GroupResult> {
+        self.groups
+            .iter()
+            .find(|g| g.params.gamma == gamma && g.params.box_length == box_length)
+    }
+
+    /// Pretty JSON with a final newline.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("an analysis result serialises") + "\n"
+    }
+
+    /// Writes `analysis.json` (or any path).
+    ///
+    /// # Errors
+    /// The file cannot be written.
+    pub fn write(&self, path: &Path) -> Result<(), String> {
+        std::fs::write(path, self.to_json()).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Reads an `analysis.json`.
+    ///
+    /// # Errors
+    /// The file cannot be read or is not an analysis result.
+    pub fn read(path: &Path) -> Result<AnalysisResult, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a marble analysis result: {e}", path.display()))
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    fn est(value: f64, stderr: f64) -> MethodEstimate {
+        MethodEstimate {
+            value,
+            stderr: Some(stderr),
+            error_from: "runs".into(),
+        }
+    }
+
+    /// A group with the given D's (σ²/τ) and Hasimoto values, the rest plausible.
+    pub(crate) fn group(
+        gamma: f64,
+        box_length: f64,
+        gk: (f64, f64),
+        msd: (f64, f64),
+        drag: Option<(f64, f64)>,
+    ) -> GroupResult {
+        let kt = 1.0;
+        let eta = 1.2;
+        let r = 3.0;
+        GroupResult {
+            inputs: vec![format!("run-{gamma}-{box_length}")],
+            params: GroupParams {
+                gamma,
+                box_length,
+                radius: r,
+                kt,
+                mass: 339.292,
+                inertia: 1221.45,
+                density: 3.0,
+                coupling: "tunable-slip".into(),
+                external_force: [3.0, 0.0, 0.0],
+                frame_dt: 0.1,
+            },
+            diffusion: Diffusion {
+                green_kubo: est(gk.0, gk.1),
+                msd: est(msd.0, msd.1),
+                drag: drag.map(|d| est(d.0, d.1)),
+            },
+            hasimoto: Hasimoto {
+                value: crate::theory::hasimoto(kt, eta, r, box_length),
+                eta,
+                eta_source: "test".into(),
+                next_term: crate::theory::hasimoto_with_next_term(kt, eta, r, box_length),
+                relative_frame: crate::theory::hasimoto_relative(kt, eta, r, box_length),
+                volume_fraction: crate::theory::volume_fraction(r, box_length),
+                full_slip: crate::theory::diffusion_with_slip(
+                    kt,
+                    eta,
+                    r,
+                    box_length,
+                    f64::INFINITY,
+                ),
+            },
+            comparison_with_hasimoto: Vec::new(),
+            slip_length: SlipLength::Finite(0.25),
+            hydrodynamic_radius: RadiusByMethod {
+                green_kubo: Some(3.1),
+                msd: None,
+                drag: Some(3.2),
+            },
+            hydrodynamic_radius_relative_frame: RadiusByMethod {
+                green_kubo: Some(3.3),
+                msd: Some(3.4),
+                drag: None,
+            },
+            rotational_diffusion_no_slip: 0.001,
+            msd_fit: MsdFitWindow {
+                t_min: 25.0,
+                t_max: 100.0,
+            },
+            green_kubo_window: [25.0, 50.0],
+            green_kubo_tail_added: 0.0004,
+        }
+    }
+
+    pub(crate) fn settings() -> AnalysisSettings {
+        AnalysisSettings {
+            eta: 1.2,
+            eta_source: "test".into(),
+            msd_t_min: 25.0,
+            gk_cutoff: 25.0,
+            drag_transient: 25.0,
+            blocks: 5,
+            tail_correction: true,
+        }
+    }
+
+    #[test]
+    fn analysis_json_round_trips_with_its_documented_keys() {
+        // Short decimals: serde_json parses long ones only to within an ulp.
+        let short = |mut g: GroupResult| {
+            g.hasimoto = Hasimoto {
+                value: 0.00639,
+                eta: 1.2,
+                eta_source: "test".into(),
+                next_term: 0.00638,
+                relative_frame: 0.00695,
+                volume_fraction: 0.0412,
+                full_slip: 0.01315,
+            };
+            g
+        };
+        let mut g2 = short(group(0.0, 14.0, (0.013, 0.002), (0.012, 0.002), None));
+        g2.slip_length = SlipLength::Infinite;
+        let a = AnalysisResult {
+            groups: vec![
+                short(group(
+                    5.0,
+                    14.0,
+                    (0.0054, 0.001),
+                    (0.0053, 0.0015),
+                    Some((0.0055, 0.0007)),
+                )),
+                g2,
+            ],
+            settings: settings(),
+        };
+        let text = a.to_json();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let g = &v["groups"][0];
+        for k in [
+            "gamma",
+            "box_length",
+            "radius",
+            "kT",
+            "mass",
+            "inertia",
+            "frame_dt",
+        ] {
+            assert!(g["params"][k].is_number(), "params.{k}");
+        }
+        for m in ["green_kubo", "msd", "drag"] {
+            assert!(g["diffusion"][m]["value"].is_number(), "{m}");
+            assert!(g["diffusion"][m]["stderr"].is_number(), "{m}");
+            assert_eq!(g["diffusion"][m]["error_from"], "runs");
+        }
+        assert!(v["groups"][1]["diffusion"].get("drag").is_none());
+        assert_eq!(g["slip_length"], 0.25);
+        assert_eq!(v["groups"][1]["slip_length"], "infinite");
+        assert!(g["hydrodynamic_radius"]["msd"].is_null());
+        assert!(g["hasimoto"]["eta"].is_number());
+        assert_eq!(v["settings"]["blocks"], 5);
+        let back: AnalysisResult = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, a);
+    }
+
+    #[test]
+    fn non_finite_numbers_are_written_as_null_and_read_as_nan() {
+        let mut g = group(5.0, 14.0, (f64::NAN, 0.001), (0.005, 0.001), None);
+        g.diffusion.msd.stderr = None;
+        let a = AnalysisResult {
+            groups: vec![g],
+            settings: settings(),
+        };
+        let back: AnalysisResult = serde_json::from_str(&a.to_json()).unwrap();
+        assert!(back.groups[0].diffusion.green_kubo.value.is_nan());
+        assert_eq!(back.groups[0].diffusion.msd.stderr, None);
+    }
+
+    #[test]
+    fn a_slip_length_that_is_neither_a_number_nor_infinite_is_refused() {
+        let e = serde_json::from_str::<SlipLength>("\"large\"").unwrap_err();
+        assert!(e.to_string().contains("slip_length `large`"), "{e}");
+        assert_eq!(
+            serde_json::from_str::<SlipLength>("-0.5").unwrap(),
+            SlipLength::Finite(-0.5)
+        );
+    }
+}

@@ -1,0 +1,539 @@
+//! Study design: which scenes a sweep, `reproduce` or `validate` runs.
+//!
+//! A [`Plan`] is base overrides (scene keys with TOML values, applied to every run) and grid
+//! axes (a key and its values); its runs are the product of the axes ([`expand`]), each with a
+//! directory name made of its grid values. The paper's drag study ([`DragStudy`]: D against γ
+//! in one box, Fig. 4, and against the box side L at one γ, Fig. 5) is the one plan builder
+//! behind both [`reproduce_plan`] and [`validate_plan`]. Running the plans is the caller's
+//! business (the `marble` binary runs them on local cores).
+
+use marble_core::scene::Scene;
+use std::path::Path;
+
+/// Base overrides and grid axes (key, values as TOML text).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Plan {
+    pub base: Vec<String>,
+    pub grid: Vec<(String, Vec<String>)>,
+}
+
+/// Splits `KEY=V1,V2,...` at top-level commas (arrays such as [1,0,0] stay whole).
+///
+/// # Errors
+/// No `=` or no values.
+pub fn parse_grid(s: &str) -> Result<(String, Vec<String>), String> {
+    let (k, v) = s.split_once('=').ok_or_else(|| {
+        format!("--grid `{s}`: expected KEY=V1,V2,... e.g. --grid colloid.gamma=0,1,5")
+    })?;
+    let (mut depth, mut cur, mut out) = (0i32, String::new(), Vec::new());
+    for c in v.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            _ => {}
+        }
+        if c == ',' && depth == 0 {
+            out.push(cur.trim().to_string());
+            cur.clear();
+        } else {
+            cur.push(c);
+        }
+    }
+    out.push(cur.trim().to_string());
+    out.retain(|x| !x.is_empty());
+    if k.trim().is_empty() || out.is_empty() {
+        return Err(format!("--grid `{s}`: needs a key and at least one value"));
+    }
+    Ok((k.trim().to_string(), out))
+}
+
+/// Reads a sweep file: `[base]` with dotted keys and values, `[grid]` with dotted keys and arrays.
+///
+/// ```toml
+/// [base]
+/// "run.steps" = 20000
+/// [grid]
+/// "colloid.gamma" = [0.0, 1.0, 5.0]
+/// "run.seed" = [1, 2, 3]
+/// ```
+///
+/// # Errors
+/// Unreadable file, bad TOML, a grid entry that is not an array, an unknown table.
+pub fn load_plan(path: &Path) -> Result<Plan, String> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{name}: cannot read sweep file: {e}"))?;
+    parse_plan(&text).map_err(|e| format!("{name}: {e}"))
+}
+
+/// [`load_plan`] on the text of a sweep file.
+///
+/// # Errors
+/// Bad TOML, a grid entry that is not an array, an unknown table.
+pub fn parse_plan(text: &str) -> Result<Plan, String> {
+    let t: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| format!("not valid TOML: {}", e.message().trim()))?;
+    let mut plan = Plan::default();
+    for (k, v) in &t {
+        match (k.as_str(), v) {
+            ("base", toml::Value::Table(b)) => {
+                plan.base.extend(b.iter().map(|(k, v)| format!("{k}={v}")))
+            }
+            ("grid", toml::Value::Table(g)) => {
+                for (k, v) in g {
+                    let a = v.as_array().ok_or_else(|| {
+                        format!("grid key `{k}` = {v}: must be an array of values")
+                    })?;
+                    plan.grid
+                        .push((k.clone(), a.iter().map(|x| x.to_string()).collect()));
+                }
+            }
+            _ => {
+                return Err(format!(
+                    "unknown table `{k}`: a sweep file has [base] and [grid]"
+                ))
+            }
+        }
+    }
+    Ok(plan)
+}
+
+/// The runs of the grid: each one's directory name and its overrides (base, then one value of
+/// every axis). Without axes, one run with an empty name.
+pub fn expand(plan: &Plan) -> Vec<(String, Vec<String>)> {
+    let mut runs: Vec<(String, Vec<String>)> = vec![(String::new(), plan.base.clone())];
+    for (k, values) in &plan.grid {
+        let mut next = Vec::new();
+        for (name, sets) in &runs {
+            for v in values {
+                let clean: String = v
+                    .chars()
+                    .map(|c| {
+                        if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                            c
+                        } else {
+                            '_'
+                        }
+                    })
+                    .collect();
+                let n = if name.is_empty() {
+                    format!("{k}={clean}")
+                } else {
+                    format!("{name}__{k}={clean}")
+                };
+                let mut s = sets.clone();
+                s.push(format!("{k}={v}"));
+                next.push((n, s));
+            }
+        }
+        runs = next;
+    }
+    runs
+}
+
+/// Equilibration before production in every run of the drag study (τ).
+pub const EQUILIBRATION_TIME: f64 = 20.0;
+/// Spacing of the colloid frames in the drag study (τ).
+pub const FRAME_INTERVAL: f64 = 0.1;
+
+/// The paper's drag study: the colloid under a constant force F (drag D = kT V/F; Green–Kubo
+/// and MSD from the fluctuations about the drift), at each γ of `gammas` in the box
+/// `box_length` (Fig. 4), and at `box_gamma` in each box of `boxes` (Fig. 5), `seeds`
+/// independent runs (seeds 1, 2, …) per point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DragStudy {
+    /// Keys every run gets besides those of the study (e.g. the integrator); may be empty.
+    pub overrides: Vec<String>,
+    /// The time step the runs use (τ): it converts the study's times into steps.
+    pub dt: f64,
+    /// Production steps per run.
+    pub steps: u64,
+    /// |F| along x (ε/σ).
+    pub force: f64,
+    /// The box of the γ series (σ).
+    pub box_length: f64,
+    pub gammas: Vec<f64>,
+    /// The further boxes of the L series (σ).
+    pub boxes: Vec<f64>,
+    /// The γ of the L series.
+    pub box_gamma: f64,
+    pub seeds: usize,
+}
+
+impl DragStudy {
+    /// The overrides every run shares.
+    pub fn base(&self) -> Vec<String> {
+        let mut base = vec![
+            format!("run.steps={}", self.steps),
+            format!(
+                "run.equilibration={}",
+                (EQUILIBRATION_TIME / self.dt).round() as u64
+            ),
+            format!("colloid.external_force=[{:?}, 0.0, 0.0]", self.force),
+            format!(
+                "output.every={}",
+                (FRAME_INTERVAL / self.dt).round().max(1.0) as u64
+            ),
+        ];
+        base.extend(self.overrides.iter().cloned());
+        base
+    }
+
+    fn seed_values(&self) -> Vec<String> {
+        (1..=self.seeds).map(|s| s.to_string()).collect()
+    }
+
+    /// The two plans: γ × seed in the main box, then box × seed at `box_gamma`.
+    pub fn plans(&self) -> Vec<Plan> {
+        let values = |x: &[f64]| x.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>();
+        let mut by_gamma = Plan {
+            base: self.base(),
+            grid: vec![
+                ("colloid.gamma".into(), values(&self.gammas)),
+                ("run.seed".into(), self.seed_values()),
+            ],
+        };
+        by_gamma
+            .base
+            .push(format!("box.length={:?}", self.box_length));
+        let mut by_box = Plan {
+            base: self.base(),
+            grid: vec![
+                ("box.length".into(), values(&self.boxes)),
+                ("run.seed".into(), self.seed_values()),
+            ],
+        };
+        by_box
+            .base
+            .push(format!("colloid.gamma={:?}", self.box_gamma));
+        vec![by_gamma, by_box]
+    }
+
+    /// Every box of the L series (the main box included), ascending.
+    pub fn all_boxes(&self) -> Vec<f64> {
+        let mut ls = self.boxes.clone();
+        ls.push(self.box_length);
+        ls.sort_by(f64::total_cmp);
+        ls.dedup();
+        ls
+    }
+
+    /// The scene of the main box at `box_gamma` (seed 1): what the runs share, e.g. the colloid.
+    ///
+    /// # Errors
+    /// An override is not a valid scene key or value.
+    pub fn scene(&self) -> Result<Scene, String> {
+        let mut sets = self.base();
+        sets.push(format!("box.length={:?}", self.box_length));
+        sets.push(format!("colloid.gamma={:?}", self.box_gamma));
+        Scene::builtin()
+            .with_overrides(&sets)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Production time per run (τ).
+    pub fn production_time(&self) -> f64 {
+        self.steps as f64 * self.dt
+    }
+}
+
+/// The profiles of `marble reproduce`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Profile {
+    /// L = 14 (and 11, 18), 1000 τ per run, Shardlow at dt = 0.03.
+    Quick,
+    /// L = 20 (and 15, 30, 40), 5000 τ per run, velocity Verlet at dt = 0.01.
+    Paper,
+}
+
+impl Profile {
+    /// `quick` or `paper`.
+    pub fn from_name(name: &str) -> Option<Profile> {
+        match name {
+            "quick" => Some(Profile::Quick),
+            "paper" => Some(Profile::Paper),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Quick => "quick",
+            Profile::Paper => "paper",
+        }
+    }
+}
+
+/// What `marble reproduce` runs: the viscosity with the study's integrator and dt (everything
+/// is compared with Hasimoto through η), then the drag study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReproducePlan {
+    pub profile: Profile,
+    /// `run.integrator` of every run.
+    pub integrator: &'static str,
+    /// Production steps of each viscosity run.
+    pub viscosity_steps: u64,
+    pub study: DragStudy,
+}
+
+impl ReproducePlan {
+    /// Overrides of the viscosity runs (the defaults of `marble viscosity` otherwise).
+    pub fn viscosity_overrides(&self) -> Vec<String> {
+        let mut sets = self.study.overrides.clone();
+        sets.push(format!("run.steps={}", self.viscosity_steps));
+        sets
+    }
+
+    pub fn plans(&self) -> Vec<Plan> {
+        self.study.plans()
+    }
+}
+
+/// The seven frictions of the paper's Fig. 4 (m/τ).
+pub const PAPER_GAMMAS: [f64; 7] = [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0];
+
+/// The plan of `marble reproduce --profile <profile>`.
+///
+/// quick: Shardlow at dt = 0.03 (its temperature does not drift with dt, and it is stable with
+/// the printed LJ cutoff up to dt = 0.04; `bench --accuracy`), 1000 τ per run. paper: the
+/// paper's velocity Verlet at dt = 0.01, 5000 τ per run. Both: F = 3 ε/σ, a drift V = F D ≈
+/// 0.02–0.04 σ/τ, below the colloid's thermal speed (Reynolds number ρVR/η ≤ 0.3), 3 seeds.
+pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
+    let (box_length, steps, boxes, integrator, dt, viscosity_steps) = match profile {
+        Profile::Paper => (
+            20.0,
+            500_000,
+            vec![15.0, 30.0, 40.0],
+            "velocity-verlet",
+            0.01,
+            200_000,
+        ),
+        Profile::Quick => (14.0, 33_334, vec![11.0, 18.0], "shardlow", 0.03, 20_000),
+    };
+    ReproducePlan {
+        profile,
+        integrator,
+        viscosity_steps,
+        study: DragStudy {
+            overrides: vec![
+                format!("run.integrator=\"{integrator}\""),
+                format!("run.dt={dt:?}"),
+            ],
+            dt,
+            steps,
+            force: 3.0,
+            box_length,
+            gammas: PAPER_GAMMAS.to_vec(),
+            boxes,
+            box_gamma: 5.0,
+            seeds: 3,
+        },
+    }
+}
+
+/// The choices of `marble validate`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidateOptions {
+    /// Box of the γ series (σ).
+    pub box_length: f64,
+    /// Further boxes at γ = 5 (σ).
+    pub boxes: Vec<f64>,
+    /// Production time per run (τ).
+    pub tau: f64,
+    pub seeds: usize,
+    /// Constant force on the colloid (ε/σ).
+    pub force: f64,
+}
+
+/// What `marble validate` runs: the built-in scene's integrator and dt, γ = 0, 5, 20 in the
+/// main box and γ = 5 in the further boxes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidatePlan {
+    pub options: ValidateOptions,
+    pub study: DragStudy,
+}
+
+impl ValidatePlan {
+    pub fn plans(&self) -> Vec<Plan> {
+        self.study.plans()
+    }
+}
+
+/// The frictions of the validation: perfect slip, the paper's default, no slip (m/τ).
+pub const VALIDATE_GAMMAS: [f64; 3] = [0.0, 5.0, 20.0];
+
+/// The plan of `marble validate` for its options.
+pub fn validate_plan(options: &ValidateOptions) -> ValidatePlan {
+    let dt = Scene::builtin().dt;
+    ValidatePlan {
+        options: options.clone(),
+        study: DragStudy {
+            overrides: Vec::new(),
+            dt,
+            steps: (options.tau / dt).round() as u64,
+            force: options.force,
+            box_length: options.box_length,
+            gammas: VALIDATE_GAMMAS.to_vec(),
+            boxes: options.boxes.clone(),
+            box_gamma: 5.0,
+            seeds: options.seeds,
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(plans: &[Plan]) -> Vec<String> {
+        plans.iter().flat_map(expand).map(|r| r.0).collect()
+    }
+
+    #[test]
+    fn grid_values_split_at_top_level_commas_only() {
+        assert_eq!(
+            parse_grid("colloid.external_force=[1,0,0],[2,0,0]").unwrap(),
+            (
+                "colloid.external_force".into(),
+                vec!["[1,0,0]".into(), "[2,0,0]".into()]
+            )
+        );
+        assert!(parse_grid("colloid.gamma")
+            .unwrap_err()
+            .contains("expected KEY=V1,V2,..."));
+        assert!(parse_grid("colloid.gamma=")
+            .unwrap_err()
+            .contains("at least one value"));
+    }
+
+    #[test]
+    fn a_sweep_file_gives_base_and_grid_and_refuses_other_tables() {
+        let p = parse_plan("[base]\n\"run.steps\" = 300\n[grid]\n\"run.seed\" = [1, 2]\n").unwrap();
+        assert_eq!(p.base, vec!["run.steps=300".to_string()]);
+        assert_eq!(
+            p.grid,
+            vec![(
+                "run.seed".to_string(),
+                vec!["1".to_string(), "2".to_string()]
+            )]
+        );
+        assert!(parse_plan("[grid]\n\"run.seed\" = 1\n")
+            .unwrap_err()
+            .contains("must be an array"));
+        assert!(parse_plan("[runs]\n")
+            .unwrap_err()
+            .contains("unknown table `runs`"));
+    }
+
+    #[test]
+    fn the_grid_is_the_product_of_its_axes_with_one_directory_per_run() {
+        let p = Plan {
+            base: vec!["run.steps=10".into()],
+            grid: vec![
+                ("colloid.gamma".into(), vec!["0".into(), "5".into()]),
+                ("run.seed".into(), vec!["1".into(), "2".into(), "3".into()]),
+            ],
+        };
+        let runs = expand(&p);
+        assert_eq!(runs.len(), 6);
+        assert_eq!(runs[0].0, "colloid.gamma=0__run.seed=1");
+        assert_eq!(
+            runs[5].1,
+            vec!["run.steps=10", "colloid.gamma=5", "run.seed=3"]
+        );
+        assert_eq!(
+            expand(&Plan::default()),
+            vec![(String::new(), Vec::<String>::new())]
+        );
+    }
+
+    #[test]
+    fn reproduce_quick_runs_seven_gammas_and_two_boxes_with_three_seeds() {
+        let p = reproduce_plan(Profile::Quick);
+        let n = names(&p.plans());
+        assert_eq!(n.len(), (7 + 2) * 3);
+        assert_eq!(n[0], "colloid.gamma=0.0__run.seed=1");
+        assert!(n.contains(&"box.length=18.0__run.seed=3".to_string()));
+        let plans = p.plans();
+        let [by_gamma, by_box] = &plans[..] else {
+            panic!("two plans")
+        };
+        for k in [
+            "run.steps=33334",
+            "run.equilibration=667",
+            "colloid.external_force=[3.0, 0.0, 0.0]",
+            "output.every=3",
+            "run.integrator=\"shardlow\"",
+            "run.dt=0.03",
+        ] {
+            assert!(by_gamma.base.contains(&k.to_string()), "{k}");
+            assert!(by_box.base.contains(&k.to_string()), "{k}");
+        }
+        assert!(by_gamma.base.contains(&"box.length=14.0".to_string()));
+        assert!(by_box.base.contains(&"colloid.gamma=5.0".to_string()));
+        assert_eq!(
+            p.viscosity_overrides(),
+            vec![
+                "run.integrator=\"shardlow\"",
+                "run.dt=0.03",
+                "run.steps=20000"
+            ]
+        );
+        // Every run is a valid scene.
+        for plan in p.plans() {
+            for (name, sets) in expand(&plan) {
+                Scene::builtin()
+                    .with_overrides(&sets)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+        }
+    }
+
+    #[test]
+    fn reproduce_paper_runs_the_papers_boxes_at_its_time_step() {
+        let p = reproduce_plan(Profile::Paper);
+        assert_eq!(names(&p.plans()).len(), (7 + 3) * 3);
+        let base = &p.plans()[0].base;
+        for k in [
+            "run.steps=500000",
+            "run.equilibration=2000",
+            "output.every=10",
+            "run.dt=0.01",
+            "box.length=20.0",
+        ] {
+            assert!(base.contains(&k.to_string()), "{k}");
+        }
+        assert_eq!(p.study.all_boxes(), vec![15.0, 20.0, 30.0, 40.0]);
+        assert_eq!(p.study.production_time(), 5000.0);
+    }
+
+    #[test]
+    fn validate_plan_runs_three_gammas_and_the_extra_boxes_per_seed() {
+        let p = validate_plan(&ValidateOptions {
+            box_length: 14.0,
+            boxes: vec![11.0, 18.0],
+            tau: 1500.0,
+            seeds: 4,
+            force: 2.5,
+        });
+        let n = names(&p.plans());
+        assert_eq!(n.len(), (3 + 2) * 4);
+        assert_eq!(n[0], "colloid.gamma=0.0__run.seed=1");
+        assert_eq!(n.last().unwrap(), "box.length=18.0__run.seed=4");
+        assert_eq!(
+            p.plans()[0].base,
+            vec![
+                "run.steps=150000",
+                "run.equilibration=2000",
+                "colloid.external_force=[2.5, 0.0, 0.0]",
+                "output.every=10",
+                "box.length=14.0",
+            ]
+        );
+        let scene = p.study.scene().unwrap();
+        assert_eq!(scene.colloid.unwrap().external_force, [2.5, 0.0, 0.0]);
+        assert_eq!(Profile::from_name("paper"), Some(Profile::Paper));
+        assert_eq!(Profile::from_name("slow"), None);
+    }
+}

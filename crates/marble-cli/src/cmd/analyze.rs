@@ -1,0 +1,130 @@
+//! `marble analyze`: D three ways with errors, Hasimoto, tables and figures.
+
+use super::common::{bad_input, positive_arg, read_viscosity, Failure};
+use marble_analysis::diffusion::Options;
+use marble_analysis::report::significant;
+use marble_analysis::result::{MethodEstimate, SlipLength};
+use marble_analysis::Settings;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Run directories or colloid tables (.csv, .parquet); inputs with equal parameters form
+    /// one group of independent runs.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "marble-analysis")]
+    pub out: PathBuf,
+    /// Parameters of table inputs as scene keys, e.g. --set colloid.gamma=5 --set box.length=20.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Solvent viscosity η (m/(στ)) for theory; default the paper's 1.23.
+    #[arg(long)]
+    pub eta: Option<f64>,
+    /// Take η from a `marble viscosity` result (DIR/viscosity.json).
+    #[arg(long, value_name = "FILE", conflicts_with = "eta")]
+    pub viscosity: Option<PathBuf>,
+    /// Start of the MSD fit (τ).
+    #[arg(long, default_value_t = 25.0)]
+    pub msd_t_min: f64,
+    /// Green–Kubo cut-off t_c (τ): D averages the running integral over [t_c, 2 t_c].
+    #[arg(long, default_value_t = 25.0)]
+    pub gk_cutoff: f64,
+    /// Discarded start of a driven run before the drift is averaged (τ).
+    #[arg(long, default_value_t = 25.0)]
+    pub drag_transient: f64,
+    /// Blocks for the within-run error of a single run.
+    #[arg(long, default_value_t = 5)]
+    pub blocks: usize,
+    /// Do not add the periodic box's hydrodynamic tail beyond the window to Green–Kubo and
+    /// MSD (by default added from η: 7 % of D at L = 18, 10 % at L = 20; docs/validation.md).
+    #[arg(long)]
+    pub no_tail_correction: bool,
+}
+
+impl Args {
+    /// The estimators' options, checked.
+    fn options(&self) -> Result<Options, Failure> {
+        positive_arg("--msd-t-min", self.msd_t_min)?;
+        positive_arg("--gk-cutoff", self.gk_cutoff)?;
+        if !(self.drag_transient >= 0.0 && self.drag_transient.is_finite()) {
+            return Err(bad_input(format!(
+                "--drag-transient {}: must be a finite number ≥ 0",
+                self.drag_transient
+            )));
+        }
+        if self.blocks < 2 {
+            return Err(bad_input(format!(
+                "--blocks {}: must be at least 2",
+                self.blocks
+            )));
+        }
+        Ok(Options {
+            msd_t_min: self.msd_t_min,
+            gk_cutoff: self.gk_cutoff,
+            drag_transient: self.drag_transient,
+            blocks: self.blocks,
+            tail_correction: !self.no_tail_correction,
+        })
+    }
+}
+
+/// `v ± s`, `v (no error)` or `-`.
+fn estimate(e: Option<&MethodEstimate>) -> String {
+    match e.filter(|e| e.value.is_finite()) {
+        Some(e) => match e.stderr.filter(|s| s.is_finite()) {
+            Some(s) => format!("{:.5} ± {s:.5}", e.value),
+            None => format!("{:.5} (no error)", e.value),
+        },
+        None => "-".into(),
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    let eta = match (args.eta, &args.viscosity) {
+        (Some(e), _) => Some((e, "--eta".to_string())),
+        (None, Some(p)) => Some(read_viscosity(p)?),
+        (None, None) => None,
+    };
+    let mut settings = Settings {
+        options: args.options()?,
+        ..Default::default()
+    };
+    if let Some((e, source)) = eta {
+        positive_arg("--eta", e)?;
+        settings.eta = e;
+        settings.eta_source = source;
+    }
+    let mut trajectories = Vec::new();
+    for p in &args.inputs {
+        let t = marble_analysis::input::load(p, &args.sets).map_err(bad_input)?;
+        for w in &t.warnings {
+            eprintln!("marble: warning: {w}");
+        }
+        trajectories.push(t);
+    }
+    let result =
+        marble_analysis::analyze(&trajectories, &settings, &args.out).map_err(|e| Failure(1, e))?;
+    println!("analysis directory: {}", args.out.display());
+    println!("η = {} ({})", settings.eta, settings.eta_source);
+    for g in &result.groups {
+        let (p, d) = (&g.params, &g.diffusion);
+        println!(
+            "γ = {:?}, L = {:?}, {} run(s): D_GK = {}, D_MSD = {}, D_drag = {}, Hasimoto (no slip) = {:.5}, slip length = {}",
+            p.gamma,
+            p.box_length,
+            g.inputs.len(),
+            estimate(Some(&d.green_kubo)),
+            estimate(Some(&d.msd)),
+            estimate(d.drag.as_ref()),
+            g.hasimoto.value,
+            match g.slip_length {
+                SlipLength::Finite(b) => format!("{} σ", significant(b, 3)),
+                SlipLength::Infinite => "∞ (perfect slip)".into(),
+            }
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

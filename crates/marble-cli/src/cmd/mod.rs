@@ -1,0 +1,11 @@
+//! One module per command: a clap `Args` struct and `run(args)`. Shared helpers in [`common`].
+
+pub mod analyze;
+pub mod common;
+pub mod export;
+pub mod reproduce;
+pub mod scene;
+pub mod simulate;
+pub mod sweep;
+pub mod validate;
+pub mod viscosity;
