@@ -403,10 +403,10 @@ pub fn analyze(
             },
             comparison_with_hasimoto: comparisons,
             slip_length: SlipLength::from_value(slip),
-            hydrodynamic_radius: radii(&|d| {
+            hydrodynamic_radius: radii(&|d: f64| {
                 theory::hydrodynamic_radius(p.kt, eta, p.box_length, d)
             }),
-            hydrodynamic_radius_relative_frame: radii(&|d| {
+            hydrodynamic_radius_relative_frame: radii(&|d: f64| {
                 theory::hydrodynamic_radius_relative(p.kt, eta, p.box_length, d)
             }),
             rotational_diffusion_no_slip: theory::rotational_diffusion(
