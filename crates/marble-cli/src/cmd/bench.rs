@@ -2,7 +2,7 @@
 //! 40, 1 and 2 threads, solvent and colloid), side by side with LAMMPS, and run time against
 //! error (`--accuracy`). Every mode ends with one bare number on its last line.
 
-use crate::{bad_input, load_scene, pool, positive_arg, progress_bar, Failure, SceneArgs};
+use super::common::{bad_input, load_scene, pool, positive_arg, progress_bar, Failure, SceneArgs};
 use marble_analysis::diffusion::msd_fit;
 use marble_analysis::plot::{self, Curve, ErrorSeries};
 use marble_analysis::table;

@@ -1,0 +1,119 @@
+//! `marble simulate`: one run (or the continuation of one) into a run directory.
+
+use super::common::{bad_input, load_scene, pool, progress_bar, Failure, SceneArgs, Signals};
+use marble_core::run::{self, Progress, RunConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Run directory.
+    #[arg(long, default_value = "marble-run")]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Continue the run in DIR from its checkpoint (e.g. with --set run.steps=N, larger).
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    let resume = args.resume.as_deref();
+    let out = resume.unwrap_or(args.out.as_path());
+    let scene = match resume {
+        Some(dir) => {
+            if args.scene.scene.is_some() {
+                return Err(bad_input(
+                    "--resume DIR takes its scene from DIR/scene.toml; give no SCENE file",
+                ));
+            }
+            run::resume_scene(dir, &args.scene.sets).map_err(|e| bad_input(e.to_string()))?
+        }
+        None => load_scene(&args.scene)?,
+    };
+    let pool = pool(args.scene.threads)?;
+    let signals = Signals::register();
+    let total = scene.equilibration + scene.steps;
+    let bar = progress_bar(
+        total,
+        "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps  {per_sec}  ETA {eta}",
+        args.quiet,
+    );
+    let threads = pool.current_num_threads();
+    let cfg = RunConfig {
+        out_dir: Some(out.to_path_buf()),
+        stop: Some(signals.stop.clone()),
+        threads,
+    };
+    if !args.quiet {
+        eprintln!(
+            "marble: L = {} σ, {} solvent beads{}, {} + {} steps of {} τ, {} threads → {}",
+            scene.box_length,
+            scene.n_solvent(),
+            if scene.colloid.is_some() {
+                " + 1 colloid"
+            } else {
+                ""
+            },
+            scene.equilibration,
+            scene.steps,
+            scene.dt,
+            threads,
+            out.display()
+        );
+    }
+    let result = pool.install(|| match resume {
+        Some(_) => run::resume(&args.scene.sets, &cfg, &mut |p: Progress| {
+            bar.set_position(p.done)
+        })
+        .map(|r| r.1),
+        None => run::run(&scene, &cfg, &mut |p: Progress| bar.set_position(p.done)),
+    });
+    bar.finish_and_clear();
+    let outcome = result.map_err(|e| {
+        if e.is_input() {
+            bad_input(e.to_string())
+        } else {
+            Failure(
+                1,
+                format!("{e} (frames written so far are in {})", out.display()),
+            )
+        }
+    })?;
+    let s = &outcome.summary;
+    println!("run directory: {}", out.display());
+    println!(
+        "steps: {} production ({} equilibration), {:.3e} particle-steps/s on {} threads, {:.1} s",
+        s.steps, s.equilibration, s.particle_steps_per_second, threads, s.wall_seconds
+    );
+    let t = &s.temperature;
+    println!(
+        "solvent temperature: {:.5} ± {:.5} ε (target {})",
+        t.solvent.mean, t.solvent.stderr, scene.kt
+    );
+    if let (Some(a), Some(b)) = (t.colloid_translational, t.colloid_rotational) {
+        println!(
+            "colloid temperature: translational {:.4} ± {:.4}, rotational {:.4} ± {:.4} ε",
+            a.mean, a.stderr, b.mean, b.stderr
+        );
+    }
+    println!(
+        "largest |total momentum| component: {:.3e}",
+        s.momentum_max_abs
+    );
+    if s.interrupted {
+        eprintln!(
+            "marble: interrupted after {} steps; frames so far are readable in {}",
+            outcome.steps_done,
+            out.display()
+        );
+        return Ok(ExitCode::from(signals.exit_code()));
+    }
+    if !args.quiet {
+        eprintln!("marble: for a longer run: --set run.steps=200000 (about 10× the time)");
+    }
+    Ok(ExitCode::SUCCESS)
+}
