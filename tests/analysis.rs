@@ -176,7 +176,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
 }
 
 /// With zero total momentum the solvent moves as u = −(M/N_s m) V, and Hasimoto's D (like the
-/// drag) refers to the colloid's motion relative to the solvent (theory.md): Green–Kubo and MSD
+/// drag) refers to the colloid's motion relative to the solvent (`theory::hasimoto_relative`): Green–Kubo and MSD
 /// of a run with that u give (1 + M/N_s m)² times the lab-frame D, to round-off.
 #[test]
 fn green_kubo_and_msd_use_motion_relative_to_the_solvent() {

@@ -35,7 +35,7 @@ fn trajectory(n: usize) -> Trajectory {
             mass: 339.29,
             inertia: 1221.45,
             density: 3.0,
-            coupling: "tunable-slip".into(),
+            coupling: marble_core::scene::Coupling::TunableSlip.name().into(),
             external_force: [1.0, 0.0, 0.0],
         },
         dt,

@@ -1,9 +1,9 @@
 //! Inputs of the analysis: run directories (frames.mtrj + resolved scene) and colloid
-//! trajectory tables (CSV or Parquet, columns of interface.md) from marble or other engines.
+//! trajectory tables (CSV or Parquet, the columns of `marble export --format csv`) from marble or other engines.
 
 use crate::table;
 use marble_core::frames::{TrajectoryReader, FRAMES_FILE};
-use marble_core::scene::{Coupling, Scene};
+use marble_core::scene::Scene;
 use std::path::Path;
 
 /// Physical parameters a trajectory was made with.
@@ -39,12 +39,7 @@ impl Params {
             mass: c.mass,
             inertia: c.inertia,
             density: s.density,
-            coupling: match c.coupling {
-                Coupling::TunableSlip => "tunable-slip",
-                Coupling::Transverse => "transverse",
-                Coupling::Central => "central",
-            }
-            .into(),
+            coupling: c.coupling.name().into(),
             external_force: c.external_force,
         })
     }

@@ -75,7 +75,7 @@ struct RunResult {
 /// trajectory has the solvent mean velocity u: v − u, and r − ∫u dt (trapezoid rule on the
 /// frames). With zero total momentum u = −M V/(N_s m), so this is the lab-frame motion scaled
 /// by 1 + M/(N_s m) (1.09 at L = 11, 1.04 at L = 14, 1.014 at L = 20): the relative motion is
-/// what Hasimoto's D describes and what the drag measures (theory.md), and using it for
+/// what Hasimoto's D describes and what the drag measures (`theory::hasimoto_relative`), and using it for
 /// Green–Kubo and MSD too puts the three methods in the same frame.
 fn relative_motion(tr: &Trajectory) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
     let Some(u) = &tr.u else {

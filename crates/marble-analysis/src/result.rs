@@ -343,7 +343,7 @@ pub(crate) mod tests {
                 mass: 339.292,
                 inertia: 1221.45,
                 density: 3.0,
-                coupling: "tunable-slip".into(),
+                coupling: marble_core::scene::Coupling::TunableSlip.name().into(),
                 external_force: [3.0, 0.0, 0.0],
                 frame_dt: 0.1,
             },

@@ -1,5 +1,5 @@
 //! The `marble` binary end to end: documented failures give one line and a non-zero exit code;
-//! a small run writes the run directory of interface.md.
+//! a small run writes the documented run directory (README, "Run directory").
 #![allow(clippy::needless_range_loop)]
 
 use std::path::PathBuf;
@@ -125,7 +125,7 @@ fn scene_output_parses_back_to_the_builtin_scene() {
 }
 
 /// A small run writes scene.toml (resolved, parses back), frames.mtrj and summary.json with the
-/// keys of interface.md; the temperature summary is finite.
+/// documented keys (README, "Run directory"); the temperature summary is finite.
 #[test]
 fn simulate_writes_the_run_directory() {
     let d = tmp("run");

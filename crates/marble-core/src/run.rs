@@ -1,7 +1,7 @@
 //! Running a scene: equilibration, production with streamed frames, statistics, summary.
 
 use crate::checkpoint::{self, RunState};
-use crate::frames::{encode_frame, FrameWriter, Header, FRAMES_FILE, SNAPSHOTS_FILE};
+use crate::frames::{FrameWriter, Header, FRAMES_FILE, SNAPSHOTS_FILE};
 use crate::scene::Scene;
 use crate::sim::{Simulation, StepError};
 use crate::stats::BlockAverage;
@@ -324,7 +324,7 @@ fn drive(
         let s = sim.step;
         if let Some(w) = w {
             if wants(s, scene.output_every) {
-                w.write(0, encode_frame(s, &sim.frame_values()));
+                w.write(0, sim.frame_record());
                 st.frames_written += 1;
             }
             if wants(s, scene.snapshot_every) {

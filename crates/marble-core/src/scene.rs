@@ -63,7 +63,7 @@ const fn key(
     }
 }
 
-/// Every scene key with its default (the paper's values, Zhou & Schmid; interface.md).
+/// Every scene key with its default (the paper's values, Zhou & Schmid).
 pub const KEYS: &[KeySpec] = &[
     key("box.length", "20.0", "σ", Kind::Float, "side L of the periodic cubic box"),
     key("run.dt", "0.01", "τ", Kind::Float, "time step"),

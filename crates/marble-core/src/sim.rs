@@ -686,18 +686,6 @@ impl Simulation {
         frames::encode_sample(&self.frame_sample(), self.colloid.is_some())
     }
 
-    /// The f64 slots of the frame record after the step, in layout order (for
-    /// [`crate::frames::encode_frame`]; [`Simulation::frame_record`] encodes the whole record).
-    pub fn frame_values(&self) -> Vec<f64> {
-        let s = self.frame_sample();
-        frames::frame_layout(self.colloid.is_some())
-            .filter_map(|f| match f.get {
-                frames::Getter::Step => None,
-                frames::Getter::F64(g) => Some(g(&s)),
-            })
-            .collect()
-    }
-
     /// Snapshot record: step, t, colloid centre, then per bead in id order (f32).
     pub fn snapshot_record(&self) -> Vec<u8> {
         let n = self.n_solvent();

@@ -149,21 +149,26 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
     let scene = load_scene(args)?;
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
+    let before = marble_core::team::fallbacks();
     let (secs, pss) = pool
         .install(|| run::bench(&scene, warmup, steps))
         .map_err(|e| Failure(1, e.to_string()))?;
+    // Steps whose parallel region was called off (helpers not there within 2 ms) and ran on
+    // plain rayon loops: the same trajectory, more slowly.
+    let fallbacks = marble_core::team::fallbacks() - before;
     let n = scene.n_solvent();
     if json {
         println!(
             "{}",
             serde_json::json!({
                 "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(),
-                "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss
+                "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss,
+                "region_fallbacks": fallbacks
             })
         );
     } else {
         println!(
-            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step",
+            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region",
             scene.box_length,
             n,
             if scene.colloid.is_some() {
@@ -174,7 +179,9 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
             threads,
             steps,
             secs,
-            1e3 * secs / steps as f64
+            1e3 * secs / steps as f64,
+            fallbacks,
+            warmup + steps
         );
     }
     println!("{pss:.6e}");
