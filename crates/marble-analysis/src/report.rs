@@ -157,7 +157,7 @@ pub fn reproduce_markdown(
         }
         if let (Some((a1, s1)), Some((a2, s2))) = (d.green_kubo.with_error(), d.msd.with_error()) {
             if a1.is_finite() && a2.is_finite() && s1.is_finite() && s2.is_finite() {
-                let z = (a1 - a2) / (s1 * s1 + s2 * s2).sqrt();
+                let z = crate::acceptance::sigmas((a1, s1), (a2, s2));
                 sentences.push(format!(
                     "- γ = {:?}, L = {:?}: Green–Kubo and MSD {} ({z:+.1} σ).",
                     p.gamma,
