@@ -9,10 +9,18 @@ use std::process::ExitCode;
 mod cmd;
 mod sweep;
 
+/// `marble --version`: the package version and the git revision of the build.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (",
+    env!("MARBLE_GIT_REVISION"),
+    ")"
+);
+
 #[derive(Parser)]
 #[command(
     name = "marble",
-    version,
+    version = VERSION,
     about = "Colloids in a DPD solvent with the marble model of Zhou & Schmid: simulate, analyze, benchmark."
 )]
 struct Cli {
@@ -45,6 +53,14 @@ enum Command {
     Analyze(cmd::analyze::Args),
     /// Throughput of whole steps (no frames written); the last line is particle-steps/s.
     Bench(cmd::bench::Args),
+    /// Print a shell completion script, e.g. `marble completions bash > ~/.local/share/bash-completion/completions/marble`.
+    Completions(CompletionsArgs),
+}
+
+#[derive(clap::Args)]
+struct CompletionsArgs {
+    /// The shell.
+    shell: clap_complete::Shell,
 }
 
 fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
@@ -58,6 +74,16 @@ fn dispatch(cmd: Command) -> Result<ExitCode, Failure> {
         Command::Export(a) => cmd::export::run(a),
         Command::Analyze(a) => cmd::analyze::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Completions(a) => {
+            use clap::CommandFactory;
+            clap_complete::generate(
+                a.shell,
+                &mut Cli::command(),
+                "marble",
+                &mut std::io::stdout(),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
@@ -103,7 +129,14 @@ fn main() -> ExitCode {
                 .next()
                 .unwrap_or("invalid arguments")
                 .trim_start_matches("error: ");
-            eprintln!("marble: {first} (see marble --help)");
+            // clap puts what is allowed on a line of its own: keep it on the one line.
+            let allowed = text
+                .lines()
+                .map(str::trim)
+                .find(|l| l.starts_with("[possible values:"))
+                .map(|l| format!(" {l}"))
+                .unwrap_or_default();
+            eprintln!("marble: {first}{allowed} (see marble --help)");
             return ExitCode::from(2);
         }
     };

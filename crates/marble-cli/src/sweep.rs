@@ -1,7 +1,7 @@
 //! Runs the scenes of a plan (`marble_analysis::study`) on this machine: several runs at
 //! once sharing the cores, finished runs skipped, interrupted ones resumed.
 
-use crate::cmd::common::{pool, Failure};
+use crate::cmd::common::{pool, progress_meter, Failure, Meter};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use marble_analysis::study::{expand, Plan};
 use marble_core::run::{self, Progress, RunConfig};
@@ -108,18 +108,30 @@ pub fn run_plan(
         .iter()
         .map(|(n, _)| out.join("runs").join(if n.is_empty() { "run" } else { n }))
         .collect();
-    let mp = MultiProgress::with_draw_target(if quiet || !std::io::stderr().is_terminal() {
-        ProgressDrawTarget::hidden()
-    } else {
+    // On a terminal: an overall bar and one per running run; otherwise plain lines for both.
+    let terminal = !quiet && std::io::stderr().is_terminal();
+    let mp = MultiProgress::with_draw_target(if terminal {
         ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
     });
-    let overall = mp.add(ProgressBar::new(runs.len() as u64));
-    overall.set_style(
-        ProgressStyle::with_template(
-            "sweep [{elapsed_precise}] {wide_bar} {pos}/{len} runs  ETA {eta}",
+    let overall_template = "sweep [{elapsed_precise}] {wide_bar} {pos}/{len} runs  ETA {eta}";
+    let overall = if terminal {
+        let b = mp.add(ProgressBar::new(runs.len() as u64));
+        b.set_style(
+            ProgressStyle::with_template(overall_template)
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Meter::from_bar(b)
+    } else {
+        progress_meter(
+            runs.len() as u64,
+            overall_template,
+            quiet,
+            "sweep: ",
+            "runs",
         )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    };
     let next = AtomicUsize::new(0);
     let failure: Mutex<Option<SweepError>> = Mutex::new(None);
     std::thread::scope(|s| {
@@ -152,12 +164,21 @@ pub fn run_plan(
                         overall.inc(1);
                         continue;
                     }
-                    let bar = mp.add(ProgressBar::new(sc.equilibration + sc.steps));
-                    bar.set_style(
-                        ProgressStyle::with_template("  {msg:40} {bar:30} {pos}/{len} {per_sec}")
+                    let steps = sc.equilibration + sc.steps;
+                    let bar = if terminal {
+                        let b = mp.add(ProgressBar::new(steps));
+                        b.set_style(
+                            ProgressStyle::with_template(
+                                "  {msg:40} {bar:30} {pos}/{len} {per_sec}",
+                            )
                             .unwrap_or_else(|_| ProgressStyle::default_bar()),
-                    );
-                    bar.set_message(runs[k].0.clone());
+                        );
+                        b.set_message(runs[k].0.clone());
+                        Meter::from_bar(b)
+                    } else {
+                        let label = format!("{}: ", runs[k].0);
+                        progress_meter(steps, "", quiet, &label, "steps")
+                    };
                     let cfg = RunConfig {
                         out_dir: Some(dir.clone()),
                         stop: Some(stop.clone()),

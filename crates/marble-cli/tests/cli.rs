@@ -29,11 +29,11 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "/nonexistent/scene.toml"], "/nonexistent/scene.toml: cannot read scene file"),
         (vec!["simulate", "--set", "run.dt=-0.01"], "scene key `run.dt` = -0.01: must be a finite number > 0 (in τ)"),
         (vec!["simulate", "--set", "run.steps=2.5"], "scene key `run.steps` = 2.5: must be a whole number ≥ 0"),
-        (vec!["simulate", "--set", "solvent.cutoff=11"], "scene key `solvent.cutoff` = 11: must be at most box.length/3"),
+        (vec!["simulate", "--set", "solvent.cutoff=11"], "scene keys `box.length` = 20 and `solvent.cutoff` = 11: the cell list needs three cells per side, box.length ≥ 3 solvent.cutoff = 33"),
         (vec!["simulate", "--set", "colloid.mass=-1"], "scene key `colloid.mass` = -1: must be a finite number > 0 (in m)"),
         (vec!["simulate", "--set", "colloid.gamma=-2"], "scene key `colloid.gamma` = -2: must be a finite number ≥ 0"),
         (vec!["simulate", "--set", "colloid.radius=2.0"], "scene key `colloid.radius` = 2: must be larger than colloid.lj.offset = 2"),
-        (vec!["simulate", "--set", "box.length=9.0"], "scene key `colloid.radius` = 3: the colloid's reach R + r_c = 4 plus the solvent cutoff must stay below box.length/2"),
+        (vec!["simulate", "--set", "box.length=9.0"], "scene keys `box.length` = 9 and `colloid.radius` = 3: the colloid's reach 4 σ plus the solvent cutoff 1 σ must stay below box.length/2 or the colloid touches its periodic image; make box.length larger than 10"),
         (vec!["simulate", "--set", "nonsense"], "--set `nonsense`: expected KEY=VALUE"),
         (vec!["simulate", "--set", "colloid.coupling=weird"], "scene key `colloid.coupling` = \"weird\": must be one of"),
         (vec!["simulate", "--threads", "0"], "--threads 0: must be a whole number ≥ 1"),
@@ -50,6 +50,12 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "--set", "run.integrator=leapfrog"], "scene key `run.integrator` = \"leapfrog\": must be one of"),
         (vec!["validate", "--seeds", "1"], "--seeds 1: must be at least 2"),
         (vec!["validate", "--tau", "0"], "--tau 0: must be a finite number > 0"),
+        (vec!["validate", "--eta", "-1"], "--eta -1: must be a finite number > 0"),
+        (vec!["analyze", "/nonexistent/run"], "/nonexistent/run: no such file or directory"),
+        (vec!["analyze", "/nonexistent/d.csv"], "/nonexistent/d.csv: no such file or directory"),
+        (vec!["analyze", "/nonexistent/d.csv", "--eta", "-1"], "--eta -1: must be a finite number > 0"),
+        (vec!["export", "/nonexistent/run", "--format", "gsd"], "/nonexistent/run: no such file or directory"),
+        (vec!["simulate", "--set", "box.length=2.5", "--set", "colloid.enabled=false"], "scene keys `box.length` = 2.5 and `solvent.cutoff` = 1"),
     ];
     for (args, expected) in cases {
         let (code, stdout, stderr) = marble(&args);
@@ -472,7 +478,9 @@ fn blow_up_stops_with_one_line_and_keeps_frames_and_checkpoint() {
     assert_eq!(code, 1, "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(
-        stderr.starts_with("marble: step ") && stderr.contains("reduce run.dt below"),
+        stderr.starts_with("marble: step ")
+            && stderr.contains("reduce run.dt (now 0.06 τ), e.g. to 0.03")
+            && !stderr.contains("0.0000"),
         "{stderr}"
     );
     let step: u64 = stderr["marble: step ".len()..]
@@ -814,4 +822,176 @@ fn plain_estimators_on_a_tail_free_table_and_the_tail_model_only_on_request() {
         100.0 * (corrected / exact - 1.0)
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Nothing overwrites a user's run unasked: `simulate` into a directory holding a run refuses
+/// in one line (exit 2) naming --resume and --force and leaves the run as it was; --force
+/// empties it first (exports included); a directory of other files is never emptied; analyze
+/// and export refuse to write over files that are not theirs.
+#[test]
+fn nothing_is_overwritten_unasked() {
+    let d = tmp("overwrite");
+    let run = d.join("run");
+    let r = run.to_str().unwrap();
+    let scene = [
+        "--quiet",
+        "--set",
+        "box.length=8",
+        "--set",
+        "colloid.enabled=false",
+        "--set",
+        "run.steps=100",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "output.snapshot_every=50",
+    ];
+    let simulate = |extra: &[&str], out: &str| {
+        let mut a = vec!["simulate"];
+        a.extend_from_slice(&scene);
+        a.extend_from_slice(&["--out", out]);
+        a.extend_from_slice(extra);
+        marble(&a)
+    };
+    let (code, _, stderr) = simulate(&[], r);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = marble(&["export", r, "--format", "gsd"]);
+    assert_eq!(code, 0, "{stderr}");
+    let frames = std::fs::read(run.join("frames.mtrj")).unwrap();
+    let seed2 = ["--set", "run.seed=99"];
+    let (code, stdout, stderr) = simulate(&seed2, r);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stdout.is_empty(), "{stdout}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("already holds a run")
+            && stderr.contains(&format!("--resume {r}"))
+            && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(run.join("frames.mtrj")).unwrap(), frames);
+    assert!(run.join("trajectory.gsd").exists());
+    // --force replaces the run, its export included.
+    let (code, _, stderr) = simulate(&["--force", "--set", "run.seed=99"], r);
+    assert_eq!(code, 0, "{stderr}");
+    assert_ne!(std::fs::read(run.join("frames.mtrj")).unwrap(), frames);
+    assert!(!run.join("trajectory.gsd").exists(), "stale export left");
+    // A directory that is not a run is never emptied, --force or not.
+    let other = d.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    let o = other.to_str().unwrap();
+    let (code, _, stderr) = simulate(&["--force"], o);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("not a marble run (e.g. notes.txt)"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(other.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    // analyze --out onto a directory of other files: refused, then allowed with --force.
+    let (code, _, stderr) = marble(&["analyze", r, "--out", o]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("not a marble analysis"), "{stderr}");
+    assert!(!other.join("analysis.json").exists());
+    // export --out onto the run's own files: refused even with --force.
+    for own in ["scene.toml", "frames.mtrj", "summary.json"] {
+        let p = run.join(own);
+        let before = std::fs::read(&p).unwrap();
+        let (code, _, stderr) = marble(&[
+            "export",
+            r,
+            "--format",
+            "csv",
+            "--out",
+            p.to_str().unwrap(),
+            "--force",
+        ]);
+        assert_eq!(code, 2, "{own}: {stderr}");
+        assert!(stderr.contains("is a run's own file"), "{stderr}");
+        assert_eq!(std::fs::read(&p).unwrap(), before, "{own} changed");
+    }
+    // export --out onto a foreign file: refused; with --force replaced; onto its own earlier
+    // export: replaced without asking.
+    let notes = other.join("notes.txt");
+    let n = notes.to_str().unwrap();
+    let (code, _, stderr) = marble(&["export", r, "--format", "gsd", "--out", n]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("is not a gsd export"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "mine");
+    let (code, _, stderr) = marble(&["export", r, "--format", "gsd", "--out", n, "--force"]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = marble(&["export", r, "--format", "gsd", "--out", n]);
+    assert_eq!(code, 0, "again onto its own export: {stderr}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// With stderr not a terminal (as here: a pipe), a run prints a plain progress line every 5 %
+/// (count, rate, ETA), and the closing hint is computed from the run: ten times its production
+/// steps and the time that takes at its speed.
+#[test]
+fn batch_progress_lines_and_the_closing_hint() {
+    let d = tmp("batch");
+    let run = d.join("run");
+    let (code, _, stderr) = marble(&[
+        "simulate",
+        "--set",
+        "box.length=8",
+        "--set",
+        "colloid.enabled=false",
+        "--set",
+        "run.steps=1000",
+        "--set",
+        "run.equilibration=0",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let percents: Vec<u64> = stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("marble: "))
+        .filter(|l| l.contains("/1000 steps (") && l.contains("steps/s, ETA "))
+        .map(|l| {
+            let p = l.split('(').nth(1).unwrap().split(' ').next().unwrap();
+            p.parse().unwrap()
+        })
+        .collect();
+    assert_eq!(
+        percents,
+        (1..=20).map(|k| 5 * k).collect::<Vec<u64>>(),
+        "{stderr}"
+    );
+    let hint = stderr
+        .lines()
+        .find(|l| l.contains("for a longer run"))
+        .unwrap_or_else(|| panic!("no hint: {stderr}"));
+    assert!(
+        hint.contains("--set run.steps=10000 (now 1000; about "),
+        "{hint}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `marble --version` names the package version and the git revision of the build;
+/// `marble completions SHELL` prints a completion script that knows the commands.
+#[test]
+fn version_and_shell_completions() {
+    let (code, stdout, _) = marble(&["--version"]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.starts_with(&format!("marble {} (git ", env!("CARGO_PKG_VERSION"))),
+        "{stdout}"
+    );
+    for shell in ["bash", "zsh", "fish"] {
+        let (code, stdout, stderr) = marble(&["completions", shell]);
+        assert_eq!(code, 0, "{shell}: {stderr}");
+        for cmd in ["simulate", "analyze", "export", "sweep"] {
+            assert!(stdout.contains(cmd), "{shell} script lacks {cmd}");
+        }
+    }
+    let (code, _, stderr) = marble(&["completions", "tcsh"]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("[possible values: bash"), "{stderr}");
 }

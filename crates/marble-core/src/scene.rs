@@ -469,8 +469,8 @@ impl Scene {
         positive("solvent.cutoff", cutoff, "σ")?;
         if cutoff > box_length / 3.0 {
             return err(format!(
-                "scene key `solvent.cutoff` = {cutoff}: must be at most box.length/3 = {} (the cell list needs three cells per side; box.length = {box_length})",
-                box_length / 3.0
+                "scene keys `box.length` = {box_length} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, box.length ≥ 3 solvent.cutoff = {}",
+                3.0 * cutoff
             ));
         }
         non_negative("solvent.conservative", solvent.conservative)?;
@@ -514,8 +514,7 @@ impl Scene {
             let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
             if reach + cutoff >= box_length / 2.0 {
                 return err(format!(
-                    "scene key `colloid.radius` = {radius}: the colloid's reach R + r_c = {reach} plus the solvent cutoff must stay below box.length/2 = {} or it touches its periodic image; make box.length larger than {}",
-                    box_length / 2.0,
+                    "scene keys `box.length` = {box_length} and `colloid.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below box.length/2 or the colloid touches its periodic image; make box.length larger than {}",
                     2.0 * (reach + cutoff)
                 ));
             }
@@ -914,7 +913,7 @@ mod tests {
             "scene key `solvent.density` = \"three\": must be a finite number"
         );
         assert!(msg("[solvent]\ncutoff = 8.0")
-            .starts_with("scene key `solvent.cutoff` = 8: must be at most box.length/3"));
+            .starts_with("scene keys `box.length` = 20 and `solvent.cutoff` = 8: the cell list needs three cells per side"));
         assert_eq!(
             set("colloid.coupling=sideways"),
             "scene key `colloid.coupling` = \"sideways\": must be one of \"tunable-slip\", \"transverse\", \"central\""
@@ -939,9 +938,9 @@ mod tests {
             set("colloid.radius=1.5"),
             "scene key `colloid.radius` = 1.5: must be larger than colloid.lj.offset = 2 (r₀ is the hard core inside the surface)"
         );
-        assert!(
-            set("box.length=9").starts_with("scene key `colloid.radius` = 3: the colloid's reach")
-        );
+        assert!(set("box.length=9").starts_with(
+            "scene keys `box.length` = 9 and `colloid.radius` = 3: the colloid's reach"
+        ));
         assert_eq!(
             set("colloid.external_force=[1,2]"),
             "scene key `colloid.external_force` = [1, 2]: must be an array of three finite numbers, e.g. [5.0, 0.0, 0.0]"

@@ -613,7 +613,8 @@ impl Simulation {
                 step: self.step,
                 what: "a solvent velocity is not finite".into(),
                 hint: format!(
-                    "reduce run.dt below {} or lower the frictions",
+                    "reduce run.dt (now {} τ), e.g. to {}, or lower the frictions",
+                    self.scene.dt,
                     self.scene.dt / 2.0
                 ),
             });
@@ -625,7 +626,11 @@ impl Simulation {
                     "a bead moved {:.3} σ in one step, more than a cell ({limit:.3} σ)",
                     vmax * self.scene.dt
                 ),
-                hint: format!("reduce run.dt below {:.4}", limit / vmax),
+                hint: format!(
+                    "reduce run.dt (now {} τ), e.g. to {}",
+                    self.scene.dt,
+                    self.scene.dt / 2.0
+                ),
             });
         }
         if let Some(c) = &self.colloid {
@@ -638,7 +643,11 @@ impl Simulation {
                 return Err(StepError::BlowUp {
                     step: self.step,
                     what: "the colloid velocity is not finite".into(),
-                    hint: format!("reduce run.dt below {}", self.scene.dt / 2.0),
+                    hint: format!(
+                        "reduce run.dt (now {} τ), e.g. to {}",
+                        self.scene.dt,
+                        self.scene.dt / 2.0
+                    ),
                 });
             }
         }

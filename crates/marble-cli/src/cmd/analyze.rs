@@ -1,7 +1,9 @@
 //! `marble analyze`: D three ways with errors, Hasimoto, the rotational D_r two ways with
 //! Stokes and the rotational slip length, tables and figures.
 
-use super::common::{bad_input, positive_arg, read_viscosity, Failure};
+use super::common::{
+    bad_input, claim_analysis_dir, existing, positive_arg, read_viscosity, Failure,
+};
 use marble_analysis::diffusion::Options;
 use marble_analysis::report::{significant, with_error};
 use marble_analysis::result::{GroupResult, MethodEstimate, SlipLength};
@@ -15,31 +17,35 @@ pub struct Args {
     /// one group of independent runs.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Output directory.
+    /// Output directory: new, empty, or an earlier analysis (whose files are replaced).
     #[arg(long, default_value = "marble-analysis")]
     pub out: PathBuf,
+    /// Write into an --out directory that holds other files (files of the analysis's names
+    /// are replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Parameters of table inputs as scene keys, e.g. --set colloid.gamma=5 --set box.length=20.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Solvent viscosity η (m/(στ)) for theory; default the paper's 1.23.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub eta: Option<f64>,
     /// Take η from a `marble viscosity` result (DIR/viscosity.json).
     #[arg(long, value_name = "FILE", conflicts_with = "eta")]
     pub viscosity: Option<PathBuf>,
     /// Start of the MSD fit (τ): the fit is over [t_min, 4 t_min]; `auto`: per group, the first
     /// window from which the MSD slope is flat within 2σ (see the window scan, windows.svg).
-    #[arg(long, default_value = "25")]
+    #[arg(long, allow_negative_numbers = true, default_value = "25")]
     pub msd_t_min: String,
     /// Green–Kubo cut-off t_c (τ): D averages the running integral over [t_c, 2 t_c]; `auto`:
     /// per group, the first window from which the plateau is flat within 2σ.
-    #[arg(long, default_value = "25")]
+    #[arg(long, allow_negative_numbers = true, default_value = "25")]
     pub gk_cutoff: String,
     /// Discarded start of a driven run before the drift is averaged (τ).
-    #[arg(long, default_value_t = 25.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 25.0)]
     pub drag_transient: f64,
     /// Blocks for the within-run error of a single run.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5)]
     pub blocks: usize,
     /// Also report Green–Kubo and MSD with the periodic box's hydrodynamic tail beyond the
     /// window added from η (a model: 7 % of D at L = 18, 10 % at L = 20 for the default
@@ -52,11 +58,11 @@ pub struct Args {
     pub no_tail_correction: bool,
     /// Rotational Green–Kubo cut-off (τ): D_r averages the running integral of ω over
     /// [t_c, 2 t_c].
-    #[arg(long, default_value_t = 25.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 25.0)]
     pub rotation_gk_cutoff: f64,
     /// Start of the orientation-correlation and rotation-vector MSD fits (τ); they end at
     /// 4 times this.
-    #[arg(long, default_value_t = 25.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 25.0)]
     pub rotation_t_min: f64,
 }
 
@@ -133,6 +139,10 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         settings.eta_source = source;
         settings.eta_stated = true;
     }
+    for p in &args.inputs {
+        existing(p)?;
+    }
+    claim_analysis_dir(&args.out, args.force)?;
     let mut trajectories = Vec::new();
     if let (Some(set), Some(dir)) = (args.sets.first(), args.inputs.iter().find(|p| p.is_dir())) {
         return Err(bad_input(format!(

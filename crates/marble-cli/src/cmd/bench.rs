@@ -27,11 +27,11 @@ pub struct Args {
     pub scene: SceneArgs,
     /// Timed steps (default 300; --matrix: 300 at L = 20 and an eighth of it at L = 40;
     /// --vs-lammps: 2000, the length of LAMMPS' bench.sh; not used by --accuracy).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<u64>,
     /// Untimed warm-up steps (default 50; --matrix: 50, at most the timed steps; --vs-lammps:
     /// 500, as LAMMPS' bench.sh; not used by --accuracy).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub warmup: Option<u64>,
     /// Print a JSON line before the bare number (per case with --matrix).
     #[arg(long)]
@@ -48,7 +48,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub lammps_dir: Option<PathBuf>,
     /// Interleaved repetitions for --vs-lammps.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3)]
     pub reps: usize,
     /// Run time against error for dt = 0.005…0.05 and both integrators (several minutes);
     /// writes OUT/accuracy.{csv,parquet,svg}.
@@ -58,10 +58,10 @@ pub struct Args {
     #[arg(long, default_value = "marble-accuracy")]
     pub out: PathBuf,
     /// Length of each temperature run of --accuracy (τ).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100.0)]
     pub tau_temperature: f64,
     /// Length of each colloid diffusion run of --accuracy (τ).
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1000.0)]
     pub tau_diffusion: f64,
     /// No progress bar.
     #[arg(long)]

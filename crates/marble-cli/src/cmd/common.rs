@@ -6,7 +6,8 @@ use marble_core::scene::Scene;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 /// A failure with its exit code: 2 = bad input, 1 = the run failed, 130/143 = interrupted.
 pub struct Failure(pub u8, pub String);
@@ -26,17 +27,152 @@ pub fn positive_arg(name: &str, v: f64) -> Result<(), Failure> {
     }
 }
 
-/// A progress bar on stderr with steps/s and ETA, hidden with --quiet or when stderr is not a
-/// terminal.
-pub fn progress_bar(total: u64, template: &str, quiet: bool) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
+/// Progress on stderr: a bar with rate and ETA on a terminal; a plain line every 5 % (count,
+/// rate, ETA) when stderr is not a terminal (Slurm logs, notebooks); nothing with --quiet.
+pub struct Meter {
+    bar: ProgressBar,
+    plain: Option<Mutex<Plain>>,
+}
+
+/// The state of the plain-line form of a [`Meter`].
+struct Plain {
+    label: String,
+    unit: &'static str,
+    total: u64,
+    pos: u64,
+    next_percent: u64,
+    start: Instant,
+}
+
+impl Meter {
+    /// A meter that shows nothing.
+    pub fn hidden() -> Meter {
+        Meter {
+            bar: ProgressBar::hidden(),
+            plain: None,
+        }
+    }
+
+    /// A meter around an indicatif bar (e.g. one of a `MultiProgress`).
+    pub fn from_bar(bar: ProgressBar) -> Meter {
+        Meter { bar, plain: None }
+    }
+
+    /// Sets the count done.
+    pub fn set_position(&self, pos: u64) {
+        self.bar.set_position(pos);
+        if let Some(p) = &self.plain {
+            let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+            p.pos = pos;
+            p.report();
+        }
+    }
+
+    /// Adds `delta` to the count done.
+    pub fn inc(&self, delta: u64) {
+        self.bar.inc(delta);
+        if let Some(p) = &self.plain {
+            let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+            p.pos += delta;
+            p.report();
+        }
+    }
+
+    /// Removes the bar (the plain form has printed its lines already).
+    pub fn finish_and_clear(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl Plain {
+    /// Prints a line each time the count passes the next multiple of 5 % of the total.
+    fn report(&mut self) {
+        if self.total == 0 || self.pos.saturating_mul(100) < self.next_percent * self.total {
+            return;
+        }
+        let percent = (self.pos.saturating_mul(100) / self.total).min(100);
+        self.next_percent = (percent / 5 + 1) * 5;
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let rate = self.pos as f64 / elapsed.max(1e-9);
+        let left = self.total.saturating_sub(self.pos) as f64 / rate.max(1e-300);
+        eprintln!(
+            "marble: {}{}/{} {} ({percent} %), {} {}/s, ETA {}",
+            self.label,
+            self.pos,
+            self.total,
+            self.unit,
+            rate_text(rate),
+            self.unit,
+            duration_text(left)
+        );
+    }
+}
+
+/// A rate to 3 significant digits: 1234.5 → "1230", 0.5 → "0.500".
+pub fn rate_text(r: f64) -> String {
+    if !r.is_finite() || r <= 0.0 {
+        return "0".into();
+    }
+    let exponent = r.log10().floor() as i32;
+    if exponent >= 2 {
+        let scale = 10f64.powi(exponent - 2);
+        format!("{:.0}", (r / scale).round() * scale)
+    } else {
+        format!("{r:.*}", (2 - exponent) as usize)
+    }
+}
+
+/// Seconds as "45 s", "12 min 5 s", "3 h 20 min".
+pub fn duration_text(s: f64) -> String {
+    if !s.is_finite() {
+        return "unknown".into();
+    }
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..=59 => format!("{s} s"),
+        60..=3599 => format!("{} min {} s", s / 60, s % 60),
+        _ => format!("{} h {} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
+/// Progress of `total` steps: a bar (with `template`) on a terminal, plain lines otherwise,
+/// nothing with `quiet`.
+pub fn progress_bar(total: u64, template: &str, quiet: bool) -> Meter {
+    progress_meter(total, template, quiet, "", "steps")
+}
+
+/// [`progress_bar`] with the plain lines' label (e.g. "sweep ") and unit (e.g. "runs").
+pub fn progress_meter(
+    total: u64,
+    template: &str,
+    quiet: bool,
+    label: &str,
+    unit: &'static str,
+) -> Meter {
+    if quiet {
+        return Meter::hidden();
+    }
+    if !std::io::stderr().is_terminal() {
+        return Meter {
+            bar: ProgressBar::hidden(),
+            plain: Some(Mutex::new(Plain {
+                label: label.into(),
+                unit,
+                total,
+                pos: 0,
+                next_percent: 5,
+                start: Instant::now(),
+            })),
+        };
     }
     let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     b.set_style(
         ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    b
+    Meter {
+        bar: b,
+        plain: None,
+    }
 }
 
 /// A rayon pool of `threads` workers (default: all cores).
@@ -95,7 +231,7 @@ pub struct SceneArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
 }
 
@@ -117,4 +253,151 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene, Failure> {
 pub fn read_viscosity(path: &Path) -> Result<(f64, String), Failure> {
     let v = marble_analysis::viscosity_study::read_viscosity(path).map_err(bad_input)?;
     Ok((v.eta.value, v.source(path)))
+}
+
+/// The files a run writes into its directory; a directory holding one of them is a run.
+pub const RUN_FILES: [&str; 5] = [
+    "scene.toml",
+    marble_core::frames::FRAMES_FILE,
+    marble_core::frames::SNAPSHOTS_FILE,
+    marble_core::run::SUMMARY_FILE,
+    marble_core::checkpoint::CHECKPOINT_FILE,
+];
+
+/// The entries of `dir` (file names), sorted; empty when it does not exist.
+fn entries(dir: &Path) -> Result<Vec<String>, Failure> {
+    if !dir.exists() {
+        return Ok(Vec::new());
+    }
+    if !dir.is_dir() {
+        return Err(bad_input(format!(
+            "--out {}: is a file, not a directory",
+            dir.display()
+        )));
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| Failure(1, format!("{}: cannot read: {e}", dir.display())))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// A new run may go into `dir` only if it does not exist or is empty. With `force`, a run
+/// directory (it holds one of [`RUN_FILES`]) is emptied first, exports and analyses included;
+/// a directory of other files is never emptied.
+pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), Failure> {
+    let names = entries(dir)?;
+    if names.is_empty() {
+        return Ok(());
+    }
+    let is_run = names.iter().any(|n| RUN_FILES.contains(&n.as_str()));
+    if !is_run {
+        return Err(bad_input(format!(
+            "--out {}: holds files that are not a marble run (e.g. {}); choose another --out",
+            dir.display(),
+            names[0]
+        )));
+    }
+    if !force {
+        return Err(bad_input(format!(
+            "--out {}: already holds a run; continue it with --resume {0}, or replace it with --force (deletes the directory's contents, exports included)",
+            dir.display()
+        )));
+    }
+    for n in &names {
+        let p = dir.join(n);
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        r.map_err(|e| Failure(1, format!("{}: cannot delete: {e}", p.display())))?;
+    }
+    Ok(())
+}
+
+/// An analysis may write into `dir` if it does not exist, is empty or holds an earlier
+/// analysis (`analysis.json`); into another directory only with `force`, and never into a run
+/// directory's own files (the analysis writes none of their names).
+pub fn claim_analysis_dir(dir: &Path, force: bool) -> Result<(), Failure> {
+    let names = entries(dir)?;
+    if names.is_empty() || names.iter().any(|n| n == "analysis.json") || force {
+        return Ok(());
+    }
+    Err(bad_input(format!(
+        "--out {}: holds files that are not a marble analysis (e.g. {}); choose another --out, or add --force to write beside them",
+        dir.display(),
+        names[0]
+    )))
+}
+
+/// Whether the input path exists; a one-line error naming it otherwise.
+pub fn existing(path: &Path) -> Result<(), Failure> {
+    if path.exists() {
+        Ok(())
+    } else {
+        Err(bad_input(format!(
+            "{}: no such file or directory",
+            path.display()
+        )))
+    }
+}
+
+/// Whether the existing file `path` looks like an earlier export of `format` (xyz, gsd, csv,
+/// parquet) by its first bytes.
+fn looks_like_export(path: &Path, format: &str) -> bool {
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    let head = &head[..n];
+    let first_line = std::str::from_utf8(head)
+        .ok()
+        .and_then(|s| s.lines().next())
+        .unwrap_or("");
+    match format {
+        "gsd" => head.starts_with(&0x65DF_65DF_65DF_65DFu64.to_le_bytes()),
+        "parquet" => head.starts_with(b"PAR1"),
+        "xyz" => first_line.trim().parse::<u64>().is_ok(),
+        "csv" => first_line.starts_with('#') || first_line.starts_with("t,"),
+        _ => false,
+    }
+}
+
+/// An export may write `path` if it does not exist or holds an earlier export of the same
+/// format; another file only with `force`. The run's own files and marble trajectories are
+/// never overwritten.
+pub fn claim_export_file(path: &Path, format: &str, force: bool) -> Result<(), Failure> {
+    if !path.exists() {
+        return Ok(());
+    }
+    if path.is_dir() {
+        return Err(bad_input(format!(
+            "--out {}: is a directory; give a file name",
+            path.display()
+        )));
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let mut magic = [0u8; 8];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut magic))
+        .unwrap_or(0);
+    let trajectory = n == 8
+        && (magic == marble_core::frames::FRAMES_MAGIC
+            || magic == marble_core::frames::SNAPSHOT_MAGIC);
+    if RUN_FILES.contains(&name) || trajectory {
+        return Err(bad_input(format!(
+            "--out {}: is a run's own file; choose another --out",
+            path.display()
+        )));
+    }
+    if force || looks_like_export(path, format) {
+        return Ok(());
+    }
+    Err(bad_input(format!(
+        "--out {}: exists and is not a {format} export; choose another --out, or add --force to replace it",
+        path.display()
+    )))
 }

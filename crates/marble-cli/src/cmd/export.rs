@@ -1,6 +1,6 @@
 //! `marble export`: snapshots as GSD or extended XYZ, the colloid table as CSV or Parquet.
 
-use super::common::{bad_input, Failure};
+use super::common::{bad_input, claim_export_file, existing, Failure};
 use marble_core::frames::{TrajectoryReader, FRAMES_FILE, SNAPSHOTS_FILE};
 use marble_core::scene::Scene;
 use std::path::PathBuf;
@@ -16,10 +16,15 @@ pub struct Args {
     /// Output file (default: RUN_DIR/trajectory.<format> or RUN_DIR/colloid.<format>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace an --out file that is not an earlier export of this format (a run's own files
+    /// are never replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
     let (run_dir, format) = (&args.run_dir, args.format.as_str());
+    existing(run_dir)?;
     if !run_dir.join(FRAMES_FILE).exists() {
         return Err(bad_input(format!(
             "{}: not a run directory (no {FRAMES_FILE})",
@@ -31,6 +36,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             let path = args
                 .out
                 .unwrap_or_else(|| run_dir.join(format!("colloid.{format}")));
+            claim_export_file(&path, format, args.force)?;
             let n =
                 marble_analysis::input::export_colloid_table(run_dir, &path, format == "parquet")
                     .map_err(bad_input)?;
@@ -44,6 +50,11 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
                     run_dir.display()
                 )));
             }
+            let path = args
+                .out
+                .clone()
+                .unwrap_or_else(|| run_dir.join(format!("trajectory.{format}")));
+            claim_export_file(&path, format, args.force)?;
             let mut r = TrajectoryReader::open(&snap).map_err(|e| bad_input(e.0))?;
             let scene = Scene::from_toml_str(&r.header.scene)
                 .map_err(|e| bad_input(format!("{}: {e}", snap.display())))?;
@@ -56,9 +67,6 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             for k in 0..r.n_records {
                 snaps.push(r.snapshot(k).map_err(|e| bad_input(e.0))?);
             }
-            let path = args
-                .out
-                .unwrap_or_else(|| run_dir.join(format!("trajectory.{format}")));
             if format == "gsd" {
                 marble_core::export::write_gsd(&path, &snaps, &info).map_err(|e| Failure(1, e))?;
             } else {

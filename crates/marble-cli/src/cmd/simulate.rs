@@ -1,6 +1,8 @@
 //! `marble simulate`: one run (or the continuation of one) into a run directory.
 
-use super::common::{bad_input, load_scene, pool, progress_bar, Failure, SceneArgs, Signals};
+use super::common::{
+    bad_input, claim_run_dir, load_scene, pool, progress_bar, Failure, SceneArgs, Signals,
+};
 use marble_core::run::{self, Progress, RunConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,9 +11,13 @@ use std::process::ExitCode;
 pub struct Args {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Run directory.
+    /// Run directory; it must not hold a run already (see --resume, --force).
     #[arg(long, default_value = "marble-run")]
     pub out: PathBuf,
+    /// Replace the run already in --out: its directory is emptied first (frames, snapshots,
+    /// checkpoint, exports, analyses). A directory that holds no marble run is never emptied.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -32,7 +38,11 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             }
             run::resume_scene(dir, &args.scene.sets).map_err(|e| bad_input(e.to_string()))?
         }
-        None => load_scene(&args.scene)?,
+        None => {
+            let scene = load_scene(&args.scene)?;
+            claim_run_dir(out, args.force)?;
+            scene
+        }
     };
     let pool = pool(args.scene.threads)?;
     let signals = Signals::register();
@@ -113,7 +123,21 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         return Ok(ExitCode::from(signals.exit_code()));
     }
     if !args.quiet {
-        eprintln!("marble: for a longer run: --set run.steps=200000 (about 10× the time)");
+        eprintln!("marble: {}", longer_run_hint(&scene, s.wall_seconds));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The closing hint: ten times the production steps, and the time that would take at this
+/// run's speed (the equilibration is run once either way).
+fn longer_run_hint(scene: &marble_core::scene::Scene, wall_seconds: f64) -> String {
+    let steps = (scene.steps * 10).max(1000);
+    let total = (scene.equilibration + scene.steps).max(1) as f64;
+    let per_step = wall_seconds / total;
+    let estimate = per_step * (scene.equilibration + steps) as f64;
+    format!(
+        "for a longer run: --set run.steps={steps} (now {}; about {} at this speed)",
+        scene.steps,
+        super::common::duration_text(estimate)
+    )
 }

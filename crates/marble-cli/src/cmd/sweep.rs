@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long, default_value = "marble-sweep")]
     pub out: PathBuf,
     /// Runs in parallel (default: one per core, the cores shared out).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub jobs: Option<usize>,
     /// η for the analysis from a `marble viscosity` result.
     #[arg(long, value_name = "FILE")]

@@ -19,26 +19,26 @@ pub struct Args {
     #[arg(long, default_value = "marble-validate")]
     pub out: PathBuf,
     /// Box side for the γ series (σ).
-    #[arg(long, default_value_t = 14.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 14.0)]
     pub box_length: f64,
     /// Further boxes at γ = 5 (σ), comma separated.
     #[arg(long, value_delimiter = ',', default_values_t = [11.0, 18.0])]
     pub boxes: Vec<f64>,
     /// Production time per run (τ, dt = 0.01).
-    #[arg(long, default_value_t = 1500.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1500.0)]
     pub tau: f64,
     /// Independent seeds per point.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3)]
     pub seeds: usize,
     /// Constant force on the colloid (ε/σ).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub force: f64,
     /// A viscosity.json from `marble viscosity` (otherwise measured first by its k → 0 study:
     /// about an hour of one core; see docs/viscosity.md).
     #[arg(long)]
     pub viscosity: Option<PathBuf>,
     /// The solvent viscosity η (m/(στ)) instead of a measurement, e.g. the paper's 1.23.
-    #[arg(long, conflicts_with = "viscosity")]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "viscosity")]
     pub eta: Option<f64>,
     /// The reduced acceptance of data/acceptance.toml ([reduced]: small boxes, short runs,
     /// the checks its errors can resolve); overrides the study options.

@@ -16,7 +16,7 @@ pub struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// Flow wavelengths L:n (box length σ, mode n; k = 2πn/L) of the k → 0 fit.
     #[arg(long, value_delimiter = ',', default_values_t = study::DEFAULT_WAVES)]
@@ -26,10 +26,10 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', default_values_t = study::DEFAULT_SHEAR_RATES)]
     pub shear_rates: Vec<f64>,
     /// Green–Kubo cut-off t_c (τ): η averages the running integral over [t_c, 2 t_c].
-    #[arg(long, default_value_t = study::DEFAULT_GK_CUTOFF)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = study::DEFAULT_GK_CUTOFF)]
     pub gk_cutoff: f64,
     /// Steps of the equilibrium (Green–Kubo) run, in the smallest box of --waves.
-    #[arg(long, default_value_t = study::DEFAULT_GK_STEPS)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = study::DEFAULT_GK_STEPS)]
     pub gk_steps: u64,
     /// Instead of measuring, merge these viscosity.json files of parts of one study (e.g.
     /// different --waves run side by side) into OUT/viscosity.json.
