@@ -183,15 +183,17 @@ fn records(path: &std::path::Path) -> Vec<u8> {
     b[r.header.header_bytes as usize..].to_vec()
 }
 
-/// A run of 2N steps and a run of N steps resumed for N more give bit-identical frames and
-/// snapshots (the counter-based noise and the checkpoint hold the whole state).
+/// A run of 2N steps and a run of N steps resumed for N more give byte-identical frames and
+/// snapshots files, headers (which hold the scene, run.steps included) too: the counter-based
+/// noise and the checkpoint hold the whole state, and a resumed file gets the new scene's header.
 #[test]
 fn resumed_run_gives_identical_frames() {
     let full = tmp("full");
     let half = tmp("half");
     let long: Vec<&str> = [SHORT, &["run.steps=600", "output.checkpoint_every=170"]].concat();
     run_in(&full, &long, 2);
-    run_in(&half, SHORT, 1);
+    let first: Vec<&str> = [SHORT, &["output.checkpoint_every=170"]].concat();
+    run_in(&half, &first, 1);
     let cfg = RunConfig {
         out_dir: Some(half.clone()),
         stop: None,
@@ -205,14 +207,17 @@ fn resumed_run_gives_identical_frames() {
         .install(|| marble_core::run::resume(&["run.steps=600".into()], &cfg, &mut |_| {}))
         .unwrap();
     assert_eq!(scene.steps, 600);
-    assert_eq!(
-        records(&full.join(FRAMES_FILE)),
-        records(&half.join(FRAMES_FILE))
-    );
-    assert_eq!(
-        records(&full.join(SNAPSHOTS_FILE)),
-        records(&half.join(SNAPSHOTS_FILE))
-    );
+    for f in [FRAMES_FILE, SNAPSHOTS_FILE] {
+        assert_eq!(
+            records(&full.join(f)),
+            records(&half.join(f)),
+            "{f}: records"
+        );
+        assert!(
+            std::fs::read(full.join(f)).unwrap() == std::fs::read(half.join(f)).unwrap(),
+            "{f}: the files differ (header)"
+        );
+    }
     assert_eq!(
         TrajectoryReader::open(&half.join(FRAMES_FILE))
             .unwrap()

@@ -245,20 +245,60 @@ pub fn resume(
     Ok((scene, outcome))
 }
 
-fn truncate_records(path: &Path, header: &Header, records: u64) -> Result<(), RunError> {
-    let len = header.header_bytes as u64 + records * header.record_bytes as u64;
-    let f = std::fs::OpenOptions::new()
-        .write(true)
-        .open(path)
-        .map_err(|e| io(path, e))?;
-    let have = f.metadata().map_err(|e| io(path, e))?.len();
+/// Prepares a frames or snapshots file to continue after `records` records: the records
+/// beyond them are cut off, and the header is replaced by `header` (the continued run's scene,
+/// e.g. a larger run.steps), so that the file is byte-identical to one of an uninterrupted run.
+/// When the header's length changes, the records are copied behind the new header through a
+/// temporary file that replaces the old one in one rename.
+fn continue_records(path: &Path, header: &Header, records: u64) -> Result<(), RunError> {
+    let old = crate::frames::TrajectoryReader::open(path)
+        .map_err(|e| RunError::Io(e.0))?
+        .header;
+    if old.record_bytes != header.record_bytes || old.magic != header.magic {
+        return Err(RunError::Io(format!(
+            "{}: records of {} bytes, the scene writes {}; cannot resume",
+            path.display(),
+            old.record_bytes,
+            header.record_bytes
+        )));
+    }
+    let body = records * old.record_bytes as u64;
+    let len = old.header_bytes as u64 + body;
+    let have = std::fs::metadata(path).map_err(|e| io(path, e))?.len();
     if have < len {
         return Err(RunError::Io(format!(
             "{}: holds fewer frames than the checkpoint ({have} < {len} bytes); cannot resume",
             path.display()
         )));
     }
-    f.set_len(len).map_err(|e| io(path, e))
+    let new = header.to_bytes();
+    if old.header_bytes == header.header_bytes {
+        use std::io::{Seek, SeekFrom, Write};
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| io(path, e))?;
+        f.set_len(len).map_err(|e| io(path, e))?;
+        f.seek(SeekFrom::Start(0)).map_err(|e| io(path, e))?;
+        f.write_all(&new).map_err(|e| io(path, e))?;
+        return f.sync_data().map_err(|e| io(path, e));
+    }
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let tmp = path.with_extension("mtrj.tmp");
+    let mut src = std::fs::File::open(path).map_err(|e| io(path, e))?;
+    src.seek(SeekFrom::Start(old.header_bytes as u64))
+        .map_err(|e| io(path, e))?;
+    let mut dst = std::fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
+    dst.write_all(&new).map_err(|e| io(&tmp, e))?;
+    let copied = std::io::copy(&mut src.take(body), &mut dst).map_err(|e| io(&tmp, e))?;
+    if copied != body {
+        return Err(RunError::Io(format!(
+            "{}: could not copy its records ({copied} of {body} bytes)",
+            path.display()
+        )));
+    }
+    dst.sync_all().map_err(|e| io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
 fn drive(
@@ -291,9 +331,9 @@ fn drive(
         if sim.step > total {
             return Err(RunError::Input(format!("{}: the checkpoint is at step {}, beyond run.equilibration + run.steps = {total}; raise run.steps", dir.display(), sim.step)));
         }
-        truncate_records(&dir.join(FRAMES_FILE), &frames_header, state.frames_written)?;
+        continue_records(&dir.join(FRAMES_FILE), &frames_header, state.frames_written)?;
         if scene.snapshot_every > 0 {
-            truncate_records(
+            continue_records(
                 &dir.join(SNAPSHOTS_FILE),
                 &snap_header,
                 state.snapshots_written,
@@ -562,6 +602,37 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("nothing/summary.json"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// Continuing a file after k records cuts what follows and replaces the header, in place
+    /// when its length is unchanged and through a copy when it grows: either way the file is
+    /// the new header followed by the first k records.
+    #[test]
+    fn continued_files_get_the_new_header_and_keep_their_records() {
+        let d = std::env::temp_dir().join(format!("marble-continue-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join(FRAMES_FILE);
+        for scene in [
+            "steps = 300",
+            "steps = 600",
+            &format!("steps = 600\n#{}", "x".repeat(100)),
+        ] {
+            let old = Header::frames(10, false, "steps = 300");
+            let mut bytes = old.to_bytes();
+            let records: Vec<u8> = (0..5 * old.record_bytes).map(|i| i as u8).collect();
+            bytes.extend_from_slice(&records);
+            bytes.extend_from_slice(&[7, 7, 7]); // a torn record after a kill
+            std::fs::write(&path, &bytes).unwrap();
+            let new = Header::frames(10, false, scene);
+            continue_records(&path, &new, 3).unwrap();
+            let mut expected = new.to_bytes();
+            expected.extend_from_slice(&records[..3 * old.record_bytes as usize]);
+            assert!(std::fs::read(&path).unwrap() == expected, "{scene}");
+        }
+        let new = Header::frames(10, false, "steps = 300");
+        let e = continue_records(&path, &new, 100).unwrap_err().to_string();
+        assert!(e.contains("holds fewer frames than the checkpoint"), "{e}");
         let _ = std::fs::remove_dir_all(&d);
     }
 
