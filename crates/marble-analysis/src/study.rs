@@ -11,7 +11,7 @@ use marble_core::scene::Scene;
 use std::path::Path;
 
 /// Base overrides and grid axes (key, values as TOML text).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Plan {
     pub base: Vec<String>,
     pub grid: Vec<(String, Vec<String>)>,

@@ -7,6 +7,7 @@ use cmd::common::Failure;
 use std::process::ExitCode;
 
 mod cmd;
+mod plan;
 mod sweep;
 
 /// `marble --version`: the package version and the git revision of the build.

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Whether a run directory holds a finished run of `scene`.
-fn finished(dir: &Path, scene: &Scene) -> bool {
+pub fn finished(dir: &Path, scene: &Scene) -> bool {
     run::RunSummary::read(dir)
         .is_ok_and(|s| !s.interrupted && s.error.is_none() && s.steps == scene.steps)
 }
@@ -43,7 +43,7 @@ impl std::fmt::Display for SweepError {
 
 /// The first scene key (other than run.steps and output.checkpoint_every, which a resumed run
 /// may change) in which the run already in `dir` differs from `scene`, as (key, old, new).
-fn scene_difference(dir: &Path, scene: &Scene) -> Option<(String, String, String)> {
+pub fn scene_difference(dir: &Path, scene: &Scene) -> Option<(String, String, String)> {
     let old = std::fs::read_to_string(dir.join("scene.toml")).ok()?;
     let old: toml::Table = toml::from_str(&old).ok()?;
     let new: toml::Table = toml::from_str(&scene.to_resolved_toml()).ok()?;

@@ -995,3 +995,97 @@ fn version_and_shell_completions() {
     assert_eq!(code, 2);
     assert!(stderr.contains("[possible values: bash"), "{stderr}");
 }
+
+/// A sweep is a plan plus runs: `plan.json` and every run's scene.toml are written; each run
+/// is `simulate --resume DIR` ("start or continue": starts a run that has none, does nothing
+/// for a finished one, and its frames equal the local runner's); `--status` counts done /
+/// not started; `--backend slurm` puts only the unfinished runs in the job array. (The real
+/// Slurm and row runs are tests/cluster/slurm.sh and row.sh.)
+#[test]
+fn a_sweep_is_a_plan_of_start_or_continue_runs() {
+    let d = tmp("plan");
+    let study = d.join("study");
+    let s = study.to_str().unwrap();
+    let grid = [
+        "--grid",
+        "run.seed=1,2",
+        "--set",
+        "box.length=11",
+        "--set",
+        "run.steps=200",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "output.every=10",
+    ];
+    let sweep = |extra: &[&str]| {
+        let mut a = vec!["sweep"];
+        a.extend_from_slice(&grid);
+        a.extend_from_slice(&["--out", s, "--quiet"]);
+        a.extend_from_slice(extra);
+        marble(&a)
+    };
+    let (code, stdout, stderr) = sweep(&["--backend", "slurm", "--cpus-per-task", "1"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("plan of 2 runs") && stdout.contains("(2 not finished)"),
+        "{stdout}"
+    );
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(study.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(plan["runs"].as_array().unwrap().len(), 2);
+    let one = study.join("runs").join("run.seed=1");
+    assert!(one.join("scene.toml").exists() && !one.join("frames.mtrj").exists());
+    let array = std::fs::read_to_string(study.join("slurm/array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --requeue") && array.contains("simulate --resume \"$dir\""));
+    let submit = std::fs::read_to_string(study.join("submit.sh")).unwrap();
+    assert!(submit.contains("--array=0-1") && submit.contains("--dependency=afterok:"));
+    // Start or continue: the run of the plan starts from its scene.toml, then is left alone.
+    let (code, _, stderr) = marble(&["simulate", "--quiet", "--resume", one.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    let frames = std::fs::read(one.join("frames.mtrj")).unwrap();
+    let (code, stdout, _) = marble(&["simulate", "--quiet", "--resume", one.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("finished (200 production steps); nothing to do"),
+        "{stdout}"
+    );
+    assert_eq!(std::fs::read(one.join("frames.mtrj")).unwrap(), frames);
+    let (code, stdout, _) = marble(&["sweep", "--status", s]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("1 done, 0 running or partial, 1 not started, 0 failed"),
+        "{stdout}"
+    );
+    // Written again, the array holds only the unfinished run.
+    let (code, stdout, stderr) = sweep(&["--backend", "slurm", "--cpus-per-task", "1"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("(1 not finished)"), "{stdout}");
+    let runs = std::fs::read_to_string(study.join("slurm/runs.txt")).unwrap();
+    assert_eq!(runs.lines().count(), 1);
+    assert!(runs.contains("run.seed=2"), "{runs}");
+    // The local runner finishes the plan; its frames for seed 1 are those of the lone run.
+    let (code, _, stderr) = marble(&["sweep", "--plan", s, "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(std::fs::read(one.join("frames.mtrj")).unwrap(), frames);
+    let local = d.join("local");
+    let mut a = vec!["sweep"];
+    a.extend_from_slice(&grid);
+    a.extend_from_slice(&["--out", local.to_str().unwrap(), "--quiet"]);
+    let (code, _, stderr) = marble(&a);
+    assert_eq!(code, 0, "{stderr}");
+    for run in ["run.seed=1", "run.seed=2"] {
+        assert!(
+            std::fs::read(local.join("runs").join(run).join("frames.mtrj")).unwrap()
+                == std::fs::read(study.join("runs").join(run).join("frames.mtrj")).unwrap(),
+            "{run}: frames differ from the local runner's"
+        );
+    }
+    let (code, stdout, _) = marble(&["sweep", "--status", s]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("2 done"), "{stdout}");
+    let (code, _, stderr) = marble(&["sweep", "--status", d.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("plan.json: cannot read"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&d);
+}

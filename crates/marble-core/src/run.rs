@@ -164,6 +164,47 @@ impl RunSummary {
     }
 }
 
+/// How far the run in a directory has got, judged from its files alone (for "start or
+/// continue" executors and status tables).
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunStatus {
+    /// No frames and no checkpoint.
+    NotStarted,
+    /// Started and not finished (killed, interrupted or still running): the last step whose
+    /// frame is written, and whether a checkpoint exists to continue from.
+    Partial { step: u64, checkpoint: bool },
+    /// The summary says the production steps of `scene` are done.
+    Finished(RunSummary),
+    /// The last invocation failed (its error).
+    Failed(String),
+}
+
+/// The [`RunStatus`] of the run of `scene` in `dir`.
+pub fn status(dir: &Path, scene: &Scene) -> RunStatus {
+    if let Ok(s) = RunSummary::read(dir) {
+        if let Some(e) = &s.error {
+            return RunStatus::Failed(e.clone());
+        }
+        if !s.interrupted && s.steps >= scene.steps {
+            return RunStatus::Finished(s);
+        }
+    }
+    let checkpoint = dir.join(checkpoint::CHECKPOINT_FILE).exists();
+    let frames = crate::frames::TrajectoryReader::open(&dir.join(FRAMES_FILE))
+        .map(|r| r.n_records)
+        .ok();
+    match (frames, checkpoint) {
+        (None | Some(0), false) => RunStatus::NotStarted,
+        (n, checkpoint) => RunStatus::Partial {
+            step: match n {
+                Some(n) if n > 0 => scene.equilibration + (n - 1) * scene.output_every,
+                _ => 0,
+            },
+            checkpoint,
+        },
+    }
+}
+
 /// What [`run`] and [`resume`] return: the summary (also written to the run directory) and the
 /// steps this call took.
 #[derive(Clone, Debug)]

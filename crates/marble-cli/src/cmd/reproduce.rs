@@ -62,6 +62,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         out,
         None,
         Some(eta),
+        None,
         marble_analysis::diffusion::Options::default(),
         args.quiet,
     )?;

@@ -21,7 +21,8 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Continue the run in DIR from its checkpoint (e.g. with --set run.steps=N, larger).
+    /// Start or continue the run in DIR (its scene.toml): continue from its checkpoint (e.g.
+    /// with --set run.steps=N, larger), start it if it has none, do nothing if it is finished.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
 }
@@ -44,6 +45,28 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             scene
         }
     };
+    // --resume is "start or continue": a finished run is left alone, a run without a
+    // checkpoint (never started, or killed before its first checkpoint) starts from its scene.
+    let mut resume = resume;
+    if let Some(dir) = resume {
+        match run::status(dir, &scene) {
+            run::RunStatus::Finished(s) => {
+                println!(
+                    "{}: finished ({} production steps); nothing to do",
+                    dir.display(),
+                    s.steps
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+            run::RunStatus::NotStarted
+            | run::RunStatus::Partial {
+                checkpoint: false, ..
+            } => {
+                resume = None;
+            }
+            _ => {}
+        }
+    }
     let pool = pool(args.scene.threads)?;
     let signals = Signals::register();
     let total = scene.equilibration + scene.steps;

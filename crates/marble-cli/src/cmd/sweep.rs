@@ -1,8 +1,10 @@
 //! `marble sweep`: a grid of scenes run on this machine, with resume, then one analysis.
 
 use super::common::{bad_input, read_viscosity, Failure, Signals};
+use crate::plan::{absolute, write_plan, write_slurm, PlanFile, SlurmOptions};
 use marble_analysis::study::{load_plan, parse_grid, Plan};
 use marble_analysis::AnalysisResult;
+use marble_core::run::RunStatus;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -28,9 +30,68 @@ pub struct Args {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Who runs the plan: `local` (this machine's cores, then the analysis), `slurm` (writes
+    /// DIR/submit.sh: a job array over the unfinished runs and the analysis after it) or `row`
+    /// (writes DIR/workflow.toml and a row workspace).
+    #[arg(long, default_value = "local", value_parser = ["local", "slurm", "row"])]
+    pub backend: String,
+    /// Slurm partition of the jobs (--backend slurm).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Cores per run (--backend slurm): each task runs with --threads $SLURM_CPUS_PER_TASK.
+    #[arg(long, default_value_t = 2, allow_negative_numbers = true)]
+    pub cpus_per_task: usize,
+    /// Time limit per run (--backend slurm), e.g. 04:00:00; a run stopped by it continues from
+    /// its checkpoint when the array is submitted again.
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Submit DIR/submit.sh with sbatch and print the job ids (--backend slurm).
+    #[arg(long)]
+    pub submit: bool,
+    /// Print how far each run of the study in DIR has got (done / partial / not started), the
+    /// core-hours used and an estimate of what is left; runs nothing.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "grid", "plan"])]
+    pub status: Option<PathBuf>,
+    /// Run the plan already written in DIR (DIR/plan.json) on this machine, then analyze it.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "grid"])]
+    pub plan: Option<PathBuf>,
+    /// With --plan: the names of runs the caller expects in the plan (a workflow tool's
+    /// directory list); each must be one of the plan's runs.
+    #[arg(long, num_args = 1.., requires = "plan", hide = true)]
+    pub runs: Vec<String>,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    if let Some(0) = args.jobs {
+        return Err(bad_input("--jobs 0: must be a whole number ≥ 1"));
+    }
+    if let Some(dir) = &args.status {
+        return print_status(dir);
+    }
+    if let Some(dir) = &args.plan {
+        let plan = PlanFile::read(dir).map_err(bad_input)?;
+        if let Some(r) = args
+            .runs
+            .iter()
+            .find(|r| !plan.runs.iter().any(|p| &&p.name == r))
+        {
+            return Err(bad_input(format!(
+                "--runs {r}: not a run of the plan in {}",
+                dir.display()
+            )));
+        }
+        let eta = plan.viscosity.as_deref().map(read_viscosity).transpose()?;
+        return run_and_analyze(
+            &plan.plans,
+            dir,
+            args.jobs,
+            eta,
+            plan.viscosity.as_deref(),
+            marble_analysis::diffusion::Options::default(),
+            args.quiet,
+        )
+        .map(|_| ExitCode::SUCCESS);
+    }
     let mut plan = match &args.file {
         Some(f) => load_plan(f).map_err(bad_input)?,
         None => Plan::default(),
@@ -39,32 +100,171 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     for g in &args.grid {
         plan.grid.push(parse_grid(g).map_err(bad_input)?);
     }
-    if let Some(0) = args.jobs {
-        return Err(bad_input("--jobs 0: must be a whole number ≥ 1"));
+    if args.cpus_per_task == 0 {
+        return Err(bad_input("--cpus-per-task 0: must be a whole number ≥ 1"));
     }
-    let eta = args.viscosity.map(|p| read_viscosity(&p)).transpose()?;
-    run_and_analyze(
-        &[plan],
-        &args.out,
-        args.jobs,
-        eta,
-        marble_analysis::diffusion::Options::default(),
-        args.quiet,
-    )
-    .map(|_| ExitCode::SUCCESS)
+    if args.backend != "slurm" && (args.submit || args.partition.is_some() || args.time.is_some()) {
+        return Err(bad_input(format!(
+            "--submit, --partition and --time are for --backend slurm (this is --backend {})",
+            args.backend
+        )));
+    }
+    let eta = args.viscosity.as_deref().map(read_viscosity).transpose()?;
+    match args.backend.as_str() {
+        "slurm" => {
+            let written =
+                write_plan(&[plan], &args.out, args.viscosity.as_deref()).map_err(sweep_failure)?;
+            let marble = std::env::current_exe()
+                .map_err(|e| Failure(1, format!("cannot find the marble binary: {e}")))?;
+            let opts = SlurmOptions {
+                partition: args.partition.clone(),
+                cpus_per_task: args.cpus_per_task,
+                time: args.time.clone(),
+            };
+            let n = write_slurm(&args.out, &written, &opts, &marble).map_err(|e| Failure(1, e))?;
+            let submit = absolute(&args.out).join("submit.sh");
+            println!(
+                "plan of {} runs in {} ({n} not finished); submit with: {}",
+                written.runs.len(),
+                args.out.display(),
+                submit.display()
+            );
+            if args.submit {
+                let out = std::process::Command::new("bash")
+                    .arg(&submit)
+                    .output()
+                    .map_err(|e| Failure(1, format!("{}: cannot run: {e}", submit.display())))?;
+                if !out.status.success() {
+                    return Err(Failure(
+                        1,
+                        format!(
+                            "{}: sbatch failed: {}",
+                            submit.display(),
+                            String::from_utf8_lossy(&out.stderr).trim()
+                        ),
+                    ));
+                }
+                print!("{}", String::from_utf8_lossy(&out.stdout));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        "row" => {
+            let written =
+                write_plan(&[plan], &args.out, args.viscosity.as_deref()).map_err(sweep_failure)?;
+            let marble = std::env::current_exe()
+                .map_err(|e| Failure(1, format!("cannot find the marble binary: {e}")))?;
+            crate::plan::write_row(&args.out, &written, args.cpus_per_task, &marble)
+                .map_err(|e| Failure(1, e))?;
+            println!(
+                "plan of {} runs in {} with a row workflow; run it with: cd {} && row submit",
+                written.runs.len(),
+                args.out.display(),
+                args.out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        _ => run_and_analyze(
+            &[plan],
+            &args.out,
+            args.jobs,
+            eta,
+            args.viscosity.as_deref(),
+            marble_analysis::diffusion::Options::default(),
+            args.quiet,
+        )
+        .map(|_| ExitCode::SUCCESS),
+    }
 }
 
-/// Runs the plans (into OUT/runs), then analyzes every run into OUT/analysis with the
+fn sweep_failure(e: crate::sweep::SweepError) -> Failure {
+    if e.is_input() {
+        bad_input(e.to_string())
+    } else {
+        Failure(1, e.to_string())
+    }
+}
+
+/// `marble sweep --status DIR`: one line per run and the totals.
+fn print_status(dir: &Path) -> Result<ExitCode, Failure> {
+    let rows = crate::plan::status(dir).map_err(bad_input)?;
+    let width = rows.iter().map(|r| r.name.len()).max().unwrap_or(3).max(3);
+    println!(
+        "{:width$}  {:<22}  {:>21}  core-h",
+        "run", "status", "steps"
+    );
+    let (mut done, mut partial, mut fresh, mut failed) = (0, 0, 0, 0);
+    let mut used = 0.0;
+    let mut left_bead_steps = 0.0;
+    let costs: Vec<f64> = rows.iter().filter_map(|r| r.cost).collect();
+    for r in &rows {
+        let st = match &r.status {
+            RunStatus::Finished(_) => {
+                done += 1;
+                "done".to_string()
+            }
+            RunStatus::Partial { checkpoint, .. } => {
+                partial += 1;
+                if *checkpoint {
+                    "running or partial".into()
+                } else {
+                    "partial, no checkpoint".into()
+                }
+            }
+            RunStatus::NotStarted => {
+                fresh += 1;
+                "not started".into()
+            }
+            RunStatus::Failed(_) => {
+                failed += 1;
+                "FAILED".into()
+            }
+        };
+        used += r.core_seconds.unwrap_or(0.0);
+        if !matches!(r.status, RunStatus::Finished(_)) {
+            left_bead_steps += (r.total - r.step.min(r.total)) as f64 * r.beads as f64;
+        }
+        println!(
+            "{:width$}  {st:<22}  {:>21}  {}",
+            r.name,
+            format!("{}/{}", r.step, r.total),
+            r.core_seconds
+                .map_or("-".to_string(), |c| format!("{:.3}", c / 3600.0))
+        );
+        if let RunStatus::Failed(e) = &r.status {
+            println!("{:width$}  error: {e}", "");
+        }
+    }
+    let left = if costs.is_empty() {
+        "unknown until a run has written its summary".to_string()
+    } else {
+        let mean = costs.iter().sum::<f64>() / costs.len() as f64;
+        format!(
+            "about {:.2} core-hours left",
+            left_bead_steps * mean / 3600.0
+        )
+    };
+    println!(
+        "total: {} runs: {done} done, {partial} running or partial, {fresh} not started, {failed} failed; {:.3} core-hours used (last invocation of each run); {left}",
+        rows.len(),
+        used / 3600.0
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the plan (OUT/plan.json and every run's scene.toml), runs it (into OUT/runs), then analyzes every run into OUT/analysis with the
 /// estimators' `options` and η and its source if given (else the paper's); returns the
 /// analysis and the run directories.
+#[allow(clippy::too_many_arguments)]
 pub fn run_and_analyze(
     plans: &[Plan],
     out: &Path,
     jobs: Option<usize>,
     eta: Option<(f64, String)>,
+    viscosity_file: Option<&Path>,
     options: marble_analysis::diffusion::Options,
     quiet: bool,
 ) -> Result<(AnalysisResult, Vec<PathBuf>), Failure> {
+    write_plan(plans, out, viscosity_file).map_err(sweep_failure)?;
     let signals = Signals::register();
     let mut dirs = Vec::new();
     for plan in plans {

@@ -107,6 +107,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         &args.out,
         None,
         Some(eta),
+        args.viscosity.as_deref(),
         options,
         args.quiet,
     )?;
