@@ -159,7 +159,8 @@ pub struct StatusRow {
     /// Steps reached and in all (equilibration + production).
     pub step: u64,
     pub total: u64,
-    /// Core-seconds of the run's last invocation (wall time × threads), if it wrote a summary.
+    /// Core-seconds of the run's invocations so far (wall time × threads), if it wrote a
+    /// summary.
     pub core_seconds: Option<f64>,
     /// Core-seconds per bead-step measured by that invocation.
     pub cost: Option<f64>,
@@ -190,7 +191,9 @@ pub fn status(dir: &Path) -> Result<Vec<StatusRow>, String> {
             status: st,
             step,
             total,
-            core_seconds: summary.as_ref().map(|s| s.wall_seconds * s.threads as f64),
+            core_seconds: summary
+                .as_ref()
+                .map(|s| s.core_seconds.max(s.wall_seconds * s.threads as f64)),
             cost: summary
                 .as_ref()
                 .filter(|s| s.particle_steps_per_second > 0.0)

@@ -116,6 +116,10 @@ pub struct RunSummary {
     pub threads: usize,
     /// Wall time of the (last) invocation (s).
     pub wall_seconds: f64,
+    /// Core-seconds (wall time × threads) of every invocation of the run so far, resumed ones
+    /// included.
+    #[serde(default)]
+    pub core_seconds: f64,
     /// Beads (the colloid counted as one) × steps per second of the step loop.
     pub particle_steps_per_second: f64,
     /// Kinetic temperatures over the production steps.
@@ -363,6 +367,11 @@ fn drive(
     let mut state = RunState::default();
     let frames_header = Header::frames(n, scene.colloid.is_some(), &resolved);
     let snap_header = Header::snapshots(n, scene.colloid.is_some(), &resolved);
+    // The core-seconds of the invocations before this one (a resumed run's summary holds them).
+    let earlier_core_seconds = match (&cfg.out_dir, resuming) {
+        (Some(dir), true) => RunSummary::read(dir).map_or(0.0, |s| s.core_seconds),
+        _ => 0.0,
+    };
     if resuming {
         let dir = cfg.out_dir.as_ref().unwrap();
         state = checkpoint::read(dir, &mut sim).map_err(RunError::Io)?;
@@ -497,6 +506,8 @@ fn drive(
         colloid,
         threads: cfg.threads,
         wall_seconds: started.elapsed().as_secs_f64(),
+        core_seconds: earlier_core_seconds
+            + started.elapsed().as_secs_f64() * cfg.threads.max(1) as f64,
         particle_steps_per_second: pss,
         temperature: Temperatures {
             solvent: blocks[0].result().into(),
@@ -565,6 +576,7 @@ mod tests {
             colloid,
             threads: 2,
             wall_seconds: 1.5,
+            core_seconds: 3.0,
             particle_steps_per_second: 2.5e6,
             temperature: Temperatures {
                 solvent: t,
@@ -599,6 +611,7 @@ mod tests {
                 "colloid",
                 "threads",
                 "wall_seconds",
+                "core_seconds",
                 "particle_steps_per_second",
                 "momentum_max_abs",
                 "interrupted",

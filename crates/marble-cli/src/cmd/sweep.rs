@@ -224,7 +224,7 @@ fn print_status(dir: &Path) -> Result<ExitCode, Failure> {
             left_bead_steps += (r.total - r.step.min(r.total)) as f64 * r.beads as f64;
         }
         println!(
-            "{:width$}  {st:<22}  {:>21}  {}",
+            "{:width$}  {st:<22}  {:>13}  {}",
             r.name,
             format!("{}/{}", r.step, r.total),
             r.core_seconds
@@ -244,7 +244,7 @@ fn print_status(dir: &Path) -> Result<ExitCode, Failure> {
         )
     };
     println!(
-        "total: {} runs: {done} done, {partial} running or partial, {fresh} not started, {failed} failed; {:.3} core-hours used (last invocation of each run); {left}",
+        "total: {} runs: {done} done, {partial} running or partial, {fresh} not started, {failed} failed; {:.3} core-hours used; {left}",
         rows.len(),
         used / 3600.0
     );
