@@ -92,39 +92,110 @@ pub struct Trajectory {
     pub warnings: Vec<String>,
 }
 
+/// The kinds of input `analyze` reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// A marble run directory (frames.mtrj and its scene).
+    Run,
+    /// A colloid table, CSV or Parquet (the columns of `marble export --format csv`).
+    Table,
+    /// A HOOMD GSD file (hoomd schema): the colloid is one of its particles.
+    Gsd,
+    /// A LAMMPS `dump custom` text file: the colloid is one of its atoms.
+    LammpsDump,
+}
+
+/// Names of the formats for `--format`, as the user writes them.
+pub const FORMAT_NAMES: &str = "run, table, gsd, lammps";
+
+impl Format {
+    /// From a `--format` value.
+    ///
+    /// # Errors
+    /// An unknown name, with the allowed ones.
+    pub fn parse(s: &str) -> Result<Format, String> {
+        match s {
+            "run" => Ok(Format::Run),
+            "table" | "csv" | "parquet" => Ok(Format::Table),
+            "gsd" => Ok(Format::Gsd),
+            "lammps" | "dump" | "lammpstrj" => Ok(Format::LammpsDump),
+            _ => Err(format!("--format {s}: must be one of {FORMAT_NAMES}")),
+        }
+    }
+
+    /// The format of a path: a directory is a run; else by extension (.csv and .parquet
+    /// tables, .gsd, .dump and .lammpstrj).
+    ///
+    /// # Errors
+    /// Another extension, naming the file and the ones allowed.
+    pub fn of(path: &Path) -> Result<Format, String> {
+        if path.is_dir() {
+            return Ok(Format::Run);
+        }
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "csv" | "parquet" => Ok(Format::Table),
+            "gsd" => Ok(Format::Gsd),
+            "dump" | "lammpstrj" => Ok(Format::LammpsDump),
+            _ => Err(format!(
+                "{}: not a run directory, a .csv or .parquet table, a .gsd file or a LAMMPS dump (.dump, .lammpstrj); name the format with --format {FORMAT_NAMES}",
+                path.display()
+            )),
+        }
+    }
+}
+
+/// How to read another engine's particle file: which particle is the colloid, and the time
+/// step when the file holds steps, not times.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Foreign {
+    /// `--format`; `None`: from the path.
+    pub format: Option<Format>,
+    /// The colloid's type name (GSD `particles/types`, LAMMPS `type`).
+    pub type_name: Option<String>,
+    /// The colloid's particle index (GSD, from 0) or atom id (LAMMPS).
+    pub id: Option<u64>,
+    /// Time per step (τ): time = step · dt.
+    pub dt: Option<f64>,
+}
+
 /// Loads a run directory or a table. `overrides` are scene keys (`colloid.gamma=5`, …) that
 /// describe a table's parameters (for a run directory they are ignored: its scene is known).
 ///
 /// # Errors
 /// A missing or unreadable input, missing columns, unequal spacing, too few frames.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Trajectory, String> {
+    load_with(path, overrides, &Foreign::default())
+}
+
+/// [`load`] of any [`Format`], other engines' particle files included.
+///
+/// # Errors
+/// As [`load`]; for particle files also no such type or id, no velocities, no time.
+pub fn load_with(
+    path: &Path,
+    overrides: &[String],
+    foreign: &Foreign,
+) -> Result<Trajectory, String> {
     let name = path.display().to_string();
-    if path.is_dir() {
-        return load_run(path);
+    let format = match foreign.format {
+        Some(f) => f,
+        None => Format::of(path)?,
+    };
+    if format != Format::Run && !path.is_file() {
+        return Err(format!("{name}: no such file"));
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if ext != "csv" && ext != "parquet" {
-        return Err(format!(
-            "{name}: not a run directory, .csv or .parquet table"
-        ));
+    match format {
+        Format::Run => return load_run(path),
+        Format::Gsd => return crate::foreign::load_gsd(path, overrides, foreign),
+        Format::LammpsDump => return crate::foreign::load_lammps_dump(path, overrides, foreign),
+        Format::Table => {}
     }
-    let scene = Scene::builtin()
-        .with_overrides(overrides)
-        .map_err(|e| format!("{name}: {e}"))?;
-    let mut params = Params::from_scene(&scene, &name)?;
-    // A table states only what its --set keys say: the box is unknown without box.length, the
-    // solvent is another engine's.
-    if !overrides
-        .iter()
-        .any(|o| o.split_once('=').map(|(k, _)| k.trim()) == Some("box.length"))
-    {
-        params.box_length = f64::NAN;
-    }
-    params.paper_solvent = false;
+    let params = stated_params(&name, overrides)?;
     let cols = table::read_columns(path)?;
     let get = |k: &str| cols.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
     let need = |k: &str| {
@@ -151,6 +222,27 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Trajectory, String> {
         triple("ux", "uy", "uz"),
         Vec::new(),
     )
+}
+
+/// The parameters of an input that is not a marble run: the built-in scene's under the
+/// `--set` keys, the box unknown (NaN) unless `box.length` is set, another engine's solvent.
+pub(crate) fn stated_params(name: &str, overrides: &[String]) -> Result<Params, String> {
+    let scene = Scene::builtin()
+        .with_overrides(overrides)
+        .map_err(|e| format!("{name}: {e}"))?;
+    let mut params = Params::from_scene(&scene, name)?;
+    if !is_set(overrides, "box.length") {
+        params.box_length = f64::NAN;
+    }
+    params.paper_solvent = false;
+    Ok(params)
+}
+
+/// Whether a scene key is among the `--set` overrides.
+pub(crate) fn is_set(overrides: &[String], key: &str) -> bool {
+    overrides
+        .iter()
+        .any(|o| o.split_once('=').map(|(k, _)| k.trim()) == Some(key))
 }
 
 fn load_run(dir: &Path) -> Result<Trajectory, String> {
@@ -211,14 +303,14 @@ fn load_run(dir: &Path) -> Result<Trajectory, String> {
 }
 
 /// The rotational columns of a trajectory, each optional.
-struct Rotation {
-    w: Option<[Vec<f64>; 3]>,
-    q: Option<[Vec<f64>; 4]>,
-    phi: Option<[Vec<f64>; 3]>,
+pub(crate) struct Rotation {
+    pub w: Option<[Vec<f64>; 3]>,
+    pub q: Option<[Vec<f64>; 4]>,
+    pub phi: Option<[Vec<f64>; 3]>,
 }
 
 #[allow(clippy::too_many_arguments)]
-fn finish(
+pub(crate) fn finish(
     source: String,
     params: Params,
     t: Vec<f64>,
@@ -286,40 +378,72 @@ fn finish(
     })
 }
 
-/// Writes a run's colloid trajectory as a table with the interface's columns
-/// (t, x, y, z, vx, vy, vz, wx, wy, wz, qw, qx, qy, qz, rx, ry, rz, fx, fy, fz, ux, uy, uz),
-/// CSV or Parquet.
+/// Writes a run's colloid trajectory as a table, CSV (with its sidecar `FILE.meta.json`) or
+/// Parquet (key-value metadata): `step`, `t` (step · dt, rounded to the decimals of dt), then
+/// every colloid field of the frames in their order (x y z unwrapped centre, vx vy vz, wx wy
+/// wz, rx ry rz, qw qx qy qz, fx fy fz, tx ty tz, ux uy uz), with their units and the run's
+/// parameters and scene. Returns the number of rows.
 ///
 /// # Errors
 /// The run cannot be read or the file written.
 pub fn export_colloid_table(run_dir: &Path, out: &Path, parquet: bool) -> Result<usize, String> {
-    let t = load_run(run_dir)?;
-    let mut cols: Vec<(&str, Vec<f64>)> = vec![("t", t.t.clone())];
-    let names = [["x", "y", "z"], ["vx", "vy", "vz"], ["wx", "wy", "wz"]];
-    let arrays = [Some(&t.r), Some(&t.v), t.w.as_ref()];
-    for (n, a) in names.iter().zip(arrays) {
-        if let Some(a) = a {
-            for k in 0..3 {
-                cols.push((n[k], a[k].clone()));
-            }
-        }
-    }
-    if let Some(q) = &t.q {
-        for (n, c) in ["qw", "qx", "qy", "qz"].into_iter().zip(q) {
-            cols.push((n, c.clone()));
-        }
-    }
-    let names = [["rx", "ry", "rz"], ["fx", "fy", "fz"], ["ux", "uy", "uz"]];
-    for (n, a) in names
+    let path = run_dir.join(FRAMES_FILE);
+    let reader = TrajectoryReader::open(&path).map_err(|e| e.0)?;
+    let scene = Scene::from_toml_str(&reader.header.scene)
+        .map_err(|e| format!("{}: scene in the header: {e}", path.display()))?;
+    let params = Params::from_scene(&scene, &run_dir.display().to_string())?;
+    let fields: Vec<&marble_core::frames::FrameField> =
+        marble_core::frames::COLLOID_LAYOUT.iter().collect();
+    let idx: Vec<usize> = fields
         .iter()
-        .zip([t.phi.as_ref(), t.f.as_ref(), t.u.as_ref()])
-    {
-        if let Some(a) = a {
-            for k in 0..3 {
-                cols.push((n[k], a[k].clone()));
-            }
+        .map(|f| {
+            reader
+                .field(f.name)
+                .ok_or_else(|| format!("{}: frames lack field `{}`", path.display(), f.name))
+        })
+        .collect::<Result<_, _>>()?;
+    let digits = marble_core::export::decimals(scene.dt);
+    let mut step: Vec<i64> = Vec::new();
+    let mut t: Vec<f64> = Vec::new();
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); fields.len()];
+    for fr in reader.frames().map_err(|e| e.0)? {
+        step.push(fr.step as i64);
+        t.push(marble_core::export::round_decimals(
+            fr.step as f64 * scene.dt,
+            digits,
+        ));
+        for (c, &i) in values.iter_mut().zip(&idx) {
+            c.push(fr.values[i]);
         }
     }
-    table::write_single(out, &cols, parquet)?;
-    Ok(t.t.len())
+    let n = t.len();
+    let mut cols: Vec<(&str, table::Values)> = vec![("step", step.into()), ("t", t.into())];
+    let mut units: Vec<(&str, &str)> = vec![("step", "-"), ("t", "τ")];
+    for (f, v) in fields.iter().zip(values) {
+        cols.push((f.name, v.into()));
+        units.push((f.name, f.unit));
+    }
+    let parameters = serde_json::json!({
+        "source": run_dir.display().to_string(),
+        "dt": scene.dt,
+        "output_every": scene.output_every,
+        "frame_spacing": marble_core::export::round_decimals(scene.output_every as f64 * scene.dt, digits),
+        "box_length": params.box_length,
+        "kT": params.kt,
+        "gamma": params.gamma,
+        "radius": params.radius,
+        "mass": params.mass,
+        "inertia": params.inertia,
+        "density": params.density,
+        "coupling": params.coupling,
+        "external_force": params.external_force,
+        "scene": reader.header.scene,
+    });
+    let meta = table::Meta::new(
+        "colloid trajectory of a marble run: one row per frame; x y z the unwrapped centre",
+        &units,
+        parameters,
+    );
+    table::write_single(out, &cols, &meta, parquet)?;
+    Ok(n)
 }

@@ -12,6 +12,7 @@
 pub mod acceptance;
 pub mod correlation;
 pub mod diffusion;
+pub mod foreign;
 pub mod input;
 pub mod plot;
 pub mod report;
@@ -390,9 +391,22 @@ pub(crate) fn rows(dt: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let stride = n.div_ceil(20_000).max(1);
     let idx: Vec<usize> = (0..n).step_by(stride).collect();
     (
-        idx.iter().map(|&k| k as f64 * dt).collect(),
+        idx.iter().map(|&k| lag_time(k as f64, dt)).collect(),
         idx.iter().map(|&k| y[k]).collect(),
     )
+}
+
+/// Lag `k · dt` as a table prints it: the frame spacing taken to 12 significant digits (a
+/// spacing measured from a time column, 0.09999999999999787, is 0.1) and the product rounded
+/// to its decimals, so that lags read 0.3, not 0.30000000000000004.
+pub(crate) fn lag_time(k: f64, dt: f64) -> f64 {
+    let spacing: f64 = format!("{dt:.11e}").parse().unwrap_or(dt);
+    marble_core::export::round_decimals(k * spacing, marble_core::export::decimals(spacing))
+}
+
+/// A table's group column: the group indices as integers.
+fn group_column(rows: &[f64]) -> table::Values {
+    table::Values::I64(rows.iter().map(|g| *g as i64).collect())
 }
 
 /// Analyses trajectories: groups them by parameters, computes the three D's with errors,
@@ -541,7 +555,8 @@ pub fn analyze(
                 )
             };
             let (a, b) = (get(&gk_scan[k]), get(&msd_scan[k]));
-            window_rows.push([g as f64, t, a.0, a.1, b.0, b.1]);
+            let t_shown: f64 = format!("{t:.11e}").parse().unwrap_or(t);
+            window_rows.push([g as f64, t_shown, a.0, a.1, b.0, b.1]);
         }
         for (name, scan) in [("Green-Kubo [t, 2t]", &gk_scan), ("MSD [t, 4t]", &msd_scan)] {
             window_series.push(plot::ErrorSeries {
@@ -878,90 +893,149 @@ pub fn analyze(
             dashed: false,
         });
     }
-    // Tables.
+    // Tables, with their units and the parameters they were made with.
+    let params = serde_json::json!({
+        "groups": groups
+            .iter()
+            .enumerate()
+            .map(|(g, r)| serde_json::json!({"group": g, "inputs": r.inputs, "params": r.params}))
+            .collect::<Vec<_>>(),
+        "eta": eta,
+        "eta_source": settings.eta_source,
+        "msd_t_min": settings.options.msd_t_min,
+        "gk_cutoff": settings.options.gk_cutoff,
+        "blocks": settings.options.blocks,
+    });
+    let meta = |what: &str, units: &[(&str, &str)]| table::Meta::new(what, units, params.clone());
     let col = |rows: &[[f64; 4]], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
     let col3 = |rows: &[[f64; 3]], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
     table::write_table(
         out,
         "vacf",
         &[
-            ("group", col(&vacf_rows, 0)),
-            ("t", col(&vacf_rows, 1)),
-            ("cv", col(&vacf_rows, 2)),
-            ("cw", col(&vacf_rows, 3)),
+            ("group", group_column(&col(&vacf_rows, 0))),
+            ("t", col(&vacf_rows, 1).into()),
+            ("cv", col(&vacf_rows, 2).into()),
+            ("cw", col(&vacf_rows, 3).into()),
         ],
+        &meta(
+            "normalised velocity (cv) and angular-velocity (cw) autocorrelations of the colloid against the lag t, per group",
+            &[("group", "-"), ("t", "τ"), ("cv", "-"), ("cw", "-")],
+        ),
     )?;
     table::write_table(
         out,
         "msd",
         &[
-            ("group", col3(&msd_rows, 0)),
-            ("t", col3(&msd_rows, 1)),
-            ("msd", col3(&msd_rows, 2)),
+            ("group", group_column(&col3(&msd_rows, 0))),
+            ("t", col3(&msd_rows, 1).into()),
+            ("msd", col3(&msd_rows, 2).into()),
         ],
+        &meta(
+            "mean squared displacement of the colloid against the lag t, per group",
+            &[("group", "-"), ("t", "τ"), ("msd", "σ²")],
+        ),
     )?;
     table::write_table(
         out,
         "green_kubo",
         &[
-            ("group", col3(&gk_rows, 0)),
-            ("t", col3(&gk_rows, 1)),
-            ("d_running", col3(&gk_rows, 2)),
+            ("group", group_column(&col3(&gk_rows, 0))),
+            ("t", col3(&gk_rows, 1).into()),
+            ("d_running", col3(&gk_rows, 2).into()),
         ],
+        &meta(
+            "running Green-Kubo integral (1/3)∫<v(0)·v(t)>dt of the colloid up to t, per group",
+            &[("group", "-"), ("t", "τ"), ("d_running", "σ²/τ")],
+        ),
     )?;
     let num = |f: &dyn Fn(&GroupSummary) -> f64| summaries.iter().map(f).collect::<Vec<f64>>();
     let or_nan = |e: Option<f64>| e.unwrap_or(f64::NAN);
-    table::write_mixed_table(
+    let d = "σ²/τ";
+    table::write_table(
         out,
         "summary",
-        &[(
-            "inputs",
-            groups.iter().map(|g| g.inputs.join(";")).collect(),
-        )],
         &[
-            ("group", (0..summaries.len()).map(|g| g as f64).collect()),
-            ("gamma", num(&|s| s.gamma)),
-            ("box_length", num(&|s| s.box_length)),
-            ("d_green_kubo", num(&|s| s.gk.value)),
-            ("d_green_kubo_stderr", num(&|s| or_nan(s.gk.stderr))),
-            ("d_msd", num(&|s| s.msd.value)),
-            ("d_msd_stderr", num(&|s| or_nan(s.msd.stderr))),
+            (
+                "inputs",
+                table::Values::Str(groups.iter().map(|g| g.inputs.join(";")).collect()),
+            ),
+            (
+                "group",
+                table::Values::I64((0..summaries.len() as i64).collect()),
+            ),
+            ("gamma", num(&|s| s.gamma).into()),
+            ("box_length", num(&|s| s.box_length).into()),
+            ("d_green_kubo", num(&|s| s.gk.value).into()),
+            ("d_green_kubo_stderr", num(&|s| or_nan(s.gk.stderr)).into()),
+            ("d_msd", num(&|s| s.msd.value).into()),
+            ("d_msd_stderr", num(&|s| or_nan(s.msd.stderr)).into()),
             (
                 "d_drag",
-                num(&|s| s.drag.map(|d| d.value).unwrap_or(f64::NAN)),
+                num(&|s| s.drag.map(|d| d.value).unwrap_or(f64::NAN)).into(),
             ),
             (
                 "d_drag_stderr",
-                num(&|s| or_nan(s.drag.and_then(|d| d.stderr))),
+                num(&|s| or_nan(s.drag.and_then(|d| d.stderr))).into(),
             ),
             (
                 "d_hasimoto",
                 groups
                     .iter()
                     .map(|g| g.hasimoto.as_ref().map_or(f64::NAN, |h| h.value))
-                    .collect(),
+                    .collect::<Vec<f64>>()
+                    .into(),
             ),
             (
                 "d_hasimoto_relative_frame",
                 groups
                     .iter()
                     .map(|g| g.hasimoto.as_ref().map_or(f64::NAN, |h| h.relative_frame))
-                    .collect(),
+                    .collect::<Vec<f64>>()
+                    .into(),
             ),
         ],
+        &meta(
+            "per group: its inputs, γ, L and the translational D by Green-Kubo, MSD and drag with standard errors (NaN: not measured), and Hasimoto's",
+            &[
+                ("inputs", "-"),
+                ("group", "-"),
+                ("gamma", "m/τ"),
+                ("box_length", "σ"),
+                ("d_green_kubo", d),
+                ("d_green_kubo_stderr", d),
+                ("d_msd", d),
+                ("d_msd_stderr", d),
+                ("d_drag", d),
+                ("d_drag_stderr", d),
+                ("d_hasimoto", d),
+                ("d_hasimoto_relative_frame", d),
+            ],
+        ),
     )?;
     let col6 = |k: usize| window_rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
     table::write_table(
         out,
         "windows",
         &[
-            ("group", col6(0)),
-            ("t_start", col6(1)),
-            ("d_green_kubo", col6(2)),
-            ("d_green_kubo_stderr", col6(3)),
-            ("d_msd", col6(4)),
-            ("d_msd_stderr", col6(5)),
+            ("group", group_column(&col6(0))),
+            ("t_start", col6(1).into()),
+            ("d_green_kubo", col6(2).into()),
+            ("d_green_kubo_stderr", col6(3).into()),
+            ("d_msd", col6(4).into()),
+            ("d_msd_stderr", col6(5).into()),
         ],
+        &meta(
+            "window scan: D by Green-Kubo over [t_start, 2 t_start] and by the MSD slope over [t_start, 4 t_start], per group",
+            &[
+                ("group", "-"),
+                ("t_start", "τ"),
+                ("d_green_kubo", d),
+                ("d_green_kubo_stderr", d),
+                ("d_msd", d),
+                ("d_msd_stderr", d),
+            ],
+        ),
     )?;
     // Figures.
     plot::linear(
@@ -994,7 +1068,7 @@ pub fn analyze(
         .iter()
         .map(|(l, r)| (l.clone(), r.as_ref()))
         .collect();
-    rotation::write_outputs(out, &rotation_outputs)?;
+    rotation::write_outputs(out, &rotation_outputs, &params)?;
     let result = AnalysisResult {
         groups,
         settings: AnalysisSettings {

@@ -514,6 +514,7 @@ fn slip_lengths(
 pub fn write_outputs(
     out: &Path,
     groups: &[(String, Option<&GroupRotation>)],
+    params: &serde_json::Value,
 ) -> Result<(), String> {
     let mut cols: [Vec<f64>; 5] = Default::default();
     let mut gk_panel = Vec::new();
@@ -539,12 +540,26 @@ pub fn write_outputs(
         out,
         "rotation",
         &[
-            ("group", g),
-            ("t", t),
-            ("d_r_running", d),
-            ("orientation", corr),
-            ("msd_rotation", msd),
+            (
+                "group",
+                table::Values::I64(g.iter().map(|x| *x as i64).collect()),
+            ),
+            ("t", t.into()),
+            ("d_r_running", d.into()),
+            ("orientation", corr.into()),
+            ("msd_rotation", msd.into()),
         ],
+        &table::Meta::new(
+            "rotational diffusion of the colloid per group against the lag t: running Green-Kubo integral of ω, orientation correlation <u(0)·u(t)>, MSD of the rotation vector ∫ω dt",
+            &[
+                ("group", "-"),
+                ("t", "τ"),
+                ("d_r_running", "1/τ"),
+                ("orientation", "-"),
+                ("msd_rotation", "rad²"),
+            ],
+            params.clone(),
+        ),
     )?;
     plot::panels(
         &out.join("rotation.svg"),

@@ -1,223 +1,475 @@
-//! Exports of snapshots to the ecosystem: GSD (HOOMD-blue's format, read by OVITO, freud,
-//! MDAnalysis) and extended XYZ. The colloid is its own particle type ("C", diameter 2R);
-//! solvent beads are type "S" with diameter 1 σ.
+//! Exports of a run's snapshots to the ecosystem: GSD (HOOMD-blue's "hoomd" schema 1.4, read
+//! by OVITO, freud, MDAnalysis and the `gsd` package) and extended XYZ (OVITO, ASE).
 //!
-//! GSD is written from its public file-layer specification (version 2.0): a 256-byte header
-//! (`QQQQQII64s64s80s`: magic 0x65DF65DF65DF65DF, index location and allocated entries,
-//! namelist location and allocated 64-byte entries, schema and file-layer versions,
-//! application, schema, reserved), the data chunks, an index of 32-byte entries
-//! (`QQqIHBB`: frame, N, location, M, name id, type, flags) sorted by frame and ended by a
-//! zero location, and the name list as NUL-terminated strings. Chunks follow the "hoomd"
-//! schema 1.4 (configuration/step, configuration/box, particles/N, types, typeid, diameter,
-//! mass, position, velocity); HOOMD boxes are centred on the origin, so positions are shifted
-//! by −L/2.
+//! Particles in export order: the solvent beads by id, then the colloid. Type names are
+//! `solvent` and `colloid` (not element symbols, so no reader assigns a chemical mass), with
+//! their masses (bead m = 1, colloid M) and diameters (bead 1 σ, colloid 2R) written out.
+//!
+//! Positions are wrapped into the box and carry the periodic image, so that
+//! unwrapped = position + image · L:
+//! * the colloid's image comes from the unwrapped centre the snapshots (and frames) hold;
+//! * a bead's image is counted from snapshot to snapshot: the engine wraps beads without
+//!   counting, so a bead's image changes by the nearest whole number of boxes between
+//!   consecutive snapshots (its true image while no bead moves L/2 or more along an axis
+//!   between two snapshots; moves beyond 0.4 L are counted in [`ExportReport::far_moves`]).
+//!
+//! GSD boxes are centred on the origin: a GSD position is marble's minus L/2 on each axis.
+//! Velocities are the beads' (snapshots) and the colloid's (the frame at the snapshot's step);
+//! the colloid's orientation quaternion (w, x, y, z), body → lab, is `particles/orientation`
+//! and its principal moments of inertia `particles/moment_inertia`. Each frame has
+//! `configuration/step` and the time in `log/marble/time` (τ) with the time step
+//! `log/marble/dt` (τ).
 
-use crate::frames::Snapshot;
-use std::io::{Seek, SeekFrom, Write};
+use crate::frames::{Snapshot, TrajectoryReader, FRAMES_FILE, SNAPSHOTS_FILE};
+use crate::gsd;
+use crate::scene::Scene;
+use std::collections::HashMap;
+use std::io::Write;
 use std::path::Path;
 
-const GSD_MAGIC: u64 = 0x65DF_65DF_65DF_65DF;
+/// Type names of the exported particles (GSD `particles/types`, XYZ `species`).
+pub const TYPE_NAMES: [&str; 2] = ["solvent", "colloid"];
 
 /// What a snapshot export needs besides the snapshots.
+#[derive(Clone, Debug)]
 pub struct ExportInfo {
+    /// Side L of the periodic box (σ).
     pub box_length: f64,
-    pub colloid_radius: Option<f64>,
-    pub colloid_mass: f64,
+    /// Time step of the run (τ).
+    pub dt: f64,
+    pub colloid: Option<ColloidInfo>,
 }
 
-enum Data {
-    U8(Vec<u8>),
-    I8(Vec<i8>),
-    U32(Vec<u32>),
-    U64(Vec<u64>),
-    F32(Vec<f32>),
+/// The colloid's constants.
+#[derive(Clone, Copy, Debug)]
+pub struct ColloidInfo {
+    pub radius: f64,
+    pub mass: f64,
+    pub inertia: f64,
 }
 
-impl Data {
-    fn type_id(&self) -> u8 {
-        match self {
-            Data::U8(_) => 1,
-            Data::U32(_) => 3,
-            Data::U64(_) => 4,
-            Data::I8(_) => 5,
-            Data::F32(_) => 9,
-        }
-    }
-    fn bytes(&self) -> Vec<u8> {
-        match self {
-            Data::U8(v) => v.clone(),
-            Data::I8(v) => v.iter().map(|x| *x as u8).collect(),
-            Data::U32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            Data::U64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            Data::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+impl ExportInfo {
+    /// From a (resolved) scene.
+    pub fn from_scene(s: &Scene) -> ExportInfo {
+        ExportInfo {
+            box_length: s.box_length,
+            dt: s.dt,
+            colloid: s.colloid.as_ref().map(|c| ColloidInfo {
+                radius: c.radius,
+                mass: c.mass,
+                inertia: c.inertia,
+            }),
         }
     }
 }
 
-/// Positions, velocities, type ids, diameters and masses of the exported particles.
-type Particles = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>, Vec<f32>, Vec<f32>);
-
-/// The particles of one snapshot in export order: beads (by id), then the colloid.
-fn particles(s: &Snapshot, info: &ExportInfo) -> Particles {
-    let l = info.box_length;
-    let wrap = |x: f64| x - l * (x / l).floor();
-    let mut pos: Vec<[f32; 3]> = s.beads.iter().map(|b| [b[0], b[1], b[2]]).collect();
-    let mut vel: Vec<[f32; 3]> = s.beads.iter().map(|b| [b[3], b[4], b[5]]).collect();
-    let mut typeid = vec![0u32; s.beads.len()];
-    let mut diameter = vec![1.0f32; s.beads.len()];
-    let mut mass = vec![1.0f32; s.beads.len()];
-    if let Some(r) = info.colloid_radius {
-        pos.push([
-            wrap(s.colloid[0]) as f32,
-            wrap(s.colloid[1]) as f32,
-            wrap(s.colloid[2]) as f32,
-        ]);
-        vel.push([0.0; 3]);
-        typeid.push(1);
-        diameter.push(2.0 * r as f32);
-        mass.push(info.colloid_mass as f32);
-    }
-    (pos, vel, typeid, diameter, mass)
+/// The colloid's state at a snapshot's step beyond its centre (from the frames file).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColloidMotion {
+    pub velocity: [f64; 3],
+    /// Orientation quaternion (w, x, y, z), body → lab.
+    pub orientation: [f64; 4],
 }
 
-/// Writes the snapshots as a GSD file (hoomd schema).
-///
-/// # Errors
-/// A file error, naming the file.
-pub fn write_gsd(path: &Path, snapshots: &[Snapshot], info: &ExportInfo) -> Result<(), String> {
-    let e = |err: std::io::Error| format!("{}: {err}", path.display());
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(e)?);
-    f.write_all(&[0u8; 256]).map_err(e)?;
-    let mut names: Vec<&str> = Vec::new();
-    let mut index: Vec<(u64, u64, u64, u32, u16, u8)> = Vec::new();
-    let mut at = 256u64;
-    let l = info.box_length as f32;
-    let half = 0.5 * l;
-    for (frame, s) in snapshots.iter().enumerate() {
-        let (pos, vel, typeid, diameter, mass) = particles(s, info);
-        let n = pos.len() as u64;
-        let mut types: Vec<i8> = b"S\0C\0".iter().map(|c| *c as i8).collect();
-        if info.colloid_radius.is_none() {
-            types.truncate(2);
+/// What an export wrote.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExportReport {
+    pub frames: u64,
+    /// Bead moves between consecutive snapshots longer than 0.4 L along an axis: with any, a
+    /// bead's image may be off by one (the nearest image was taken); fewer steps between
+    /// snapshots make them vanish.
+    pub far_moves: u64,
+    /// Snapshots whose step has no frame (output.snapshot_every not a multiple of
+    /// output.every): the colloid's velocity is written as 0 and its orientation as the
+    /// identity there.
+    pub without_colloid_motion: u64,
+    /// Time between snapshots (τ), for readers that need it (MDAnalysis `dt=`).
+    pub snapshot_interval: Option<f64>,
+    /// Time of the first snapshot (τ).
+    pub first_time: Option<f64>,
+}
+
+/// A position wrapped into [0, L) as f32 and its image: `p + image · L` is `u` to f32 rounding.
+/// `centred` shifts the wrapped position by −L/2 (GSD's box on the origin).
+pub fn wrap_with_image(u: f64, l: f64, centred: bool) -> (f32, i32) {
+    let mut image = (u / l).floor();
+    let mut p = u - image * l;
+    if p >= l {
+        p -= l;
+        image += 1.0;
+    }
+    let (lo, l32) = if centred {
+        (-0.5 * l as f32, l as f32)
+    } else {
+        (0.0f32, l as f32)
+    };
+    let mut p32 = (p + lo as f64) as f32;
+    if p32 >= lo + l32 {
+        p32 -= l32;
+        image += 1.0;
+    }
+    (p32.max(lo), image as i32)
+}
+
+/// Counts the beads' periodic images from snapshot to snapshot.
+#[derive(Clone, Debug, Default)]
+pub struct BeadImages {
+    prev: Vec<[f32; 3]>,
+    image: Vec<[i64; 3]>,
+    /// Moves longer than 0.4 L along an axis between two snapshots, so far.
+    pub far_moves: u64,
+}
+
+impl BeadImages {
+    /// Takes the next snapshot's wrapped bead positions; returns the unwrapped positions
+    /// (wrapped position + counted image · L).
+    pub fn update(&mut self, beads: &[[f32; 6]], l: f64) -> Vec<[f64; 3]> {
+        if self.prev.len() != beads.len() {
+            self.prev = beads.iter().map(|b| [b[0], b[1], b[2]]).collect();
+            self.image = vec![[0; 3]; beads.len()];
         }
-        let n_types = types.len() as u64 / 2;
-        let chunks: Vec<(&str, u64, u32, Data)> = vec![
-            ("configuration/step", 1, 1, Data::U64(vec![s.step])),
-            ("configuration/dimensions", 1, 1, Data::U8(vec![3])),
-            (
-                "configuration/box",
-                6,
-                1,
-                Data::F32(vec![l, l, l, 0.0, 0.0, 0.0]),
-            ),
-            ("particles/N", 1, 1, Data::U32(vec![n as u32])),
-            ("particles/types", n_types, 2, Data::I8(types)),
-            ("particles/typeid", n, 1, Data::U32(typeid)),
-            ("particles/diameter", n, 1, Data::F32(diameter)),
-            ("particles/mass", n, 1, Data::F32(mass)),
-            (
-                "particles/position",
-                n,
-                3,
-                Data::F32(
-                    pos.iter()
-                        .flat_map(|p| [p[0] - half, p[1] - half, p[2] - half])
-                        .collect(),
-                ),
-            ),
-            (
-                "particles/velocity",
-                n,
-                3,
-                Data::F32(vel.iter().flat_map(|v| *v).collect()),
-            ),
-        ];
-        for (name, rows, cols, data) in chunks {
-            let id = match names.iter().position(|x| *x == name) {
-                Some(i) => i,
-                None => {
-                    names.push(name);
-                    names.len() - 1
+        let mut out = Vec::with_capacity(beads.len());
+        for (k, b) in beads.iter().enumerate() {
+            let mut u = [0.0; 3];
+            for a in 0..3 {
+                let d = b[a] as f64 - self.prev[k][a] as f64;
+                let shift = (d / l).round();
+                if (d - shift * l).abs() > 0.4 * l {
+                    self.far_moves += 1;
                 }
-            };
-            let bytes = data.bytes();
-            f.write_all(&bytes).map_err(e)?;
-            index.push((frame as u64, rows, at, cols, id as u16, data.type_id()));
-            at += bytes.len() as u64;
+                self.image[k][a] -= shift as i64;
+                self.prev[k][a] = b[a];
+                u[a] = b[a] as f64 + self.image[k][a] as f64 * l;
+            }
+            out.push(u);
+        }
+        out
+    }
+}
+
+/// One exported frame's particles: beads by id, then the colloid.
+struct Particles {
+    pos: Vec<f32>,
+    image: Vec<i32>,
+    vel: Vec<f32>,
+    typeid: Vec<u32>,
+    mass: Vec<f32>,
+    diameter: Vec<f32>,
+    orientation: Vec<f32>,
+}
+
+fn particles(
+    s: &Snapshot,
+    unwrapped: &[[f64; 3]],
+    motion: Option<&ColloidMotion>,
+    info: &ExportInfo,
+    centred: bool,
+) -> Particles {
+    let l = info.box_length;
+    let n = s.beads.len() + info.colloid.is_some() as usize;
+    let mut p = Particles {
+        pos: Vec::with_capacity(3 * n),
+        image: Vec::with_capacity(3 * n),
+        vel: Vec::with_capacity(3 * n),
+        typeid: vec![0; s.beads.len()],
+        mass: vec![1.0; s.beads.len()],
+        diameter: vec![1.0; s.beads.len()],
+        orientation: Vec::new(),
+    };
+    for (b, u) in s.beads.iter().zip(unwrapped) {
+        for a in 0..3 {
+            let (x, i) = wrap_with_image(u[a], l, centred);
+            p.pos.push(x);
+            p.image.push(i);
+            p.vel.push(b[3 + a]);
         }
     }
-    let index_location = at;
-    let index_entries = (index.len() as u64 + 1).max(snapshots.len() as u64 + 1);
-    for (frame, n, loc, m, id, ty) in &index {
-        f.write_all(&frame.to_le_bytes()).map_err(e)?;
-        f.write_all(&n.to_le_bytes()).map_err(e)?;
-        f.write_all(&(*loc as i64).to_le_bytes()).map_err(e)?;
-        f.write_all(&m.to_le_bytes()).map_err(e)?;
-        f.write_all(&id.to_le_bytes()).map_err(e)?;
-        f.write_all(&[*ty, 0]).map_err(e)?;
+    if let Some(c) = &info.colloid {
+        let m = motion.copied().unwrap_or(ColloidMotion {
+            velocity: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        });
+        for a in 0..3 {
+            let (x, i) = wrap_with_image(s.colloid[a], l, centred);
+            p.pos.push(x);
+            p.image.push(i);
+            p.vel.push(m.velocity[a] as f32);
+        }
+        p.typeid.push(1);
+        p.mass.push(c.mass as f32);
+        p.diameter.push(2.0 * c.radius as f32);
+        p.orientation = [1.0f32, 0.0, 0.0, 0.0].repeat(s.beads.len());
+        p.orientation.extend(m.orientation.map(|q| q as f32));
     }
-    f.write_all(&vec![0u8; 32 * (index_entries as usize - index.len())])
-        .map_err(e)?;
-    let namelist_location = index_location + 32 * index_entries;
-    let mut namelist: Vec<u8> = Vec::new();
-    for n in &names {
-        namelist.extend_from_slice(n.as_bytes());
-        namelist.push(0);
+    p
+}
+
+/// Output formats of [`export_snapshots`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SnapshotFormat {
+    Gsd,
+    Xyz,
+}
+
+enum Sink {
+    Gsd(gsd::Writer),
+    Xyz(std::io::BufWriter<std::fs::File>),
+}
+
+/// Writes a run's snapshots (RUN_DIR/snapshots.mtrj) as GSD or extended XYZ, the colloid's
+/// velocity and orientation taken from the frame of each snapshot's step.
+///
+/// # Errors
+/// No snapshots, an unreadable run, or a file that cannot be written: one line naming it.
+pub fn export_snapshots(
+    run_dir: &Path,
+    out: &Path,
+    format: SnapshotFormat,
+) -> Result<ExportReport, String> {
+    let snap = run_dir.join(SNAPSHOTS_FILE);
+    if !snap.exists() {
+        return Err(format!(
+            "{}: no snapshots in this run; {} needs output.snapshot_every > 0 (rerun with --set output.snapshot_every=1000)",
+            run_dir.display(),
+            match format {
+                SnapshotFormat::Gsd => "gsd",
+                SnapshotFormat::Xyz => "xyz",
+            }
+        ));
     }
-    let namelist_entries = (namelist.len() as u64).div_ceil(64) + 1;
-    namelist.resize(64 * namelist_entries as usize, 0);
-    f.write_all(&namelist).map_err(e)?;
-    let mut h: Vec<u8> = Vec::with_capacity(256);
-    for v in [
-        GSD_MAGIC,
-        index_location,
-        index_entries,
-        namelist_location,
-        namelist_entries,
-    ] {
-        h.extend_from_slice(&v.to_le_bytes());
+    let mut r = TrajectoryReader::open(&snap).map_err(|e| e.0)?;
+    let scene =
+        Scene::from_toml_str(&r.header.scene).map_err(|e| format!("{}: {e}", snap.display()))?;
+    let info = ExportInfo::from_scene(&scene);
+    let motion = if info.colloid.is_some() {
+        colloid_motion(&run_dir.join(FRAMES_FILE))?
+    } else {
+        HashMap::new()
+    };
+    let mut sink = match format {
+        SnapshotFormat::Gsd => Sink::Gsd(gsd::Writer::create(out, "hoomd", (1, 4))?),
+        SnapshotFormat::Xyz => Sink::Xyz(std::io::BufWriter::new(
+            std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?,
+        )),
+    };
+    let mut images = BeadImages::default();
+    let mut report = ExportReport::default();
+    let mut times = Vec::new();
+    for k in 0..r.n_records {
+        let s = r.snapshot(k).map_err(|e| e.0)?;
+        let unwrapped = images.update(&s.beads, info.box_length);
+        let m = motion.get(&s.step);
+        if info.colloid.is_some() && m.is_none() {
+            report.without_colloid_motion += 1;
+        }
+        match &mut sink {
+            Sink::Gsd(w) => gsd_frame(w, &s, &unwrapped, m, &info)?,
+            Sink::Xyz(f) => xyz_frame(f, &s, &unwrapped, m, &info)
+                .map_err(|e| format!("{}: {e}", out.display()))?,
+        }
+        times.push(round_decimals(s.t, decimals(info.dt)));
+        report.frames += 1;
     }
-    h.extend_from_slice(&((1u32 << 16) | 4).to_le_bytes()); // schema_version 1.4
-    h.extend_from_slice(&(2u32 << 16).to_le_bytes()); // gsd_version 2.0
-    let mut app = format!("marble {}", env!("CARGO_PKG_VERSION")).into_bytes();
-    app.resize(64, 0);
-    h.extend_from_slice(&app);
-    let mut schema = b"hoomd".to_vec();
-    schema.resize(64, 0);
-    h.extend_from_slice(&schema);
-    h.resize(256, 0);
-    f.seek(SeekFrom::Start(0)).map_err(e)?;
-    f.write_all(&h).map_err(e)?;
-    f.flush().map_err(e)?;
+    match sink {
+        Sink::Gsd(w) => w.finish(&format!("marble {}", env!("CARGO_PKG_VERSION")))?,
+        Sink::Xyz(mut f) => f.flush().map_err(|e| format!("{}: {e}", out.display()))?,
+    }
+    report.far_moves = images.far_moves;
+    report.first_time = times.first().copied();
+    if times.len() > 1 {
+        report.snapshot_interval = Some(round_decimals(times[1] - times[0], decimals(info.dt)));
+    }
+    Ok(report)
+}
+
+/// The colloid's velocity and orientation by step, from a frames file.
+fn colloid_motion(path: &Path) -> Result<HashMap<u64, ColloidMotion>, String> {
+    let r = TrajectoryReader::open(path).map_err(|e| e.0)?;
+    let idx = |k: &str| {
+        r.field(k)
+            .ok_or_else(|| format!("{}: frames lack field `{k}`", path.display()))
+    };
+    let v = [idx("vx")?, idx("vy")?, idx("vz")?];
+    let q = [idx("qw")?, idx("qx")?, idx("qy")?, idx("qz")?];
+    let mut out = HashMap::new();
+    for f in r.frames().map_err(|e| e.0)? {
+        out.insert(
+            f.step,
+            ColloidMotion {
+                velocity: v.map(|i| f.values[i]),
+                orientation: q.map(|i| f.values[i]),
+            },
+        );
+    }
+    Ok(out)
+}
+
+/// The decimal digits of a time step as printed (0.01 → 2, 0.005 → 3), at most 12.
+pub fn decimals(dt: f64) -> usize {
+    let s = format!("{}", dt);
+    match s.split_once('.') {
+        _ if s.contains('e') => 12,
+        Some((_, frac)) => frac.len().min(12),
+        None => 0,
+    }
+}
+
+/// `x` rounded to `digits` decimals (step · dt without the binary tail: 3 · 0.1 → 0.3).
+pub fn round_decimals(x: f64, digits: usize) -> f64 {
+    format!("{x:.digits$}").parse().unwrap_or(x)
+}
+
+fn gsd_frame(
+    w: &mut gsd::Writer,
+    s: &Snapshot,
+    unwrapped: &[[f64; 3]],
+    motion: Option<&ColloidMotion>,
+    info: &ExportInfo,
+) -> Result<(), String> {
+    use gsd::Data;
+    let p = particles(s, unwrapped, motion, info, true);
+    let n = p.typeid.len() as u64;
+    let l = info.box_length as f32;
+    let n_types = if info.colloid.is_some() { 2 } else { 1 };
+    let width = TYPE_NAMES.iter().map(|t| t.len() + 1).max().unwrap_or(1);
+    let mut types: Vec<i8> = Vec::new();
+    for t in &TYPE_NAMES[..n_types] {
+        let mut b: Vec<i8> = t.bytes().map(|c| c as i8).collect();
+        b.resize(width, 0);
+        types.extend(b);
+    }
+    let t = round_decimals(s.t, decimals(info.dt));
+    w.chunk("configuration/step", 1, 1, &Data::U64(vec![s.step]))?;
+    w.chunk("configuration/dimensions", 1, 1, &Data::U8(vec![3]))?;
+    w.chunk(
+        "configuration/box",
+        6,
+        1,
+        &Data::F32(vec![l, l, l, 0.0, 0.0, 0.0]),
+    )?;
+    w.chunk("particles/N", 1, 1, &Data::U32(vec![n as u32]))?;
+    w.chunk(
+        "particles/types",
+        n_types as u64,
+        width as u32,
+        &Data::I8(types),
+    )?;
+    w.chunk("particles/typeid", n, 1, &Data::U32(p.typeid))?;
+    w.chunk("particles/mass", n, 1, &Data::F32(p.mass))?;
+    w.chunk("particles/diameter", n, 1, &Data::F32(p.diameter))?;
+    w.chunk("particles/position", n, 3, &Data::F32(p.pos))?;
+    w.chunk("particles/image", n, 3, &Data::I32(p.image))?;
+    w.chunk("particles/velocity", n, 3, &Data::F32(p.vel))?;
+    if let Some(c) = &info.colloid {
+        w.chunk("particles/orientation", n, 4, &Data::F32(p.orientation))?;
+        let mut inertia = vec![0.0f32; 3 * (n as usize - 1)];
+        inertia.extend([c.inertia as f32; 3]);
+        w.chunk("particles/moment_inertia", n, 3, &Data::F32(inertia))?;
+    }
+    w.chunk("log/marble/time", 1, 1, &Data::F64(vec![t]))?;
+    w.chunk("log/marble/dt", 1, 1, &Data::F64(vec![info.dt]))?;
+    w.end_frame();
     Ok(())
 }
 
-/// Writes the snapshots as extended XYZ (OVITO, ASE): species, position (σ, wrapped into the
-/// box [0, L)) and radius per particle; the box in the comment line.
-///
-/// # Errors
-/// A file error, naming the file.
-pub fn write_xyz(path: &Path, snapshots: &[Snapshot], info: &ExportInfo) -> Result<(), String> {
-    let e = |err: std::io::Error| format!("{}: {err}", path.display());
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(e)?);
+/// The extended-XYZ comment line's property list: OVITO's names (species, pos, velo, radius,
+/// map_shift = periodic image) and ASE's (Z, masses, momenta; ASE needs Z because the species
+/// are not element symbols: Z = 0 is its dummy atom X).
+pub const XYZ_PROPERTIES: &str =
+    "species:S:1:pos:R:3:velo:R:3:radius:R:1:map_shift:I:3:Z:I:1:masses:R:1:momenta:R:3";
+
+fn xyz_frame(
+    f: &mut impl Write,
+    s: &Snapshot,
+    unwrapped: &[[f64; 3]],
+    motion: Option<&ColloidMotion>,
+    info: &ExportInfo,
+) -> std::io::Result<()> {
+    let p = particles(s, unwrapped, motion, info, false);
     let l = info.box_length;
-    for s in snapshots {
-        let (pos, _, typeid, diameter, _) = particles(s, info);
-        writeln!(f, "{}", pos.len()).map_err(e)?;
-        writeln!(f, "Lattice=\"{l} 0 0 0 {l} 0 0 0 {l}\" Properties=species:S:1:pos:R:3:radius:R:1 Time={} Step={} pbc=\"T T T\"", s.t, s.step).map_err(e)?;
-        for k in 0..pos.len() {
-            let sp = if typeid[k] == 0 { "S" } else { "C" };
-            writeln!(
-                f,
-                "{sp} {} {} {} {}",
-                pos[k][0],
-                pos[k][1],
-                pos[k][2],
-                0.5 * diameter[k]
-            )
-            .map_err(e)?;
+    let t = round_decimals(s.t, decimals(info.dt));
+    writeln!(f, "{}", p.typeid.len())?;
+    writeln!(
+        f,
+        "Lattice=\"{l} 0 0 0 {l} 0 0 0 {l}\" Properties={XYZ_PROPERTIES} Time={t} Step={} dt={} pbc=\"T T T\"",
+        s.step, info.dt
+    )?;
+    for k in 0..p.typeid.len() {
+        let m = p.mass[k];
+        let (x, v, i) = (&p.pos[3 * k..], &p.vel[3 * k..], &p.image[3 * k..]);
+        writeln!(
+            f,
+            "{} {} {} {} {} {} {} {} {} {} {} 0 {} {} {} {}",
+            TYPE_NAMES[p.typeid[k] as usize],
+            x[0],
+            x[1],
+            x[2],
+            v[0],
+            v[1],
+            v[2],
+            0.5 * p.diameter[k],
+            i[0],
+            i[1],
+            i[2],
+            m,
+            m * v[0],
+            m * v[1],
+            m * v[2],
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Wrapping keeps p + image·L = u to f32 rounding, with p in [0, L) (or [−L/2, L/2)),
+    /// also where u lies a rounding away from a box edge.
+    #[test]
+    fn wrapped_position_and_image_give_the_unwrapped_position() {
+        let l = 11.0;
+        for u in [
+            0.0,
+            5.5,
+            10.999_999_999,
+            11.0,
+            -1e-12,
+            -11.0,
+            34.2,
+            -25.75,
+            1e6 + 0.3,
+        ] {
+            for centred in [false, true] {
+                let (p, i) = wrap_with_image(u, l, centred);
+                let lo: f32 = if centred { -5.5 } else { 0.0 };
+                assert!(p >= lo && p < lo + 11.0, "{u}: {p}");
+                let back = (p - lo) as f64 + i as f64 * l;
+                assert!((back - u).abs() <= 1e-6 * u.abs().max(l), "{u}: {back}");
+            }
         }
     }
-    f.flush().map_err(e)?;
-    Ok(())
+
+    /// A bead crossing a box face between snapshots changes its image by one; one that stays
+    /// keeps it; a move past 0.4 L is counted.
+    #[test]
+    fn bead_images_follow_crossings() {
+        let mut im = BeadImages::default();
+        let b = |x: f32| [x, 5.0, 5.0, 0.0, 0.0, 0.0];
+        assert_eq!(im.update(&[b(9.8), b(3.0)], 10.0)[0][0], 9.8f32 as f64);
+        let u = im.update(&[b(0.3), b(3.5)], 10.0);
+        assert!((u[0][0] - 10.3).abs() < 1e-6 && (u[1][0] - 3.5).abs() < 1e-6);
+        let u = im.update(&[b(9.9), b(8.0)], 10.0);
+        assert!((u[0][0] - 9.9).abs() < 1e-6 && (u[1][0] - 8.0).abs() < 1e-6);
+        assert_eq!(im.far_moves, 1);
+    }
+
+    #[test]
+    fn times_without_binary_tails() {
+        assert_eq!(decimals(0.01), 2);
+        assert_eq!(decimals(0.005), 3);
+        assert_eq!(decimals(1.0), 0);
+        assert_eq!(round_decimals(3.0 * 0.1, decimals(0.1)), 0.3);
+        assert_eq!(format!("{}", round_decimals(1001.0 * 0.01, 2)), "10.01");
+    }
 }

@@ -30,6 +30,7 @@ pub mod colloid;
 pub mod colour;
 pub mod export;
 pub mod frames;
+pub mod gsd;
 pub mod philox;
 pub mod run;
 pub mod scene;

@@ -11,10 +11,25 @@ use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Run directories or colloid tables (.csv, .parquet); inputs with equal parameters form
-    /// one group of independent runs.
+    /// Run directories, colloid tables (.csv, .parquet), HOOMD GSD files (.gsd) or LAMMPS
+    /// dumps (.dump, .lammpstrj); inputs with equal parameters form one group of independent
+    /// runs.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    /// The inputs' format when their names do not tell: run, table, gsd or lammps.
+    #[arg(long)]
+    pub format: Option<String>,
+    /// GSD and LAMMPS inputs: the colloid is the one particle of this type (GSD type name,
+    /// LAMMPS type; GSD default `colloid`).
+    #[arg(long = "type", value_name = "TYPE")]
+    pub type_name: Option<String>,
+    /// GSD and LAMMPS inputs: the colloid's particle index (GSD, from 0) or atom id (LAMMPS).
+    #[arg(long, conflicts_with = "type_name")]
+    pub id: Option<u64>,
+    /// GSD and LAMMPS inputs: time per step (τ), t = step · DT (a LAMMPS dump needs it; a GSD
+    /// file without log/marble/time too).
+    #[arg(long, value_name = "DT")]
+    pub dt: Option<f64>,
     /// Output directory.
     #[arg(long, default_value = "marble-analysis")]
     pub out: PathBuf,
@@ -136,12 +151,26 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     let mut trajectories = Vec::new();
     if let (Some(set), Some(dir)) = (args.sets.first(), args.inputs.iter().find(|p| p.is_dir())) {
         return Err(bad_input(format!(
-            "--set {set}: {} is a run directory, whose parameters are its scene's; --set describes tables (.csv, .parquet) only",
+            "--set {set}: {} is a run directory, whose parameters are its scene's; --set describes tables and other engines' files only",
             dir.display()
         )));
     }
+    let foreign = marble_analysis::input::Foreign {
+        format: args
+            .format
+            .as_deref()
+            .map(marble_analysis::input::Format::parse)
+            .transpose()
+            .map_err(bad_input)?,
+        type_name: args.type_name.clone(),
+        id: args.id,
+        dt: args.dt,
+    };
+    if let Some(dt) = args.dt {
+        positive_arg("--dt", dt)?;
+    }
     for p in &args.inputs {
-        let t = marble_analysis::input::load(p, &args.sets).map_err(bad_input)?;
+        let t = marble_analysis::input::load_with(p, &args.sets, &foreign).map_err(bad_input)?;
         for w in &t.warnings {
             eprintln!("marble: warning: {w}");
         }

@@ -557,19 +557,35 @@ fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> {
         }
     }
     let [dt, terr, tse, d, dse, rel, cost, _] = cols;
-    table::write_mixed_table(
+    table::write_table(
         &o.out,
         "accuracy",
-        &[("integrator", names), ("note", notes)],
         &[
-            ("dt", dt),
-            ("temperature_error", terr),
-            ("temperature_stderr", tse),
-            ("diffusion", d),
-            ("diffusion_stderr", dse),
-            ("diffusion_relative_error_percent", rel),
-            ("wall_seconds_per_tau", cost),
+            ("integrator", names.into()),
+            ("note", notes.into()),
+            ("dt", dt.into()),
+            ("temperature_error", terr.into()),
+            ("temperature_stderr", tse.into()),
+            ("diffusion", d.into()),
+            ("diffusion_stderr", dse.into()),
+            ("diffusion_relative_error_percent", rel.into()),
+            ("wall_seconds_per_tau", cost.into()),
         ],
+        &table::Meta::new(
+            "run time against error: per integrator and time step, the solvent temperature error and the colloid's D against the smallest-dt reference, and the wall time per τ",
+            &[
+                ("integrator", "-"),
+                ("note", "-"),
+                ("dt", "τ"),
+                ("temperature_error", "ε"),
+                ("temperature_stderr", "ε"),
+                ("diffusion", "σ²/τ"),
+                ("diffusion_stderr", "σ²/τ"),
+                ("diffusion_relative_error_percent", "%"),
+                ("wall_seconds_per_tau", "s/τ"),
+            ],
+            serde_json::json!({"kT": base.kt, "tau_temperature": o.tau_temperature, "tau_diffusion": o.tau_diffusion}),
+        ),
     )
     .map_err(|e| Failure(1, e))?;
     // Figure: temperature error (%) against cost, one series per integrator, and the 1 % line.

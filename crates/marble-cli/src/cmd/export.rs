@@ -1,8 +1,8 @@
 //! `marble export`: snapshots as GSD or extended XYZ, the colloid table as CSV or Parquet.
 
 use super::common::{bad_input, Failure};
-use marble_core::frames::{TrajectoryReader, FRAMES_FILE, SNAPSHOTS_FILE};
-use marble_core::scene::Scene;
+use marble_core::export::{export_snapshots, SnapshotFormat};
+use marble_core::frames::FRAMES_FILE;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -37,34 +37,26 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             println!("wrote {n} rows to {}", path.display());
         }
         _ => {
-            let snap = run_dir.join(SNAPSHOTS_FILE);
-            if !snap.exists() {
-                return Err(bad_input(format!(
-                    "{}: no snapshots in this run; {format} needs output.snapshot_every > 0 (rerun with --set output.snapshot_every=1000)",
-                    run_dir.display()
-                )));
-            }
-            let mut r = TrajectoryReader::open(&snap).map_err(|e| bad_input(e.0))?;
-            let scene = Scene::from_toml_str(&r.header.scene)
-                .map_err(|e| bad_input(format!("{}: {e}", snap.display())))?;
-            let info = marble_core::export::ExportInfo {
-                box_length: scene.box_length,
-                colloid_radius: scene.colloid.as_ref().map(|c| c.radius),
-                colloid_mass: scene.colloid.as_ref().map(|c| c.mass).unwrap_or(0.0),
-            };
-            let mut snaps = Vec::new();
-            for k in 0..r.n_records {
-                snaps.push(r.snapshot(k).map_err(|e| bad_input(e.0))?);
-            }
             let path = args
                 .out
                 .unwrap_or_else(|| run_dir.join(format!("trajectory.{format}")));
-            if format == "gsd" {
-                marble_core::export::write_gsd(&path, &snaps, &info).map_err(|e| Failure(1, e))?;
+            let fmt = if format == "gsd" {
+                SnapshotFormat::Gsd
             } else {
-                marble_core::export::write_xyz(&path, &snaps, &info).map_err(|e| Failure(1, e))?;
+                SnapshotFormat::Xyz
+            };
+            let r = export_snapshots(run_dir, &path, fmt).map_err(bad_input)?;
+            let interval = r
+                .snapshot_interval
+                .map(|d| format!(", {d} τ apart from t = {} τ", r.first_time.unwrap_or(0.0)))
+                .unwrap_or_default();
+            println!("wrote {} frames to {}{interval}", r.frames, path.display());
+            if r.far_moves > 0 {
+                eprintln!("marble: warning: {}: {} bead moves between snapshots exceed 0.4 L along an axis; their periodic images may be off by one box (take snapshots more often: smaller output.snapshot_every)", path.display(), r.far_moves);
             }
-            println!("wrote {} frames to {}", snaps.len(), path.display());
+            if r.without_colloid_motion > 0 {
+                eprintln!("marble: warning: {}: {} snapshots fall between frames; the colloid's velocity is written as 0 and its orientation as the identity there (make output.snapshot_every a multiple of output.every)", path.display(), r.without_colloid_motion);
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
