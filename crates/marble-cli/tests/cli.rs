@@ -372,7 +372,7 @@ fn export_formats_round_trip() {
         Ok(o) if o.status.success() => {
             assert_eq!(
                 String::from_utf8_lossy(&o.stdout).trim(),
-                format!("5 {} SC 400 6.0 1", n_beads + 1)
+                format!("5 {} solventcolloid 400 6.0 1", n_beads + 1)
             );
         }
         other => {
@@ -389,7 +389,12 @@ fn export_formats_round_trip() {
     let lines: Vec<&str> = xyz.lines().collect();
     assert_eq!(lines.len(), 5 * (n_beads + 3));
     assert!(lines[1].starts_with("Lattice=\"11 0 0 0 11 0 0 0 11\""));
-    assert!(lines[n_beads + 2].starts_with("C ") && lines[n_beads + 2].ends_with(" 3"));
+    let colloid: Vec<&str> = lines[n_beads + 2].split(' ').collect();
+    assert_eq!(
+        (colloid[0], colloid[7]),
+        ("colloid", "3"),
+        "species and radius"
+    );
     // Tables analysed as "another engine's" trajectories give the run's own numbers.
     let analyse = |input: &str, extra: &[&str]| -> serde_json::Value {
         let out = d.join(format!("an-{}", input.replace('/', "_")));
