@@ -378,7 +378,7 @@ fn export_formats_round_trip() {
         Ok(o) if o.status.success() => {
             assert_eq!(
                 String::from_utf8_lossy(&o.stdout).trim(),
-                format!("5 {} SC 400 6.0 1", n_beads + 1)
+                format!("5 {} solventcolloid 400 6.0 1", n_beads + 1)
             );
         }
         other => {
@@ -395,7 +395,12 @@ fn export_formats_round_trip() {
     let lines: Vec<&str> = xyz.lines().collect();
     assert_eq!(lines.len(), 5 * (n_beads + 3));
     assert!(lines[1].starts_with("Lattice=\"11 0 0 0 11 0 0 0 11\""));
-    assert!(lines[n_beads + 2].starts_with("C ") && lines[n_beads + 2].ends_with(" 3"));
+    let colloid: Vec<&str> = lines[n_beads + 2].split(' ').collect();
+    assert_eq!(
+        (colloid[0], colloid[7]),
+        ("colloid", "3"),
+        "species and radius"
+    );
     // Tables analysed as "another engine's" trajectories give the run's own numbers.
     let analyse = |input: &str, extra: &[&str]| -> serde_json::Value {
         let out = d.join(format!("an-{}", input.replace('/', "_")));
@@ -836,9 +841,7 @@ fn nothing_is_overwritten_unasked() {
     let scene = [
         "--quiet",
         "--set",
-        "box.length=8",
-        "--set",
-        "colloid.enabled=false",
+        "box.length=11",
         "--set",
         "run.steps=100",
         "--set",
@@ -925,6 +928,12 @@ fn nothing_is_overwritten_unasked() {
     assert_eq!(code, 0, "{stderr}");
     let (code, _, stderr) = marble(&["export", r, "--format", "gsd", "--out", n]);
     assert_eq!(code, 0, "again onto its own export: {stderr}");
+    for format in ["csv", "parquet"] {
+        for _ in 0..2 {
+            let (code, _, stderr) = marble(&["export", r, "--format", format]);
+            assert_eq!(code, 0, "{format} (again onto its own export): {stderr}");
+        }
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -361,7 +361,9 @@ fn looks_like_export(path: &Path, format: &str) -> bool {
         "gsd" => head.starts_with(&0x65DF_65DF_65DF_65DFu64.to_le_bytes()),
         "parquet" => head.starts_with(b"PAR1"),
         "xyz" => first_line.trim().parse::<u64>().is_ok(),
-        "csv" => first_line.starts_with('#') || first_line.starts_with("t,"),
+        "csv" => ["#", "t,", "step,t,"]
+            .iter()
+            .any(|h| first_line.starts_with(h)),
         _ => false,
     }
 }
