@@ -118,29 +118,33 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
         (
             "vacf.svg",
             vec![
-                "t^(-3/2) tail",
-                "t^(-5/2) tail",
-                "γ = 5, L = 20 (simulation)",
+                "t^(−3/2) tail (Alder–Wainwright), γ = 5, L = 20: η = 1.23 m/(στ)",
+                "t^(−5/2) tail (no slip)",
+                "γ = 5, L = 20",
             ],
         ),
         (
             "msd.svg",
-            vec!["fit t &gt; 25 τ", "γ = 1, L = 20 (simulation)"],
+            vec!["fit over [25, 100] τ: D = ", "γ = 1, L = 20"],
         ),
         (
             "diffusion_vs_gamma.svg",
             vec![
-                "Green-Kubo (vacf)",
+                "Green–Kubo (VACF)",
                 "MSD",
                 "constant force (drag)",
-                "no slip, Hasimoto",
+                "no slip, Hasimoto Eq. 22: η = 1.23 m/(στ), R = 3 σ, L = 20 σ",
                 "perfect slip",
             ],
         ),
         (
             "diffusion_vs_box.svg",
-            vec!["Hasimoto, Eq. 22", "constant force (drag)"],
+            vec![
+                "Hasimoto, Eq. 22: η = 1.23 m/(στ), R = 3 σ",
+                "constant force (drag)",
+            ],
         ),
+        ("windows.svg", vec!["Green–Kubo: the running integral"]),
     ] {
         let svg = std::fs::read_to_string(out.join(file)).unwrap();
         assert!(
@@ -150,6 +154,14 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
         assert!(svg.contains("<text"), "{file}: no text elements");
         for s in series {
             assert!(svg.contains(s), "{file}: series {s:?} missing");
+        }
+        for ext in ["png", "pdf"] {
+            let f = out.join(file).with_extension(ext);
+            assert!(
+                std::fs::metadata(&f).is_ok_and(|m| m.len() > 1000),
+                "{} missing or empty",
+                f.display()
+            );
         }
     }
     for (stem, cols) in [
@@ -163,16 +175,20 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
     }
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(summary.lines().count(), 4);
-    // MARBLE_KEEP_FIGURES=DIR keeps the figures for a look (rsvg-convert -o x.png x.svg).
+    // MARBLE_KEEP_FIGURES=DIR keeps the figures (SVG, PNG, PDF) for a look.
     if let Ok(keep) = std::env::var("MARBLE_KEEP_FIGURES") {
         let _ = std::fs::create_dir_all(&keep);
-        for f in [
-            "vacf.svg",
-            "msd.svg",
-            "diffusion_vs_gamma.svg",
-            "diffusion_vs_box.svg",
+        for stem in [
+            "vacf",
+            "msd",
+            "diffusion_vs_gamma",
+            "diffusion_vs_box",
+            "windows",
         ] {
-            let _ = std::fs::copy(out.join(f), std::path::Path::new(&keep).join(f));
+            for ext in ["svg", "png", "pdf"] {
+                let f = format!("{stem}.{ext}");
+                let _ = std::fs::copy(out.join(&f), std::path::Path::new(&keep).join(&f));
+            }
         }
     }
     let _ = std::fs::remove_dir_all(&out);

@@ -14,6 +14,7 @@ pub mod correlation;
 pub mod diffusion;
 pub mod input;
 pub mod plot;
+mod render;
 pub mod report;
 pub mod result;
 pub mod rotation;
@@ -28,7 +29,7 @@ use diffusion::{
     block_estimate, drag, green_kubo, mean_and_stderr, msd_fit, Estimate, Options, Tail,
 };
 use input::Trajectory;
-use report::significant;
+use report::{significant, with_error};
 pub use result::AnalysisResult;
 use result::{
     AnalysisSettings, Comparison, Diffusion, GroupParams, GroupResult, Hasimoto, Method,
@@ -384,6 +385,34 @@ pub(crate) fn log_bins(dt: f64, y: &[f64], per_decade: f64) -> Vec<(f64, f64)> {
     out
 }
 
+/// The standard error of the mean of `values` (NaN below two).
+fn spread(values: &[f64]) -> f64 {
+    let n = values.len();
+    if n < 2 {
+        return f64::NAN;
+    }
+    let m = values.iter().sum::<f64>() / n as f64;
+    let var = values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (var / n as f64).sqrt()
+}
+
+/// Log-spaced bin averages ([`log_bins`]) of each run's curve up to lag `n`, and their mean
+/// over the runs with its standard error (NaN for one run): (t, mean, error).
+pub(crate) fn binned_mean(dt: f64, runs: &[&[f64]], n: usize) -> Vec<(f64, f64, f64)> {
+    let n = runs.iter().map(|r| r.len()).min().unwrap_or(0).min(n);
+    let per_run: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| log_bins(dt, &r[..n], 12.0)).collect();
+    let Some(first) = per_run.first() else {
+        return Vec::new();
+    };
+    (0..first.len())
+        .map(|k| {
+            let vals: Vec<f64> = per_run.iter().map(|b| b[k].1).collect();
+            let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+            (first[k].0, mean, spread(&vals))
+        })
+        .collect()
+}
+
 /// Rows of a curve up to lag `max` (half the run), thinned to at most 20 000 rows.
 pub(crate) fn rows(dt: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let n = (y.len() / 2).max(1).min(y.len());
@@ -423,7 +452,7 @@ pub fn analyze(
     let mut vacf_panels: (Vec<plot::Curve>, Vec<plot::Curve>) = (Vec::new(), Vec::new());
     let mut msd_curves = Vec::new();
     let mut window_rows: Vec<[f64; 6]> = Vec::new();
-    let mut window_series: Vec<plot::ErrorSeries> = Vec::new();
+    let mut window_panels: (Vec<plot::Curve>, Vec<plot::Curve>) = (Vec::new(), Vec::new());
     let mut rotations = Vec::new();
     for (g, key) in keys.iter().enumerate() {
         let members: Vec<&Trajectory> = trajectories
@@ -543,18 +572,23 @@ pub fn analyze(
             let (a, b) = (get(&gk_scan[k]), get(&msd_scan[k]));
             window_rows.push([g as f64, t, a.0, a.1, b.0, b.1]);
         }
-        for (name, scan) in [("Green-Kubo [t, 2t]", &gk_scan), ("MSD [t, 4t]", &msd_scan)] {
-            window_series.push(plot::ErrorSeries {
-                label: format!("{label}: {name}"),
-                points: starts
-                    .iter()
-                    .zip(scan.iter())
-                    .filter_map(|(&t, e)| {
-                        let e = (*e)?;
-                        Some((t, e.value, e.stderr?))
-                    })
-                    .collect(),
-            });
+        for (panel, scan) in [
+            (&mut window_panels.0, &gk_scan),
+            (&mut window_panels.1, &msd_scan),
+        ] {
+            let points: Vec<(f64, f64, f64)> = starts
+                .iter()
+                .zip(scan.iter())
+                .filter_map(|(&t, e)| {
+                    let e = (*e)?;
+                    Some((t, e.value, e.stderr.unwrap_or(f64::NAN)))
+                })
+                .collect();
+            panel.push(plot::Curve::with_errors(
+                label.clone(),
+                &points,
+                plot::Style::series(g),
+            ));
         }
         let results: Vec<RunResult> = members
             .iter()
@@ -810,29 +844,35 @@ pub fn analyze(
         }
         rotations.push((label.clone(), rot));
         let half = cv.len() / 2;
-        vacf_panels.0.push(plot::Curve {
-            label: format!("{label} (simulation)"),
-            points: log_bins(dt, &cv[..half], 12.0),
-            markers: true,
-            dashed: false,
-        });
-        if cw.iter().all(|x| x.is_finite()) {
-            vacf_panels.1.push(plot::Curve {
-                label: format!("{label} (simulation)"),
-                points: log_bins(dt, &cw[..half], 12.0),
-                markers: true,
-                dashed: false,
-            });
+        let style = plot::Style::series(g);
+        vacf_panels.0.push(plot::Curve::with_errors(
+            label.clone(),
+            &binned_mean(
+                dt,
+                &results.iter().map(|r| &r.cv[..]).collect::<Vec<_>>(),
+                half,
+            ),
+            style,
+        ));
+        if cws.len() == results.len() && cw.iter().all(|x| x.is_finite()) {
+            vacf_panels.1.push(plot::Curve::with_errors(
+                label.clone(),
+                &binned_mean(dt, &cws.iter().map(|c| &c[..]).collect::<Vec<_>>(), half),
+                style,
+            ));
         }
         if g == 0 {
-            let ts: Vec<f64> = (0..60)
-                .map(|k| 10f64.powf(-1.0 + 4.0 * k as f64 / 59.0))
+            let ts: Vec<f64> = (0..=80)
+                .map(|k| 10f64.powf(-2.0 + 6.0 * k as f64 / 80.0))
                 .collect();
             let rho_m = p.density;
-            vacf_panels.0.push(plot::Curve {
-                label: "t^(-3/2) tail, Alder-Wainwright".into(),
-                points: ts
-                    .iter()
+            let eta_text = format!("η = {} m/(στ)", significant(eta, 3));
+            vacf_panels.0.push(plot::Curve::new(
+                format!(
+                    "t^(−3/2) tail (Alder–Wainwright), {label}: {eta_text}, D = {} σ²/τ",
+                    significant(gk.value, 3)
+                ),
+                ts.iter()
                     .map(|&t| {
                         (
                             t,
@@ -840,43 +880,44 @@ pub fn analyze(
                         )
                     })
                     .collect(),
-                markers: false,
-                dashed: true,
-            });
-            vacf_panels.1.push(plot::Curve {
-                label: "t^(-5/2) tail (no slip)".into(),
-                points: ts
-                    .iter()
+                plot::Style::theory(1),
+            ));
+            vacf_panels.1.push(plot::Curve::new(
+                format!("t^(−5/2) tail (no slip), {label}: {eta_text}"),
+                ts.iter()
                     .map(|&t| (t, theory::rotational_tail(p.inertia, rho_m, eta, t)))
                     .collect(),
-                markers: false,
-                dashed: true,
-            });
+                plot::Style::theory(1),
+            ));
         }
+        // The MSD to twice the fit window's end, 40 points with the spread between runs; the
+        // fit over its window only.
         let fit = results[0].msd_fit;
         let tmax = (dt * (msd_c.len() / 2) as f64).min(fit.3 * 2.0);
-        let shown: Vec<(f64, f64)> = msd_c
-            .iter()
-            .enumerate()
-            .map(|(k, &m)| (k as f64 * dt, m))
-            .filter(|(t, _)| *t <= tmax)
+        let n_shown = ((tmax / dt) as usize + 1).min(msd_c.len());
+        let stride = (n_shown / 40).max(1);
+        let runs_msd: Vec<&Vec<f64>> = results.iter().map(|r| &r.msd_curve).collect();
+        let shown: Vec<(f64, f64, f64)> = (0..n_shown)
+            .step_by(stride)
+            .map(|k| {
+                let vals: Vec<f64> = runs_msd.iter().map(|m| m[k]).collect();
+                (k as f64 * dt, msd_c[k], spread(&vals))
+            })
             .collect();
-        let stride = (shown.len() / 400).max(1);
-        msd_curves.push(plot::Curve {
-            label: format!("{label} (simulation)"),
-            points: shown.iter().step_by(stride).copied().collect(),
-            markers: true,
-            dashed: false,
-        });
-        msd_curves.push(plot::Curve {
-            label: format!("fit t > {:.0} τ: D = {:.5}", fit.2, msd.value),
-            points: vec![
+        msd_curves.push(plot::Curve::with_errors(label.clone(), &shown, style));
+        msd_curves.push(plot::Curve::new(
+            format!(
+                "fit over [{}, {}] τ: D = {} σ²/τ",
+                significant(fit.2, 3),
+                significant(fit.3, 3),
+                with_error(msd.value, msd.stderr)
+            ),
+            vec![
                 (fit.2, fit.1 + 6.0 * msd.value * fit.2),
-                (tmax, fit.1 + 6.0 * msd.value * tmax),
+                (fit.3, fit.1 + 6.0 * msd.value * fit.3),
             ],
-            markers: false,
-            dashed: false,
-        });
+            plot::Style::series_line(g, plot::Dash::Solid),
+        ));
     }
     // Tables.
     let col = |rows: &[[f64; 4]], k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
@@ -964,29 +1005,69 @@ pub fn analyze(
         ],
     )?;
     // Figures.
-    plot::linear(
-        &out.join("windows.svg"),
-        "Plain estimators against their window: Green-Kubo over [t, 2t], MSD slope over [t, 4t]",
+    use plot::{Figure, Panel, Scale};
+    let mut gk_panel = Panel::new(
         "window start t / τ",
         "D / (σ²/τ)",
-        &[],
-        &window_series,
+        (Scale::Log, Scale::Linear),
+        window_panels.0,
+    );
+    gk_panel.subtitle = "Green–Kubo: the running integral averaged over [t, 2t]".into();
+    let mut msd_panel = Panel::new(
+        "window start t / τ",
+        "D / (σ²/τ)",
+        (Scale::Log, Scale::Linear),
+        window_panels.1,
+    );
+    msd_panel.subtitle = "MSD: slope/6 of a straight line over [t, 4t]".into();
+    plot::write(
+        &out.join("windows.svg"),
+        &Figure {
+            title: "Plain estimators against their window".into(),
+            panels: vec![gk_panel, msd_panel],
+        },
     )?;
-    plot::loglog_panels(
-        &out.join("vacf.svg"),
-        "Velocity autocorrelation of the colloid (paper Fig. 2)",
-        &[
-            ("t / τ", "C_v(t) = <v(0)·v(t)>/<v²>", vacf_panels.0),
-            ("t / τ", "C_ω(t) = <ω(0)·ω(t)>/<ω²>", vacf_panels.1),
-        ],
-    )?;
-    plot::linear(
-        &out.join("msd.svg"),
-        "Mean squared displacement (paper Fig. 3)",
+    let mut cv_panel = Panel::new(
         "t / τ",
-        "<Δr²> / σ²",
-        &msd_curves,
-        &[],
+        "C_v(t) = ⟨v(0)·v(t)⟩ / ⟨v²⟩",
+        (Scale::Log, Scale::Log),
+        vacf_panels.0,
+    );
+    cv_panel.quantity = "C_v".into();
+    let mut cw_panel = Panel::new(
+        "t / τ",
+        "C_ω(t) = ⟨ω(0)·ω(t)⟩ / ⟨ω²⟩",
+        (Scale::Log, Scale::Log),
+        vacf_panels.1,
+    );
+    cw_panel.quantity = "C_ω".into();
+    // The rotational panel only where some input has the angular velocity.
+    let rotational_data = cw_panel
+        .curves
+        .iter()
+        .any(|c| matches!(c.style.draw, plot::Draw::Markers(_)));
+    let mut panels = vec![cv_panel];
+    if rotational_data {
+        panels.push(cw_panel);
+    }
+    plot::write(
+        &out.join("vacf.svg"),
+        &Figure {
+            title: "Velocity autocorrelation of the colloid (paper Fig. 2)".into(),
+            panels,
+        },
+    )?;
+    plot::write(
+        &out.join("msd.svg"),
+        &Figure {
+            title: "Mean squared displacement (paper Fig. 3)".into(),
+            panels: vec![Panel::new(
+                "t / τ",
+                "⟨Δr²⟩ / σ²",
+                (Scale::Linear, Scale::Linear),
+                msd_curves,
+            )],
+        },
     )?;
     let theory_curves = groups.iter().all(|g| g.hasimoto.is_some());
     figures_across_groups(out, &summaries, trajectories, theory_curves.then_some(eta))?;
@@ -1015,15 +1096,19 @@ pub fn analyze(
     Ok(result)
 }
 
-fn series(label: &str, pts: Vec<(f64, Estimate)>) -> plot::ErrorSeries {
-    plot::ErrorSeries {
-        label: label.into(),
-        points: pts
-            .into_iter()
-            .map(|(x, e)| (x, e.value, e.stderr.unwrap_or(0.0)))
-            .collect(),
-    }
+/// A method's D at each x, with its error, in the method's style, shifted `dx` pixels.
+fn method_series(m: Method, label: &str, pts: Vec<(f64, Estimate)>, dx: i32) -> plot::Curve {
+    let pts: Vec<(f64, f64, f64)> = pts
+        .into_iter()
+        .map(|(x, e)| (x, e.value, e.stderr.unwrap_or(f64::NAN)))
+        .collect();
+    plot::Curve::with_errors(label, &pts, plot::Style::method(m)).shifted(dx)
 }
+
+/// The legend names of the three methods, the same in every figure.
+const GK_LABEL: &str = "Green–Kubo (VACF)";
+const MSD_LABEL: &str = "MSD";
+const DRAG_LABEL: &str = "constant force (drag)";
 
 /// Fig. 4 (D against γ) and Fig. 5 (D against 1/L) when the groups differ in γ or L; theory
 /// curves only with a viscosity (`eta`: every group's L and η known).
@@ -1055,22 +1140,50 @@ fn figures_across_groups(
             .iter()
             .filter(|g| g.box_length == l || (l.is_nan() && g.box_length.is_nan()))
             .collect();
-        let span = gammas.last().unwrap() - gammas[0];
-        let shift = 0.01 * span;
         let errors = vec![
-            series(
-                "Green-Kubo (vacf)",
-                at.iter().map(|g| (g.gamma - shift, g.gk)).collect(),
+            method_series(
+                Method::GreenKubo,
+                GK_LABEL,
+                at.iter().map(|g| (g.gamma, g.gk)).collect(),
+                -7,
             ),
-            series("MSD", at.iter().map(|g| (g.gamma + shift, g.msd)).collect()),
-            series(
-                "constant force (drag)",
+            method_series(
+                Method::Msd,
+                MSD_LABEL,
+                at.iter().map(|g| (g.gamma, g.msd)).collect(),
+                7,
+            ),
+            method_series(
+                Method::Drag,
+                DRAG_LABEL,
                 at.iter()
                     .filter_map(|g| g.drag.map(|d| (g.gamma, d)))
                     .collect(),
+                0,
             ),
         ];
-        let (x0, x1) = (gammas[0], *gammas.last().unwrap());
+        // γ on a log axis, γ = 0 left of the decades; a linear one if some γ < 0.
+        let positive: Vec<f64> = gammas.iter().copied().filter(|g| *g > 0.0).collect();
+        let x_scale = if gammas.iter().any(|g| *g < 0.0) || positive.is_empty() {
+            plot::Scale::Linear
+        } else if gammas.contains(&0.0) {
+            plot::Scale::LogWithZero
+        } else {
+            plot::Scale::Log
+        };
+        // Theory lines across the γ axis.
+        let (x0, x1) = match x_scale {
+            plot::Scale::Log => (positive[0] / 2.0, 2.0 * gammas.last().unwrap()),
+            plot::Scale::LogWithZero => (0.0, 2.0 * gammas.last().unwrap()),
+            plot::Scale::Linear => (gammas[0], *gammas.last().unwrap()),
+        };
+        let params = |eta: f64| {
+            format!(
+                "η = {} m/(στ), R = {} σ, L = {l} σ",
+                significant(eta, 3),
+                p.radius
+            )
+        };
         let curves = match eta.filter(|_| l.is_finite()) {
             None => Vec::new(),
             Some(eta) => {
@@ -1078,39 +1191,42 @@ fn figures_across_groups(
                 let no_slip_rel = theory::hasimoto_relative(p.kt, eta, p.radius, l);
                 let full = theory::diffusion_with_slip(p.kt, eta, p.radius, l, f64::INFINITY);
                 vec![
-                    plot::Curve {
-                        label: format!("no slip, Hasimoto (η = {eta:.3})"),
-                        points: vec![(x0, no_slip), (x1, no_slip)],
-                        markers: false,
-                        dashed: true,
-                    },
-                    plot::Curve {
-                        label: "no slip relative to the solvent, ÷ (1 − φ)²".into(),
-                        points: vec![(x0, no_slip_rel), (x1, no_slip_rel)],
-                        markers: false,
-                        dashed: true,
-                    },
-                    plot::Curve {
-                        label: "perfect slip".into(),
-                        points: vec![(x0, full), (x1, full)],
-                        markers: false,
-                        dashed: true,
-                    },
+                    plot::Curve::new(
+                        format!("no slip, Hasimoto Eq. 22: {}", params(eta)),
+                        vec![(x0, no_slip), (x1, no_slip)],
+                        plot::Style::theory(0),
+                    ),
+                    plot::Curve::new(
+                        "no slip relative to the solvent, ÷ (1 − φ)²",
+                        vec![(x0, no_slip_rel), (x1, no_slip_rel)],
+                        plot::Style::theory(1),
+                    ),
+                    plot::Curve::new(
+                        "perfect slip (b = ∞), same η, R, L",
+                        vec![(x0, full), (x1, full)],
+                        plot::Style::theory(2),
+                    ),
                 ]
             }
         };
         let title = if l.is_finite() {
-            format!("Colloid diffusion against surface friction, L = {l} (paper Fig. 4)")
+            format!("Colloid diffusion against surface friction, L = {l} σ (paper Fig. 4)")
         } else {
             "Colloid diffusion against surface friction (paper Fig. 4)".to_string()
         };
-        plot::linear(
+        let mut all = curves;
+        all.extend(errors);
+        plot::write(
             &out.join("diffusion_vs_gamma.svg"),
-            &title,
-            "γ / (m/τ)",
-            "D / (σ²/τ)",
-            &curves,
-            &errors,
+            &plot::Figure {
+                title,
+                panels: vec![plot::Panel::new(
+                    "γ / (m/τ)",
+                    "D / (σ²/τ)",
+                    (x_scale, plot::Scale::Linear),
+                    all,
+                )],
+            },
         )?;
     }
     if lengths.len() > 1 {
@@ -1123,23 +1239,25 @@ fn figures_across_groups(
             .filter(|g| g.gamma == g0 && g.box_length.is_finite())
             .collect();
         let errors = vec![
-            series(
-                "constant force (drag)",
+            method_series(
+                Method::GreenKubo,
+                GK_LABEL,
+                at.iter().map(|g| (1.0 / g.box_length, g.gk)).collect(),
+                -7,
+            ),
+            method_series(
+                Method::Msd,
+                MSD_LABEL,
+                at.iter().map(|g| (1.0 / g.box_length, g.msd)).collect(),
+                7,
+            ),
+            method_series(
+                Method::Drag,
+                DRAG_LABEL,
                 at.iter()
                     .filter_map(|g| g.drag.map(|d| (1.0 / g.box_length, d)))
                     .collect(),
-            ),
-            series(
-                "Green-Kubo (vacf)",
-                at.iter()
-                    .map(|g| (1.0 / g.box_length * 0.99, g.gk))
-                    .collect(),
-            ),
-            series(
-                "MSD",
-                at.iter()
-                    .map(|g| (1.0 / g.box_length * 1.01, g.msd))
-                    .collect(),
+                0,
             ),
         ];
         let (a, b) = (1.0 / lengths.last().unwrap() * 0.8, 1.0 / lengths[0] * 1.1);
@@ -1155,28 +1273,36 @@ fn figures_across_groups(
                     .map(|&(x, _)| (x, theory::hasimoto_relative(p.kt, eta, p.radius, 1.0 / x)))
                     .collect();
                 vec![
-                    plot::Curve {
-                        label: format!("Hasimoto, Eq. 22 (η = {eta:.3})"),
-                        points: curve,
-                        markers: false,
-                        dashed: false,
-                    },
-                    plot::Curve {
-                        label: "Eq. 22 relative to the solvent, ÷ (1 − φ)²".into(),
-                        points: relative,
-                        markers: false,
-                        dashed: true,
-                    },
+                    plot::Curve::new(
+                        format!(
+                            "Hasimoto, Eq. 22: η = {} m/(στ), R = {} σ",
+                            significant(eta, 3),
+                            p.radius
+                        ),
+                        curve,
+                        plot::Style::theory(0),
+                    ),
+                    plot::Curve::new(
+                        "Eq. 22 relative to the solvent, ÷ (1 − φ)²",
+                        relative,
+                        plot::Style::theory(1),
+                    ),
                 ]
             }
         };
-        plot::linear(
+        let mut all = curves;
+        all.extend(errors);
+        plot::write(
             &out.join("diffusion_vs_box.svg"),
-            &format!("Finite-size effect, γ = {g0} (paper Fig. 5)"),
-            "1/L / σ⁻¹",
-            "D / (σ²/τ)",
-            &curves,
-            &errors,
+            &plot::Figure {
+                title: format!("Finite-size effect, γ = {g0} m/τ (paper Fig. 5)"),
+                panels: vec![plot::Panel::new(
+                    "1/L / σ⁻¹",
+                    "D / (σ²/τ)",
+                    (plot::Scale::Linear, plot::Scale::Linear),
+                    all,
+                )],
+            },
         )?;
     }
     Ok(())

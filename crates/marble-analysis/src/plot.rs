@@ -1,292 +1,1241 @@
-//! The only module that touches plotters: SVG figures after the paper's Figs. 2–5. SVG text is
-//! written as <text> elements, so no fonts are needed to produce the figures.
+//! The only module that touches plotters: the figures after the paper's Figs. 2–5 and the
+//! diagnostics, each written as SVG and, from the SVG, as PNG and PDF with the same stem
+//! ([`crate::render`], one embedded font).
+//!
+//! Conventions (docs/figures.md): a series of a figure that compares groups takes colour and
+//! marker from its index ([`Style::series`]); a method keeps one colour and marker in every
+//! figure that compares methods ([`Style::method`]); theory is drawn in black lines
+//! ([`Style::theory`]) over the range it is compared on, a fit in its data's colour over its
+//! fit window only. On a logarithmic value axis a negative value is drawn as |y| with an open
+//! marker and the legend says so. Tick labels take their digits from the tick spacing. The
+//! legend stands beside the plot, never over the data.
 
+use crate::result::Method;
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, Ranged, ValueFormatter};
+use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::ops::Range;
 use std::path::Path;
 
-/// A curve to draw: label, points, and whether to draw it as markers (data) or a line (theory).
-pub struct Curve {
-    pub label: String,
-    pub points: Vec<(f64, f64)>,
-    pub markers: bool,
-    pub dashed: bool,
-}
-
-/// A data series with vertical error bars.
-pub struct ErrorSeries {
-    pub label: String,
-    /// (x, y, stderr)
-    pub points: Vec<(f64, f64, f64)>,
-}
-
-const COLOURS: [RGBColor; 6] = [
+/// Ten colours that stay apart in print and for the common colour-vision deficiencies (the
+/// Tableau 10 set); black is kept for theory.
+pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
 
-fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> String + '_ {
-    move |e| format!("{}: cannot draw figure: {e:?}", path.display())
+/// Marker shapes, in the order series take them.
+pub const MARKERS: [Marker; 8] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::TriangleUp,
+    Marker::Diamond,
+    Marker::TriangleDown,
+    Marker::TriangleLeft,
+    Marker::TriangleRight,
+    Marker::Cross,
+];
+
+/// A marker's shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Marker {
+    Circle,
+    Square,
+    TriangleUp,
+    Diamond,
+    TriangleDown,
+    TriangleLeft,
+    TriangleRight,
+    Cross,
 }
 
-fn bounds(points: impl Iterator<Item = (f64, f64)>, log: bool) -> ((f64, f64), (f64, f64)) {
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in points {
-        if !(x.is_finite() && y.is_finite()) || (log && (x <= 0.0 || y <= 0.0)) {
-            continue;
+/// A line's dash pattern.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dash {
+    Solid,
+    Dashed,
+    Dotted,
+    DashDot,
+}
+
+/// Markers (data) or a line (theory, fits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Draw {
+    Markers(Marker),
+    Line(Dash),
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Style {
+    pub colour: RGBColor,
+    pub draw: Draw,
+}
+
+impl Style {
+    /// Series `i` of a figure that compares groups or settings: colour and marker from `i`
+    /// (ten colours, eight markers: the first 40 series differ in the pair, the first ten in
+    /// colour alone).
+    pub fn series(i: usize) -> Style {
+        Style {
+            colour: PALETTE[i % PALETTE.len()],
+            draw: Draw::Markers(MARKERS[i % MARKERS.len()]),
         }
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
     }
-    if !x0.is_finite() {
-        return ((1.0, 10.0), (1.0, 10.0));
+
+    /// A line in the colour of series `i` (its fit).
+    pub fn series_line(i: usize, dash: Dash) -> Style {
+        Style {
+            colour: PALETTE[i % PALETTE.len()],
+            draw: Draw::Line(dash),
+        }
     }
-    if x1 <= x0 {
-        x1 = x0 * 1.1 + 1e-12;
+
+    /// A method, the same in every figure: Green–Kubo blue circles, MSD orange squares,
+    /// drag green triangles.
+    pub fn method(m: Method) -> Style {
+        let (i, marker) = match m {
+            Method::GreenKubo => (0, Marker::Circle),
+            Method::Msd => (1, Marker::Square),
+            Method::Drag => (2, Marker::TriangleUp),
+        };
+        Style {
+            colour: PALETTE[i],
+            draw: Draw::Markers(marker),
+        }
     }
-    if y1 <= y0 {
-        y1 = y0 * 1.1 + 1e-12;
-    }
-    if log {
-        ((x0 / 1.5, x1 * 1.5), (y0 / 2.0, y1 * 2.0))
-    } else {
-        let (dx, dy) = (0.05 * (x1 - x0), 0.08 * (y1 - y0));
-        ((x0 - dx, x1 + dx), (y0 - dy, y1 + dy))
+
+    /// Theory curve `k` of a panel: black, solid, dashed, dotted, dash-dotted.
+    pub fn theory(k: usize) -> Style {
+        const DASHES: [Dash; 4] = [Dash::Solid, Dash::Dashed, Dash::Dotted, Dash::DashDot];
+        Style {
+            colour: BLACK,
+            draw: Draw::Line(DASHES[k % DASHES.len()]),
+        }
     }
 }
 
-/// Log-log panels stacked vertically (Fig. 2: translational and rotational VACF).
+/// A series: label, points, optional standard errors, style.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// The standard error of each point (drawn as a vertical bar), or empty.
+    pub errors: Vec<f64>,
+    pub style: Style,
+    /// Horizontal shift in pixels, to keep the error bars of several methods at one x apart.
+    pub dx: i32,
+}
+
+impl Curve {
+    /// Markers or a line, as the style says, without error bars.
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, style: Style) -> Curve {
+        Curve {
+            label: label.into(),
+            points,
+            errors: Vec::new(),
+            style,
+            dx: 0,
+        }
+    }
+
+    /// Points with standard errors: (x, y, error); a non-finite or zero error draws no bar.
+    pub fn with_errors(
+        label: impl Into<String>,
+        points: &[(f64, f64, f64)],
+        style: Style,
+    ) -> Curve {
+        Curve {
+            label: label.into(),
+            points: points.iter().map(|&(x, y, _)| (x, y)).collect(),
+            errors: points.iter().map(|&(_, _, e)| e).collect(),
+            style,
+            dx: 0,
+        }
+    }
+
+    /// The same curve shifted by `dx` pixels.
+    pub fn shifted(mut self, dx: i32) -> Curve {
+        self.dx = dx;
+        self
+    }
+
+    fn is_line(&self) -> bool {
+        matches!(self.style.draw, Draw::Line(_))
+    }
+
+    fn error(&self, k: usize) -> f64 {
+        self.errors
+            .get(k)
+            .copied()
+            .filter(|e| e.is_finite() && *e > 0.0)
+            .unwrap_or(0.0)
+    }
+}
+
+/// An axis' scale.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    Linear,
+    Log,
+    /// Logarithmic for x > 0, with x = 0 at a marked position left of the decades (the axis
+    /// is broken between them): γ = 0 beside γ = 0.5 … 20.
+    LogWithZero,
+}
+
+/// One panel: axes, curves, and the name of the plotted quantity for the legend line of
+/// negative values on a logarithmic value axis (`|C_v| where C_v < 0`).
+#[derive(Clone, Debug)]
+pub struct Panel {
+    pub subtitle: String,
+    pub xlab: String,
+    pub ylab: String,
+    pub x_scale: Scale,
+    pub y_scale: Scale,
+    pub curves: Vec<Curve>,
+    pub quantity: String,
+}
+
+impl Panel {
+    /// A panel without subtitle, with `y` as the quantity's name.
+    pub fn new(
+        xlab: impl Into<String>,
+        ylab: impl Into<String>,
+        scales: (Scale, Scale),
+        curves: Vec<Curve>,
+    ) -> Panel {
+        Panel {
+            subtitle: String::new(),
+            xlab: xlab.into(),
+            ylab: ylab.into(),
+            x_scale: scales.0,
+            y_scale: scales.1,
+            curves,
+            quantity: "y".into(),
+        }
+    }
+}
+
+/// A figure: a title and panels stacked vertically.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<Panel>,
+}
+
+/// Width of every figure in SVG pixels (the PNG has [`crate::render::PNG_SCALE`] times as
+/// many).
+pub const WIDTH: u32 = 1200;
+const TITLE_H: u32 = 40;
+
+/// Height of a figure of `n` panels in SVG pixels.
+pub fn height(n: usize) -> u32 {
+    let per = if n <= 1 { 560 } else { 440 };
+    TITLE_H + per * n.max(1) as u32
+}
+
+/// Writes `fig` to `path` (ending in `.svg`) and as PNG and PDF with the same stem.
 ///
 /// # Errors
-/// The file cannot be written.
-pub fn loglog_panels(
-    path: &Path,
-    title: &str,
-    panels: &[(&str, &str, Vec<Curve>)],
-) -> Result<(), String> {
-    let root = SVGBackend::new(path, (900, 420 * panels.len() as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(err(path))?;
-    let areas = root.split_evenly((panels.len(), 1));
-    for (k, ((xlab, ylab, curves), area)) in panels.iter().zip(areas.iter()).enumerate() {
-        let ((x0, x1), (y0, y1)) = bounds(
-            curves
-                .iter()
-                .filter(|c| c.markers)
-                .flat_map(|c| c.points.iter().copied()),
-            true,
-        );
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                if k == 0 {
-                    title.to_string()
-                } else {
-                    String::new()
-                },
-                ("sans-serif", 22),
-            )
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(err(path))?;
-        chart
-            .configure_mesh()
-            .x_desc(*xlab)
-            .y_desc(*ylab)
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(err(path))?;
-        draw_curves(&mut chart, curves, (x0, x1, y0, y1), path)?;
-    }
-    root.present().map_err(err(path))?;
-    Ok(())
+/// A file cannot be written or the figure cannot be drawn.
+pub fn write(path: &Path, fig: &Figure) -> Result<(), String> {
+    let svg = svg(fig).map_err(|e| format!("{}: cannot draw figure: {e}", path.display()))?;
+    crate::render::write_all(path, &svg)
 }
 
-fn draw_curves<'a, DB: DrawingBackend + 'a, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    curves: &[Curve],
-    b: (f64, f64, f64, f64),
-    path: &Path,
-) -> Result<(), String>
-where
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-    DB::ErrorType: 'static,
-{
-    let inside = |&(x, y): &(f64, f64)| {
-        x >= b.0 && x <= b.1 && y >= b.2 && y <= b.3 && x.is_finite() && y.is_finite()
+/// The SVG text of a figure.
+///
+/// # Errors
+/// plotters fails to draw (it does not on a string backend).
+pub fn svg(fig: &Figure) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (WIDTH, height(fig.panels.len())))
+            .into_drawing_area();
+        root.fill(&WHITE).map_err(drawing_error)?;
+        root.draw(&Text::new(
+            fig.title.clone(),
+            (WIDTH as i32 / 2, 12),
+            ("sans-serif", 20)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(drawing_error)?;
+        let (_, body) = root.split_vertically(TITLE_H);
+        let n = fig.panels.len().max(1);
+        let areas = body.split_evenly((n, 1));
+        for (panel, area) in fig.panels.iter().zip(&areas) {
+            draw_panel(&root, area, panel)?;
+        }
+        root.present().map_err(drawing_error)?;
+    }
+    Ok(out)
+}
+
+fn drawing_error<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+// ---------------------------------------------------------------------------------------
+// Ticks
+
+/// A "nice" tick spacing (1, 2 or 5 × 10ⁿ) giving at most `max` intervals over `span`.
+pub fn nice_step(span: f64, max: usize) -> f64 {
+    if !(span.is_finite() && span > 0.0) {
+        return 1.0;
+    }
+    let raw = span / max.max(1) as f64;
+    let p = 10f64.powf((raw.log10() + 1e-9).floor());
+    for m in [1.0, 2.0, 5.0, 10.0] {
+        if m * p >= raw * (1.0 - 1e-9) {
+            return m * p;
+        }
+    }
+    10.0 * p
+}
+
+/// The ticks k·step in [lo, hi] and their labels, all with the digits the spacing needs:
+/// 0 … 0.3 by 0.1 gives 0.0, 0.1, 0.2, 0.3. Beyond 10⁵ or below 10⁻⁴ the labels are
+/// a×10ⁿ with one n for the axis.
+pub fn linear_ticks(lo: f64, hi: f64, step: f64) -> Vec<(f64, String)> {
+    if !(lo.is_finite() && hi.is_finite() && step.is_finite() && step > 0.0 && hi >= lo) {
+        return Vec::new();
+    }
+    let k0 = (lo / step - 1e-9).ceil() as i64;
+    let k1 = (hi / step + 1e-9).floor() as i64;
+    if k1 < k0 || k1 - k0 > 1000 {
+        return Vec::new();
+    }
+    let values: Vec<f64> = (k0..=k1).map(|k| k as f64 * step).collect();
+    let biggest = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let exponent = if biggest >= 1e5 || step < 1e-4 {
+        biggest.max(step).log10().floor() as i32
+    } else {
+        0
     };
-    for (i, c) in curves.iter().enumerate() {
-        let colour = COLOURS[i % COLOURS.len()];
-        let pts: Vec<(f64, f64)> = c.points.iter().copied().filter(inside).collect();
-        if c.markers {
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
-                .map_err(err(path))?
-                .label(c.label.clone())
-                .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
-        } else {
-            let style = colour.stroke_width(2);
-            if c.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(pts, 8, 5, style))
-                    .map_err(err(path))?
-                    .label(c.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                    });
+    let scale = 10f64.powi(exponent);
+    let decimals = (-(step / scale).log10().floor()).max(0.0) as usize;
+    values
+        .into_iter()
+        .map(|v| {
+            let m = v / scale;
+            let mut s = format!("{m:.decimals$}");
+            if s.trim_start_matches('-')
+                .chars()
+                .all(|c| c == '0' || c == '.')
+            {
+                s = format!("{:.decimals$}", 0.0);
+            }
+            let s = s.replace('-', "−");
+            let label = if exponent != 0 && v != 0.0 {
+                format!("{s}×10{}", superscript(exponent))
             } else {
-                chart
-                    .draw_series(LineSeries::new(pts, style))
-                    .map_err(err(path))?
-                    .label(c.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                    });
+                s
+            };
+            (v, label)
+        })
+        .collect()
+}
+
+fn superscript(n: i32) -> String {
+    n.to_string()
+        .chars()
+        .map(|c| match c {
+            '-' => '⁻',
+            '0' => '⁰',
+            '1' => '¹',
+            '2' => '²',
+            '3' => '³',
+            '4' => '⁴',
+            '5' => '⁵',
+            '6' => '⁶',
+            '7' => '⁷',
+            '8' => '⁸',
+            _ => '⁹',
+        })
+        .collect()
+}
+
+/// A positive value in plain decimals with its own significant digit (0.05, 2, 500).
+fn plain(v: f64) -> String {
+    let decimals = (-(v.log10().floor())).max(0.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// Major ticks with labels and minor ticks of a logarithmic axis over [lo, hi] (lo > 0):
+/// the decades (every other one beyond seven), or 1, 2, 5 × 10ⁿ on a short axis. Decades are
+/// written 0.001 … 10000, or 10ⁿ throughout when one of them is outside that.
+pub fn log_ticks(lo: f64, hi: f64) -> (Vec<(f64, String)>, Vec<f64>) {
+    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+        return (Vec::new(), Vec::new());
+    }
+    let (a, b) = (
+        (lo.log10() - 1e-9).ceil() as i32,
+        (hi.log10() + 1e-9).floor() as i32,
+    );
+    let decades: Vec<i32> = (a..=b).collect();
+    if decades.len() >= 2 {
+        let stride = decades.len().div_ceil(7);
+        let shown: Vec<i32> = decades.iter().copied().step_by(stride).collect();
+        let plain_ok = shown.iter().all(|k| (-3..=4).contains(k));
+        let major = shown
+            .iter()
+            .map(|&k| {
+                let v = 10f64.powi(k);
+                let label = if plain_ok {
+                    plain(v)
+                } else {
+                    format!("10{}", superscript(k))
+                };
+                (v, label)
+            })
+            .collect();
+        let minor = if stride == 1 {
+            (a - 1..=b)
+                .flat_map(|k| (2..=9).map(move |m| m as f64 * 10f64.powi(k)))
+                .filter(|v| *v >= lo && *v <= hi)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        return (major, minor);
+    }
+    let mut major: Vec<(f64, String)> = (a - 1..=b)
+        .flat_map(|k| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(k)))
+        .filter(|v| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9))
+        .map(|v| (v, plain(v)))
+        .collect();
+    if major.len() < 2 {
+        major = linear_ticks(lo, hi, nice_step(hi - lo, 4))
+            .into_iter()
+            .filter(|(v, _)| *v > 0.0)
+            .collect();
+    }
+    (major, Vec::new())
+}
+
+// ---------------------------------------------------------------------------------------
+// The coordinate of one axis, as plotters sees it.
+
+#[derive(Clone, Debug)]
+struct Coord {
+    scale: Scale,
+    /// Limits in the axis' own unit u (x, log10 x, or for x = 0 on LogWithZero `zero_u`).
+    lo: f64,
+    hi: f64,
+    zero_u: f64,
+    /// Where LogWithZero's axis is broken (in u).
+    break_u: f64,
+    major: Vec<(f64, String)>,
+    minor: Vec<f64>,
+}
+
+impl Coord {
+    /// The axis over the values `v` (with their error bars for linear axes: `extra`).
+    fn new(scale: Scale, values: &[f64]) -> Coord {
+        let finite = values.iter().copied().filter(|v| v.is_finite());
+        let (mut lo, mut hi) = match scale {
+            Scale::Linear => finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            }),
+            _ => finite
+                .filter(|v| *v > 0.0)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v), b.max(v))
+                }),
+        };
+        let none = !lo.is_finite();
+        match scale {
+            Scale::Linear => {
+                if none {
+                    (lo, hi) = (0.0, 1.0);
+                }
+                if hi - lo <= 1e-12 * lo.abs().max(1e-300) {
+                    let d = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
+                    (lo, hi) = (lo - d, hi + d);
+                }
+                let pad = 0.05 * (hi - lo);
+                let (lo, hi) = (lo - pad, hi + pad);
+                let major = linear_ticks(lo, hi, nice_step(hi - lo, 7));
+                Coord {
+                    scale,
+                    lo,
+                    hi,
+                    zero_u: lo,
+                    break_u: lo,
+                    major,
+                    minor: Vec::new(),
+                }
+            }
+            Scale::Log | Scale::LogWithZero => {
+                if none {
+                    (lo, hi) = (1.0, 10.0);
+                }
+                if hi <= lo * 1.0001 {
+                    (lo, hi) = (lo / 2.0, hi * 2.0);
+                }
+                let (ul, uh) = (lo.log10(), hi.log10());
+                let pad = 0.06 * (uh - ul).max(0.5);
+                let (ul, uh) = (ul - pad, uh + pad);
+                let (mut major, minor) = log_ticks(10f64.powf(ul), 10f64.powf(uh));
+                let (mut lo_u, mut zero_u, mut break_u) = (ul, ul, ul);
+                if scale == Scale::LogWithZero {
+                    let span = uh - ul;
+                    zero_u = ul - 0.14 * span;
+                    break_u = ul - 0.05 * span;
+                    lo_u = zero_u - 0.06 * span;
+                    major.insert(0, (0.0, "0".into()));
+                }
+                Coord {
+                    scale,
+                    lo: lo_u,
+                    hi: uh,
+                    zero_u,
+                    break_u,
+                    major,
+                    minor,
+                }
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(err(path))?;
-    Ok(())
+
+    /// The axis unit of value `v`, or None where the axis cannot show it.
+    fn u(&self, v: f64) -> Option<f64> {
+        if !v.is_finite() {
+            return None;
+        }
+        match self.scale {
+            Scale::Linear => Some(v),
+            Scale::Log => (v > 0.0).then(|| v.log10()),
+            Scale::LogWithZero => {
+                if v > 0.0 {
+                    Some(v.log10())
+                } else if v == 0.0 {
+                    Some(self.zero_u)
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
+    /// Fraction along the axis of unit `u`.
+    fn frac(&self, u: f64) -> f64 {
+        (u - self.lo) / (self.hi - self.lo)
+    }
+
+    fn value_of(&self, u: f64) -> f64 {
+        match self.scale {
+            Scale::Linear => u,
+            _ => 10f64.powf(u),
+        }
+    }
 }
 
-/// Linear axes with curves and error-bar series (Figs. 3, 4 and 5).
-///
-/// # Errors
-/// The file cannot be written.
-pub fn linear(
-    path: &Path,
-    title: &str,
-    xlab: &str,
-    ylab: &str,
-    curves: &[Curve],
-    errors: &[ErrorSeries],
-) -> Result<(), String> {
-    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(err(path))?;
-    let pts = curves
+impl Ranged for Coord {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let f = self.u(*v).map_or(0.0, |u| self.frac(u));
+        limit.0 + (f * (limit.1 - limit.0) as f64).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.minor.clone()
+        } else {
+            self.major.iter().map(|m| m.0).collect()
+        }
+    }
+
+    fn range(&self) -> Range<f64> {
+        let lo = if self.scale == Scale::LogWithZero {
+            0.0
+        } else {
+            self.value_of(self.lo)
+        };
+        lo..self.value_of(self.hi)
+    }
+}
+
+impl ValueFormatter<f64> for Coord {
+    fn format_ext(&self, v: &f64) -> String {
+        self.major
+            .iter()
+            .find(|(m, _)| (m - v).abs() <= 1e-9 * m.abs().max(1e-300))
+            .map(|(_, l)| l.clone())
+            .unwrap_or_default()
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Drawing
+
+type Root<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// The legend's width for these labels, in pixels.
+fn legend_width(labels: &[&str]) -> u32 {
+    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    (56 + (chars as f64 * 7.4) as u32).clamp(150, 470)
+}
+
+/// Whether a point of `c` is drawn as |y| with an open marker (negative on a log value axis).
+fn flipped(c: &Curve, y_scale: Scale, y: f64) -> bool {
+    y_scale != Scale::Linear && !c.is_line() && y < 0.0
+}
+
+fn draw_panel(root: &Root, area: &Root, panel: &Panel) -> Result<(), String> {
+    // Axis ranges: on a linear axis every curve counts (with its error bars); on a log axis
+    // only the data (markers), so that theory lines do not stretch the range.
+    let data = |c: &&Curve, scale: Scale| scale == Scale::Linear || !c.is_line();
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for c in &panel.curves {
+        for (k, &(x, y)) in c.points.iter().enumerate() {
+            if !(x.is_finite() && y.is_finite()) {
+                continue;
+            }
+            if data(&c, panel.x_scale) {
+                xs.push(x);
+            }
+            if data(&c, panel.y_scale) {
+                let y = if flipped(c, panel.y_scale, y) { -y } else { y };
+                let e = c.error(k);
+                if panel.y_scale == Scale::Linear {
+                    ys.extend([y - e, y + e]);
+                } else {
+                    ys.push(y);
+                }
+            }
+        }
+    }
+    // Only the data's x range on log axes bounds the y range.
+    let cx = Coord::new(panel.x_scale, &xs);
+    let cy = Coord::new(panel.y_scale, &ys);
+    let negatives = panel.curves.iter().any(|c| {
+        c.points
+            .iter()
+            .any(|&(x, y)| flipped(c, panel.y_scale, y) && cx.u(x).is_some())
+    });
+    let abs_label = format!("open: |{q}| where {q} < 0", q = panel.quantity);
+    let mut labels: Vec<&str> = panel
+        .curves
         .iter()
-        .flat_map(|c| c.points.iter().copied())
-        .chain(errors.iter().flat_map(|e| {
-            e.points
-                .iter()
-                .flat_map(|&(x, y, s)| [(x, y - s), (x, y + s)])
-        }));
-    let ((x0, x1), (y0, y1)) = bounds(pts, false);
-    // Headroom above the data for the legend, so that it never hides a point.
-    let y1 = y1 + 0.35 * (y1 - y0);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err(path))?;
+        .map(|c| c.label.as_str())
+        .filter(|l| !l.is_empty())
+        .collect();
+    if negatives {
+        labels.push(&abs_label);
+    }
+    let (w, _) = area.dim_in_pixel();
+    let lw = legend_width(&labels);
+    let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(lw) as i32);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(panel.subtitle.as_str(), ("sans-serif", 17))
+        .margin(12)
+        .margin_right(18)
+        .x_label_area_size(52)
+        .y_label_area_size(86)
+        .build_cartesian_2d(cx.clone(), cy.clone())
+        .map_err(drawing_error)?;
+    let fx = |v: &f64| cx.format_ext(v);
+    let fy = |v: &f64| cy.format_ext(v);
     chart
         .configure_mesh()
-        .x_desc(xlab)
-        .y_desc(ylab)
+        .x_desc(panel.xlab.as_str())
+        .y_desc(panel.ylab.as_str())
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
+        .axis_style(BLACK)
         .draw()
-        .map_err(err(path))?;
-    for (i, e) in errors.iter().enumerate() {
-        let colour = COLOURS[(i + curves.len()) % COLOURS.len()];
-        chart
-            .draw_series(e.points.iter().map(|&(x, y, s)| {
-                ErrorBar::new_vertical(x, y - s, y, y + s, colour.stroke_width(2), 10)
-            }))
-            .map_err(err(path))?;
-        chart
-            .draw_series(
-                e.points
-                    .iter()
-                    .map(|&(x, y, _)| Circle::new((x, y), 5, colour.filled())),
-            )
-            .map_err(err(path))?
-            .label(e.label.clone())
-            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        .map_err(drawing_error)?;
+    let (xr, yr) = chart.plotting_area().get_pixel_range();
+    let px = |x: f64| -> Option<f64> {
+        cx.u(x)
+            .map(|u| xr.start as f64 + cx.frac(u) * (xr.end - 1 - xr.start) as f64)
+    };
+    let py = |y: f64| -> Option<f64> {
+        cy.u(y)
+            .map(|u| (yr.end - 1) as f64 - cy.frac(u) * (yr.end - 1 - yr.start) as f64)
+    };
+    let inside = |(x, y): (f64, f64)| {
+        x >= xr.start as f64 - 0.5
+            && x <= xr.end as f64 - 0.5
+            && y >= yr.start as f64 - 0.5
+            && y <= yr.end as f64 - 0.5
+    };
+    let clip = Rect {
+        x0: xr.start as f64,
+        x1: (xr.end - 1) as f64,
+        y0: yr.start as f64,
+        y1: (yr.end - 1) as f64,
+    };
+    if panel.x_scale == Scale::LogWithZero {
+        // The break between x = 0 and the decades: a gap in the axis with two slashes.
+        let xb = xr.start as f64 + cx.frac(cx.break_u) * (xr.end - 1 - xr.start) as f64;
+        let yb = (yr.end - 1) as f64;
+        let (xb, yb) = (xb.round() as i32, yb.round() as i32);
+        root.draw(&Rectangle::new(
+            [(xb - 5, yb - 7), (xb + 5, yb + 7)],
+            WHITE.filled(),
+        ))
+        .map_err(drawing_error)?;
+        for d in [-4, 3] {
+            root.draw(&PathElement::new(
+                vec![(xb + d - 3, yb + 7), (xb + d + 3, yb - 7)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(drawing_error)?;
+        }
     }
-    draw_curves(&mut chart, curves, (x0, x1, y0, y1), path)?;
-    root.present().map_err(err(path))?;
+    // Lines first, markers over them.
+    let mut order: Vec<&Curve> = panel.curves.iter().filter(|c| c.is_line()).collect();
+    order.extend(panel.curves.iter().filter(|c| !c.is_line()));
+    for c in order {
+        let colour = c.style.colour;
+        match c.style.draw {
+            Draw::Line(dash) => {
+                // Pieces between points the axes cannot show (y ≤ 0 on a log axis).
+                let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                for &(x, y) in &c.points {
+                    match (px(x), py(y)) {
+                        (Some(a), Some(b)) => pieces.last_mut().unwrap().push((a + c.dx as f64, b)),
+                        _ => pieces.push(Vec::new()),
+                    }
+                }
+                for piece in pieces {
+                    for seg in dashed(&clip_polyline(&piece, &clip), dash) {
+                        root.draw(&PathElement::new(seg, colour.stroke_width(2)))
+                            .map_err(drawing_error)?;
+                    }
+                }
+            }
+            Draw::Markers(marker) => {
+                for (k, &(x, y)) in c.points.iter().enumerate() {
+                    let open = flipped(c, panel.y_scale, y);
+                    let y = if open { -y } else { y };
+                    let (Some(a), Some(b)) = (px(x), py(y)) else {
+                        continue;
+                    };
+                    let a = a + c.dx as f64;
+                    if !inside((a, b)) {
+                        continue;
+                    }
+                    let e = c.error(k);
+                    if e > 0.0 {
+                        let top = py(y + e).unwrap_or(clip.y0).max(clip.y0);
+                        let bottom = py(y - e).unwrap_or(clip.y1 + 1.0);
+                        let (capped_bottom, bottom) = if bottom > clip.y1 {
+                            (false, clip.y1)
+                        } else {
+                            (true, bottom)
+                        };
+                        let capped_top = py(y + e).is_some_and(|t| t >= clip.y0);
+                        let ai = a.round() as i32;
+                        let style = colour.stroke_width(1);
+                        root.draw(&PathElement::new(
+                            vec![(ai, top.round() as i32), (ai, bottom.round() as i32)],
+                            style,
+                        ))
+                        .map_err(drawing_error)?;
+                        for (cap, yy) in [(capped_top, top), (capped_bottom, bottom)] {
+                            if cap {
+                                let yy = yy.round() as i32;
+                                root.draw(&PathElement::new(
+                                    vec![(ai - 4, yy), (ai + 4, yy)],
+                                    style,
+                                ))
+                                .map_err(drawing_error)?;
+                            }
+                        }
+                    }
+                    draw_marker(root, (a, b), marker, colour, !open)?;
+                }
+            }
+        }
+    }
+    draw_legend(
+        root,
+        &legend_area,
+        panel,
+        negatives.then_some(abs_label.as_str()),
+    )?;
     Ok(())
 }
 
-/// One panel of [`panels`]: axis labels, which axes are logarithmic, the curves.
-pub struct Panel {
-    pub xlab: String,
-    pub ylab: String,
-    pub log_x: bool,
-    pub log_y: bool,
-    pub curves: Vec<Curve>,
+struct Rect {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
 }
 
-/// Panels stacked vertically, each with its own choice of linear or logarithmic axes (the
-/// rotational figure: a running integral on a log time axis, an exponential decay on a log
-/// value axis). The axis ranges span every curve of the panel.
-///
-/// # Errors
-/// The file cannot be written.
-pub fn panels(path: &Path, title: &str, panels: &[Panel]) -> Result<(), String> {
-    let root = SVGBackend::new(path, (900, 420 * panels.len() as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(err(path))?;
-    let areas = root.split_evenly((panels.len(), 1));
-    for (k, (panel, area)) in panels.iter().zip(areas.iter()).enumerate() {
-        let pts = || panel.curves.iter().flat_map(|c| c.points.iter().copied());
-        let positive_x = |&(x, _): &(f64, f64)| !panel.log_x || x > 0.0;
-        let positive_y = |&(_, y): &(f64, f64)| !panel.log_y || y > 0.0;
-        let (x, _) = bounds(pts().filter(positive_y), panel.log_x);
-        let (_, (y0, y1)) = bounds(pts().filter(positive_x), panel.log_y);
-        // Headroom for the legend on linear value axes.
-        let y = if panel.log_y {
-            (y0, y1)
+/// A polyline clipped to the rectangle: the visible pieces (Liang–Barsky on each segment).
+fn clip_polyline(pts: &[(f64, f64)], r: &Rect) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for w in pts.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let mut visible = true;
+        for (pp, qq) in [
+            (-dx, p.0 - r.x0),
+            (dx, r.x1 - p.0),
+            (-dy, p.1 - r.y0),
+            (dy, r.y1 - p.1),
+        ] {
+            if pp == 0.0 {
+                if qq < 0.0 {
+                    visible = false;
+                }
+            } else {
+                let t = qq / pp;
+                if pp < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+            }
+        }
+        if !visible || t0 > t1 {
+            if current.len() >= 2 {
+                out.push(std::mem::take(&mut current));
+            }
+            current.clear();
+            continue;
+        }
+        let a = (p.0 + t0 * dx, p.1 + t0 * dy);
+        let b = (p.0 + t1 * dx, p.1 + t1 * dy);
+        if current.is_empty() {
+            current.push(a);
+        }
+        current.push(b);
+        if t1 < 1.0 {
+            out.push(std::mem::take(&mut current));
+        }
+    }
+    if current.len() >= 2 {
+        out.push(current);
+    }
+    out
+}
+
+/// The drawn pieces of clipped polylines in a dash pattern, in whole pixels.
+fn dashed(pieces: &[Vec<(f64, f64)>], dash: Dash) -> Vec<Vec<(i32, i32)>> {
+    let pattern: &[f64] = match dash {
+        Dash::Solid => &[],
+        Dash::Dashed => &[10.0, 6.0],
+        Dash::Dotted => &[2.5, 4.0],
+        Dash::DashDot => &[10.0, 4.0, 2.5, 4.0],
+    };
+    let round = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+    if pattern.is_empty() {
+        return pieces
+            .iter()
+            .map(|p| p.iter().copied().map(round).collect())
+            .collect();
+    }
+    let mut out = Vec::new();
+    for piece in pieces {
+        let (mut k, mut left, mut on) = (0usize, pattern[0], true);
+        let mut current = vec![piece[0]];
+        for w in piece.windows(2) {
+            let (mut p, q) = (w[0], w[1]);
+            let mut len = ((q.0 - p.0).powi(2) + (q.1 - p.1).powi(2)).sqrt();
+            while len > 0.0 {
+                let step = left.min(len);
+                let t = step / len;
+                let next = (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));
+                if on {
+                    current.push(next);
+                }
+                len -= step;
+                left -= step;
+                p = next;
+                if left <= 1e-9 {
+                    if on && current.len() >= 2 {
+                        out.push(current.iter().copied().map(round).collect());
+                    }
+                    current = vec![p];
+                    k = (k + 1) % pattern.len();
+                    left = pattern[k];
+                    on = !on;
+                }
+            }
+        }
+        if on && current.len() >= 2 {
+            out.push(current.iter().copied().map(round).collect());
+        }
+    }
+    out
+}
+
+/// The outline of a marker of half-size `r` about the origin.
+fn outline(marker: Marker, r: f64) -> Vec<(f64, f64)> {
+    let poly = |angles: &[f64], radius: f64| -> Vec<(f64, f64)> {
+        angles
+            .iter()
+            .map(|a| {
+                let a = a.to_radians();
+                (radius * a.cos(), -radius * a.sin())
+            })
+            .collect()
+    };
+    match marker {
+        // Drawn as an SVG circle, not a polygon.
+        Marker::Circle => Vec::new(),
+        Marker::Square => {
+            let s = 0.85 * r;
+            vec![(-s, -s), (s, -s), (s, s), (-s, s)]
+        }
+        Marker::TriangleUp => poly(&[90.0, 210.0, 330.0], 1.2 * r),
+        Marker::TriangleDown => poly(&[270.0, 30.0, 150.0], 1.2 * r),
+        Marker::TriangleLeft => poly(&[180.0, 300.0, 60.0], 1.2 * r),
+        Marker::TriangleRight => poly(&[0.0, 120.0, 240.0], 1.2 * r),
+        Marker::Diamond => poly(&[90.0, 180.0, 270.0, 0.0], 1.15 * r),
+        Marker::Cross => {
+            let (a, b) = (1.05 * r, 0.35 * r);
+            vec![
+                (-a, -a + b),
+                (-a + b, -a),
+                (0.0, -b),
+                (a - b, -a),
+                (a, -a + b),
+                (b, 0.0),
+                (a, a - b),
+                (a - b, a),
+                (0.0, b),
+                (-a + b, a),
+                (-a, a - b),
+                (-b, 0.0),
+            ]
+        }
+    }
+}
+
+const MARKER_R: f64 = 4.5;
+
+fn draw_marker(
+    root: &Root,
+    at: (f64, f64),
+    marker: Marker,
+    colour: RGBColor,
+    filled: bool,
+) -> Result<(), String> {
+    let c = (at.0.round() as i32, at.1.round() as i32);
+    if marker == Marker::Circle {
+        let style = if filled {
+            colour.filled()
         } else {
-            (y0, y1 + 0.35 * (y1 - y0))
+            colour.stroke_width(2)
         };
-        let caption = if k == 0 { title } else { "" };
-        let b = (x.0, x.1, y.0, y.1);
-        macro_rules! draw {
-            ($xr:expr, $yr:expr) => {{
-                let mut chart = ChartBuilder::on(area)
-                    .caption(caption, ("sans-serif", 22))
-                    .margin(15)
-                    .x_label_area_size(45)
-                    .y_label_area_size(90)
-                    .build_cartesian_2d($xr, $yr)
-                    .map_err(err(path))?;
-                chart
-                    .configure_mesh()
-                    .x_desc(panel.xlab.as_str())
-                    .y_desc(panel.ylab.as_str())
-                    .label_style(("sans-serif", 15))
-                    .draw()
-                    .map_err(err(path))?;
-                draw_curves(&mut chart, &panel.curves, b, path)?;
-            }};
+        return root
+            .draw(&Circle::new(c, MARKER_R.round() as i32, style))
+            .map_err(drawing_error);
+    }
+    let pts: Vec<(i32, i32)> = outline(marker, MARKER_R)
+        .into_iter()
+        .map(|(x, y)| ((at.0 + x).round() as i32, (at.1 + y).round() as i32))
+        .collect();
+    if filled {
+        root.draw(&Polygon::new(pts, colour.filled()))
+            .map_err(drawing_error)
+    } else {
+        let mut closed = pts.clone();
+        closed.push(pts[0]);
+        root.draw(&PathElement::new(closed, colour.stroke_width(2)))
+            .map_err(drawing_error)
+    }
+}
+
+fn draw_legend(
+    root: &Root,
+    area: &Root,
+    panel: &Panel,
+    abs_label: Option<&str>,
+) -> Result<(), String> {
+    let entries: Vec<&Curve> = panel
+        .curves
+        .iter()
+        .filter(|c| !c.label.is_empty())
+        .collect();
+    let n = entries.len() + usize::from(abs_label.is_some());
+    if n == 0 {
+        return Ok(());
+    }
+    let ((x0, y0), (x1, y1)) = {
+        let (xr, yr) = area.get_pixel_range();
+        ((xr.start, yr.start), (xr.end, yr.end))
+    };
+    let top = y0 + 20 + if panel.subtitle.is_empty() { 0 } else { 24 };
+    let spacing = ((y1 - top - 60) / n as i32).clamp(12, 22);
+    let font = if spacing < 18 { 12 } else { 14 };
+    let box_h = spacing * n as i32 + 12;
+    root.draw(&Rectangle::new(
+        [(x0, top), (x1 - 8, top + box_h)],
+        RGBColor(150, 150, 150).stroke_width(1),
+    ))
+    .map_err(drawing_error)?;
+    let text = |s: &str, y: i32| {
+        Text::new(
+            s.to_string(),
+            (x0 + 40, y),
+            ("sans-serif", font)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+        )
+    };
+    for (i, c) in entries.iter().enumerate() {
+        let y = top + 6 + spacing / 2 + spacing * i as i32;
+        let xm = x0 + 20;
+        match c.style.draw {
+            Draw::Line(dash) => {
+                let seg = vec![vec![
+                    (xm as f64 - 13.0, y as f64),
+                    (xm as f64 + 13.0, y as f64),
+                ]];
+                for s in dashed(&seg, dash) {
+                    root.draw(&PathElement::new(s, c.style.colour.stroke_width(2)))
+                        .map_err(drawing_error)?;
+                }
+            }
+            Draw::Markers(m) => {
+                if c.errors.iter().any(|e| e.is_finite() && *e > 0.0) {
+                    let style = c.style.colour.stroke_width(1);
+                    root.draw(&PathElement::new(vec![(xm, y - 8), (xm, y + 8)], style))
+                        .map_err(drawing_error)?;
+                    for yy in [y - 8, y + 8] {
+                        root.draw(&PathElement::new(vec![(xm - 4, yy), (xm + 4, yy)], style))
+                            .map_err(drawing_error)?;
+                    }
+                }
+                draw_marker(root, (xm as f64, y as f64), m, c.style.colour, true)?;
+            }
         }
-        match (panel.log_x, panel.log_y) {
-            (true, true) => draw!((x.0..x.1).log_scale(), (y.0..y.1).log_scale()),
-            (true, false) => draw!((x.0..x.1).log_scale(), y.0..y.1),
-            (false, true) => draw!(x.0..x.1, (y.0..y.1).log_scale()),
-            (false, false) => draw!(x.0..x.1, y.0..y.1),
+        root.draw(&text(&c.label, y)).map_err(drawing_error)?;
+    }
+    if let Some(l) = abs_label {
+        let y = top + 6 + spacing / 2 + spacing * entries.len() as i32;
+        draw_marker(
+            root,
+            ((x0 + 20) as f64, y as f64),
+            Marker::Circle,
+            BLACK,
+            false,
+        )?;
+        root.draw(&text(l, y)).map_err(drawing_error)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn labels(t: &[(f64, String)]) -> Vec<&str> {
+        t.iter().map(|(_, l)| l.as_str()).collect()
+    }
+
+    fn distinct(l: &[&str]) -> bool {
+        let mut v = l.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        v.len() == l.len()
+    }
+
+    #[test]
+    fn tick_labels_take_their_digits_from_the_spacing() {
+        assert_eq!(
+            labels(&linear_ticks(0.0, 0.3, 0.1)),
+            ["0.0", "0.1", "0.2", "0.3"]
+        );
+        assert_eq!(
+            labels(&linear_ticks(-0.05, 0.25, 0.05)),
+            ["−0.05", "0.00", "0.05", "0.10", "0.15", "0.20", "0.25"]
+        );
+        assert_eq!(
+            labels(&linear_ticks(0.0, 20.0, 5.0)),
+            ["0", "5", "10", "15", "20"]
+        );
+        assert_eq!(
+            labels(&linear_ticks(0.0035, 0.0125, nice_step(0.009, 7))),
+            ["0.004", "0.006", "0.008", "0.010", "0.012"]
+        );
+        assert_eq!(
+            labels(&linear_ticks(0.0, 3e-5, 1e-5)),
+            ["0", "1×10⁻⁵", "2×10⁻⁵", "3×10⁻⁵"]
+        );
+        assert_eq!(nice_step(0.3, 3), 0.1);
+        assert_eq!(nice_step(17.0, 7), 5.0);
+        // No range gives two equal labels.
+        for (lo, hi) in [
+            (0.0, 1.0),
+            (0.9, 1.1),
+            (0.999, 1.001),
+            (-3.0, 1e6),
+            (1e-7, 2e-7),
+            (0.0041, 0.0148),
+            (1.0, 1.0 + 1e-6),
+        ] {
+            for max in [3, 5, 7, 10] {
+                let t = linear_ticks(lo, hi, nice_step(hi - lo, max));
+                assert!(t.len() >= 2, "{lo}..{hi}: {t:?}");
+                assert!(distinct(&labels(&t)), "{lo}..{hi} by {max}: {t:?}");
+            }
+        }
+        let (major, minor) = log_ticks(0.045, 550.0);
+        assert_eq!(labels(&major), ["0.1", "1", "10", "100"]);
+        // 0.05 … 0.09, then 2 … 9 in three decades, then 200 … 500.
+        assert_eq!(minor.len(), 5 + 8 * 3 + 4);
+        let (major, _) = log_ticks(2e-6, 3.0);
+        assert_eq!(
+            labels(&major),
+            ["10⁻⁵", "10⁻⁴", "10⁻³", "10⁻²", "10⁻¹", "10⁰"]
+        );
+        let (major, _) = log_ticks(0.3, 2.5);
+        assert_eq!(labels(&major), ["0.5", "1", "2"]);
+        for (lo, hi) in [(1.1, 1.3), (1e-30, 1e30), (0.02, 0.07), (3.0, 3.5)] {
+            let (major, _) = log_ticks(lo, hi);
+            assert!(
+                major.len() >= 2 && distinct(&labels(&major)),
+                "{lo}..{hi}: {major:?}"
+            );
+            assert!(major
+                .iter()
+                .all(|(v, _)| *v >= lo * 0.999 && *v <= hi * 1.001));
+        }
+        // Bad ranges give no ticks rather than a panic.
+        assert!(linear_ticks(f64::NAN, 1.0, 0.1).is_empty());
+        assert!(linear_ticks(0.0, 1.0, 0.0).is_empty());
+        assert!(log_ticks(-1.0, 1.0).0.is_empty());
+    }
+
+    #[test]
+    fn series_styles_differ_in_colour_for_ten_and_in_colour_and_marker_for_forty() {
+        for n in [8, 10] {
+            let mut c: Vec<RGBColor> = (0..n).map(|i| Style::series(i).colour).collect();
+            c.sort_by_key(|c| (c.0, c.1, c.2));
+            c.dedup();
+            assert_eq!(c.len(), n, "{n} series need {n} colours");
+        }
+        assert!((0..10).all(|i| Style::series(i).colour != BLACK));
+        let pairs: Vec<(RGBColor, Draw)> = (0..40)
+            .map(|i| (Style::series(i).colour, Style::series(i).draw))
+            .collect();
+        for i in 0..40 {
+            for j in 0..i {
+                assert_ne!(pairs[i], pairs[j], "series {i} and {j}");
+            }
+        }
+        let methods: Vec<Style> = Method::ALL.iter().map(|&m| Style::method(m)).collect();
+        assert!(methods[0] != methods[1] && methods[1] != methods[2] && methods[0] != methods[2]);
+    }
+
+    fn figure(curves: Vec<Curve>, scales: (Scale, Scale)) -> Figure {
+        let mut p = Panel::new("t / τ", "C(t)", scales, curves);
+        p.quantity = "C_v".into();
+        Figure {
+            title: "test".into(),
+            panels: vec![p],
         }
     }
-    root.present().map_err(err(path))?;
-    Ok(())
+
+    #[test]
+    fn negative_values_on_a_log_axis_are_drawn_as_their_magnitude_with_open_markers() {
+        let pts: Vec<(f64, f64)> = (1..40)
+            .map(|k| {
+                let t = k as f64;
+                (t, (-t / 5.0).exp() * if k % 7 == 0 { -1.0 } else { 1.0 })
+            })
+            .collect();
+        let negative = pts.iter().filter(|p| p.1 < 0.0).count();
+        assert_eq!(negative, 5);
+        let open_circles = |svg: &str| {
+            svg.split("<circle")
+                .skip(1)
+                .filter(|e| e.split('>').next().unwrap().contains("fill=\"none\""))
+                .count()
+        };
+        let c = Curve::new("run", pts.clone(), Style::series(0));
+        let log = svg(&figure(vec![c.clone()], (Scale::Log, Scale::Log))).unwrap();
+        assert!(
+            log.contains("open: |C_v| where C_v &lt; 0"),
+            "no legend line for |C|"
+        );
+        // One open circle per negative point and one in the legend.
+        assert_eq!(open_circles(&log), negative + 1);
+        // On a linear axis the values are drawn as they are: no open markers, no |C| line.
+        let lin = svg(&figure(vec![c], (Scale::Log, Scale::Linear))).unwrap();
+        assert!(!lin.contains("|C_v|"));
+        assert_eq!(open_circles(&lin), 0);
+    }
+
+    #[test]
+    fn a_figure_without_data_or_with_bad_values_draws_without_panicking() {
+        for pts in [
+            vec![],
+            vec![(f64::NAN, 1.0), (1.0, f64::INFINITY)],
+            vec![(0.0, 0.0)],
+            vec![(-1.0, -1.0), (1.0, 1.0)],
+            vec![(1.0, 5.0), (1.0, 5.0)],
+        ] {
+            for scales in [
+                (Scale::Linear, Scale::Linear),
+                (Scale::Log, Scale::Log),
+                (Scale::LogWithZero, Scale::Linear),
+            ] {
+                let c = Curve::with_errors(
+                    "x",
+                    &pts.iter().map(|&(x, y)| (x, y, 0.5)).collect::<Vec<_>>(),
+                    Style::series(0),
+                );
+                let l = Curve::new("line", pts.clone(), Style::theory(1));
+                let s = svg(&figure(vec![c, l], scales)).unwrap();
+                assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
+            }
+        }
+    }
+
+    #[test]
+    fn lines_are_clipped_to_the_plot_and_dashed() {
+        let r = Rect {
+            x0: 0.0,
+            x1: 10.0,
+            y0: 0.0,
+            y1: 10.0,
+        };
+        let pieces = clip_polyline(&[(-5.0, 5.0), (5.0, 5.0), (15.0, 5.0)], &r);
+        assert_eq!(pieces, vec![vec![(0.0, 5.0), (5.0, 5.0), (10.0, 5.0)]]);
+        let pieces = clip_polyline(&[(5.0, -5.0), (5.0, -1.0)], &r);
+        assert!(pieces.is_empty());
+        let d = dashed(&[vec![(0.0, 0.0), (32.0, 0.0)]], Dash::Dashed);
+        assert_eq!(d, vec![vec![(0, 0), (10, 0)], vec![(16, 0), (26, 0)]]);
+    }
+
+    #[test]
+    fn zero_sits_left_of_the_decades_on_a_log_axis_with_zero() {
+        let c = Coord::new(Scale::LogWithZero, &[0.0, 0.5, 1.0, 20.0]);
+        let (z, half) = (c.u(0.0).unwrap(), c.u(0.5).unwrap());
+        assert!(c.lo < z && z < c.break_u && c.break_u < half);
+        assert_eq!(c.major[0], (0.0, "0".to_string()));
+        assert!(labels(&c.major).contains(&"1") && labels(&c.major).contains(&"10"));
+        assert!(c.u(-1.0).is_none());
+    }
 }

@@ -250,7 +250,7 @@ pub fn reproduce_markdown(
                 .join(", ")
         ));
     }
-    r.push_str("\n\n## Figures (analysis/)\n- `vacf.svg` (Fig. 2), `msd.svg` (Fig. 3), `diffusion_vs_gamma.svg` (Fig. 4), `diffusion_vs_box.svg` (Fig. 5); tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
+    r.push_str("\n\n## Figures (analysis/)\n- `vacf` (Fig. 2), `msd` (Fig. 3), `diffusion_vs_gamma` (Fig. 4), `diffusion_vs_box` (Fig. 5), each as `.svg`, `.png` and `.pdf`; tables `summary.csv`, `vacf.csv`, `msd.csv`, `green_kubo.csv`.\n");
     r
 }
 

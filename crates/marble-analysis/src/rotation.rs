@@ -47,6 +47,7 @@
 use crate::correlation::vector_autocorrelation;
 use crate::diffusion::{block_estimate, green_kubo, line_fit, msd_fit, Estimate};
 use crate::input::Trajectory;
+use crate::report::significant;
 use crate::result::{DiffusionRotational, MethodEstimate, RotationalSlipLength, RotationalTheory};
 use crate::{combine, log_bins, mean_curve, plot, rows, table, theory};
 use marble_core::stats::mean_and_stderr;
@@ -529,7 +530,7 @@ pub fn write_outputs(
         cols[2].extend(&d);
         cols[3].extend(&corr);
         cols[4].extend(&msd);
-        figure_curves(label, rot, &mut gk_panel, &mut corr_panel);
+        figure_curves(g, label, rot, &mut gk_panel, &mut corr_panel);
     }
     if cols[0].is_empty() {
         return Ok(());
@@ -546,53 +547,60 @@ pub fn write_outputs(
             ("msd_rotation", msd),
         ],
     )?;
-    plot::panels(
+    let mut gk = plot::Panel::new(
+        "t / τ",
+        "D_r / τ⁻¹",
+        (plot::Scale::Log, plot::Scale::Linear),
+        gk_panel,
+    );
+    gk.subtitle = "Running Green–Kubo integral (●) and rotation-vector MSD/6t (■)".into();
+    let mut corr = plot::Panel::new(
+        "t / τ",
+        "C(t) = ⟨u(0)·u(t)⟩, body axes",
+        (plot::Scale::Linear, plot::Scale::Log),
+        corr_panel,
+    );
+    corr.quantity = "C".into();
+    plot::write(
         &out.join("rotation.svg"),
-        "Rotational diffusion of the colloid",
-        &[
-            plot::Panel {
-                xlab: "t / τ".into(),
-                ylab: "D_r / τ⁻¹".into(),
-                log_x: true,
-                log_y: false,
-                curves: gk_panel,
-            },
-            plot::Panel {
-                xlab: "t / τ".into(),
-                ylab: "C(t) = <u(0)·u(t)>, body axes".into(),
-                log_x: false,
-                log_y: true,
-                curves: corr_panel,
-            },
-        ],
+        &plot::Figure {
+            title: "Rotational diffusion of the colloid".into(),
+            panels: vec![gk, corr],
+        },
     )
 }
 
-/// The curves of one group in the two panels: the Green–Kubo running integral and the
-/// rotation-vector MSD/(6t) against the lag with the estimates and theory as lines; the
-/// orientation correlation with the fitted and the theoretical exp(−2 D_r t).
+/// The curves of group `g` in the two panels: the Green–Kubo running integral and the
+/// rotation-vector MSD/(6t) against the lag (the group's colour; ● and ■ as the methods
+/// everywhere), the estimates as lines over their windows and the no-slip theory over the
+/// whole range; the orientation correlation with the fit over its window and the
+/// theoretical exp(−2 D_r t).
 fn figure_curves(
+    g: usize,
     label: &str,
     rot: &GroupRotation,
     gk_panel: &mut Vec<plot::Curve>,
     corr_panel: &mut Vec<plot::Curve>,
 ) {
+    use plot::{Curve, Dash, Draw, Marker, Style};
     let c = &rot.curves;
     let r = &rot.result;
     let half = c.gk_running.len() / 2;
     let t_end = c.dt * half as f64;
-    let line = |label: String, y: f64, x0: f64, dashed: bool| plot::Curve {
-        label,
-        points: vec![(x0, y), (t_end, y)],
-        markers: false,
-        dashed,
+    let colour = plot::PALETTE[g % plot::PALETTE.len()];
+    let markers = |m: Marker| Style {
+        colour,
+        draw: Draw::Markers(m),
     };
-    gk_panel.push(plot::Curve {
-        label: format!("{label}: Green-Kubo running integral"),
-        points: log_bins(c.dt, &c.gk_running[..half], 12.0),
-        markers: true,
-        dashed: false,
-    });
+    let line = |dash: Dash| Style {
+        colour,
+        draw: Draw::Line(dash),
+    };
+    gk_panel.push(Curve::new(
+        format!("{label}: Green–Kubo running integral"),
+        log_bins(c.dt, &c.gk_running[..half], 12.0),
+        markers(Marker::Circle),
+    ));
     let apparent: Vec<f64> = c.msd[..half]
         .iter()
         .enumerate()
@@ -604,35 +612,52 @@ fn figure_curves(
             }
         })
         .collect();
-    gk_panel.push(plot::Curve {
-        label: format!("{label}: rotation-vector MSD / 6t"),
-        points: log_bins(c.dt, &apparent, 12.0)
+    gk_panel.push(Curve::new(
+        format!("{label}: rotation-vector MSD / 6t"),
+        log_bins(c.dt, &apparent, 12.0)
             .into_iter()
             .filter(|p| p.0 >= r.green_kubo_window[0] / 10.0)
             .collect(),
-        markers: true,
-        dashed: false,
-    });
-    gk_panel.push(line(
-        format!("Green-Kubo D_r = {}", value(&r.green_kubo)),
-        r.green_kubo.value,
-        r.green_kubo_window[0],
-        false,
+        markers(Marker::Square),
     ));
-    if let Some(o) = &r.orientation {
-        gk_panel.push(line(
-            format!("orientation D_r = {}", value(o)),
-            o.value,
-            r.green_kubo_window[0],
-            false,
+    let [w0, w1] = r.green_kubo_window;
+    gk_panel.push(Curve::new(
+        format!(
+            "Green–Kubo D_r = {} τ⁻¹ over [{}, {}] τ",
+            value(&r.green_kubo),
+            significant(w0, 3),
+            significant(w1, 3)
+        ),
+        vec![(w0, r.green_kubo.value), (w1, r.green_kubo.value)],
+        line(Dash::Solid),
+    ));
+    if let (Some(o), Some([o0, o1])) = (&r.orientation, r.orientation_window) {
+        gk_panel.push(Curve::new(
+            format!(
+                "orientation D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
+                value(o),
+                significant(o0, 3),
+                significant(o1, 3)
+            ),
+            vec![(o0, o.value), (o1, o.value)],
+            line(Dash::DashDot),
         ));
     }
+    let theory = |eta: f64| {
+        format!(
+            "no slip, kT/(8πηR³) − kT/(6ηL³): η = {} m/(στ)",
+            significant(eta, 3)
+        )
+    };
     if r.theory.no_slip.is_finite() {
-        gk_panel.push(line(
-            format!("no slip, kT/(8πηR³) − kT/(6ηL³) = {:.4e}", r.theory.no_slip),
-            r.theory.no_slip,
-            c.dt,
-            true,
+        gk_panel.push(Curve::new(
+            format!(
+                "{} = {} τ⁻¹",
+                theory(r.theory.eta),
+                significant(r.theory.no_slip, 3)
+            ),
+            vec![(c.dt, r.theory.no_slip), (t_end, r.theory.no_slip)],
+            Style::theory(1),
         ));
     }
     // The orientation correlation out to where it is still informative.
@@ -643,49 +668,43 @@ fn figure_curves(
         .unwrap_or(c.correlation.len())
         .min(half.max(2));
     let stride = (shown / 300).max(1);
-    corr_panel.push(plot::Curve {
-        label: format!("{label}: body-axis correlation"),
-        points: (1..shown)
+    corr_panel.push(Curve::new(
+        format!("{label}: body-axis correlation"),
+        (1..shown)
             .step_by(stride)
             .map(|k| (k as f64 * c.dt, c.correlation[k]))
             .collect(),
-        markers: true,
-        dashed: false,
-    });
+        markers(Marker::Circle),
+    ));
     let t_shown = shown as f64 * c.dt;
-    let exp_curve = |label: String, d: f64, ln_a: f64, dashed: bool| plot::Curve {
-        label,
-        points: (0..=40)
+    let exp_curve = |d: f64, ln_a: f64, (t0, t1): (f64, f64)| -> Vec<(f64, f64)> {
+        (0..=40)
             .map(|k| {
-                let t = t_shown * k as f64 / 40.0;
+                let t = t0 + (t1 - t0) * k as f64 / 40.0;
                 (t, (ln_a - 2.0 * d * t).exp())
             })
-            .collect(),
-        markers: false,
-        dashed,
+            .collect()
     };
     if let (Some(o), Some(w)) = (&r.orientation, r.orientation_window) {
         // The fit's amplitude at the group's mean curve.
         if let Some((_, ln_a)) = orientation_fit(&c.correlation, c.dt, (w[0], w[1])) {
-            corr_panel.push(exp_curve(
+            corr_panel.push(Curve::new(
                 format!(
-                    "A exp(−2 D_r t), D_r = {} (fit over {:.0}–{:.0} τ)",
+                    "A exp(−2 D_r t), D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
                     value(o),
-                    w[0],
-                    w[1]
+                    significant(w[0], 3),
+                    significant(w[1], 3)
                 ),
-                o.value,
-                ln_a,
-                false,
+                exp_curve(o.value, ln_a, (w[0], w[1])),
+                line(Dash::Solid),
             ));
         }
     }
     if r.theory.no_slip.is_finite() {
-        corr_panel.push(exp_curve(
-            "exp(−2 D_r t), no slip".into(),
-            r.theory.no_slip,
-            0.0,
-            true,
+        corr_panel.push(Curve::new(
+            format!("exp(−2 D_r t), {}", theory(r.theory.eta)),
+            exp_curve(r.theory.no_slip, 0.0, (0.0, t_shown)),
+            Style::theory(1),
         ));
     }
 }

@@ -815,3 +815,103 @@ fn plain_estimators_on_a_tail_free_table_and_the_tail_model_only_on_request() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `analyze` writes every figure as SVG, PNG and PDF with the same stem: the PNG has the PNG
+/// signature and twice the SVG's pixel size, the PDF is a PDF with the font embedded. The
+/// table's velocity has an anticorrelated part, so C_v is negative at the first lag and the
+/// log-log VACF figure shows |C_v| with open markers and says so in its legend.
+#[test]
+fn analyze_writes_each_figure_as_svg_png_and_pdf() {
+    let d = tmp("figures");
+    let (dt, tau, s2, n) = (0.5f64, 2.0f64, 0.01f64, 20_000usize);
+    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut uni = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut gauss = move || {
+        let (a, b) = (1.0 - uni(), uni());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    };
+    // v = OU + (e_k − e_{k−1}): the second part has variance 4⟨v_OU²⟩ and C(dt) = −1/2 of it,
+    // which outweighs the OU part's e^(−dt/τ) = 0.78.
+    let a = (-dt / tau).exp();
+    let b = (s2 * (1.0 - a * a)).sqrt();
+    let e_sd = (2.0 * s2).sqrt();
+    let mut ou = [0.0f64; 3].map(|_| s2.sqrt() * gauss());
+    let mut e_prev = [0.0f64; 3].map(|_| e_sd * gauss());
+    let mut r = [0.0f64; 3];
+    let mut csv = String::from("t,x,y,z,vx,vy,vz\n");
+    for k in 0..n {
+        let mut v = [0.0; 3];
+        for c in 0..3 {
+            let e = e_sd * gauss();
+            v[c] = ou[c] + e - e_prev[c];
+            e_prev[c] = e;
+        }
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            k as f64 * dt,
+            r[0],
+            r[1],
+            r[2],
+            v[0],
+            v[1],
+            v[2]
+        ));
+        for c in 0..3 {
+            r[c] += dt * v[c];
+            ou[c] = a * ou[c] + b * gauss();
+        }
+    }
+    let table = d.join("anticorrelated.csv");
+    std::fs::write(&table, csv).unwrap();
+    let out = d.join("analysis");
+    let (code, _, stderr) = marble(&[
+        "analyze",
+        table.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    for stem in ["vacf", "msd", "windows"] {
+        let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        let attr = |name: &str| -> u32 {
+            let head = &svg[..svg.find('>').unwrap()];
+            let at = head.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+            head[at..].split('"').next().unwrap().parse().unwrap()
+        };
+        let (w, h) = (attr("width"), attr("height"));
+        let png = std::fs::read(out.join(format!("{stem}.png"))).unwrap();
+        assert_eq!(
+            &png[..8],
+            b"\x89PNG\r\n\x1a\n",
+            "{stem}.png: no PNG signature"
+        );
+        assert_eq!(&png[12..16], b"IHDR");
+        let be = |b: &[u8]| u32::from_be_bytes(b.try_into().unwrap());
+        assert_eq!(
+            (be(&png[16..20]), be(&png[20..24])),
+            (2 * w, 2 * h),
+            "{stem}.png: pixel size"
+        );
+        assert!(png.len() > 20_000, "{stem}.png: {} bytes", png.len());
+        let pdf = std::fs::read(out.join(format!("{stem}.pdf"))).unwrap();
+        assert!(pdf.starts_with(b"%PDF-"), "{stem}.pdf: no PDF header");
+        assert!(pdf.len() > 10_000, "{stem}.pdf: {} bytes", pdf.len());
+        let text = String::from_utf8_lossy(&pdf);
+        assert!(
+            text.contains("/FontFile2") && text.trim_end().ends_with("%%EOF"),
+            "{stem}.pdf: no embedded font or truncated"
+        );
+    }
+    let vacf = std::fs::read_to_string(out.join("vacf.svg")).unwrap();
+    assert!(
+        vacf.contains("open: |C_v| where C_v &lt; 0"),
+        "the negative C_v is not shown as |C_v|"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

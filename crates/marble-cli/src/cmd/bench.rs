@@ -4,7 +4,7 @@
 
 use super::common::{bad_input, load_scene, pool, positive_arg, progress_bar, Failure, SceneArgs};
 use marble_analysis::diffusion::msd_fit;
-use marble_analysis::plot::{self, Curve, ErrorSeries};
+use marble_analysis::plot::{self, Curve, Figure, Panel, Scale, Style};
 use marble_analysis::table;
 use marble_core::run;
 use marble_core::scene::Scene;
@@ -51,7 +51,7 @@ pub struct Args {
     #[arg(long, default_value_t = 3)]
     pub reps: usize,
     /// Run time against error for dt = 0.005…0.05 and both integrators (several minutes);
-    /// writes OUT/accuracy.{csv,parquet,svg}.
+    /// writes OUT/accuracy.{csv,parquet,svg,png,pdf}.
     #[arg(long)]
     pub accuracy: bool,
     /// Output directory of --accuracy.
@@ -426,7 +426,7 @@ fn diffusion_run(scene: &Scene) -> Result<Estimate, String> {
 
 /// Run time against error: for each dt and integrator, the solvent's kinetic-temperature error
 /// (L = 10), the colloid's D (L = 11, default colloid) against the velocity-Verlet dt = 0.005
-/// reference, and the wall time per τ of the L = 20 solvent. Writes OUT/accuracy.{csv,parquet,svg}
+/// reference, and the wall time per τ of the L = 20 solvent. Writes OUT/accuracy.{csv,parquet,svg,png,pdf}
 /// and prints a table; the last line is how many times less wall time per τ the cheapest
 /// setting with |T − kT| < 1 % needs than velocity Verlet at dt = 0.01.
 fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> {
@@ -573,40 +573,45 @@ fn accuracy(base: &Scene, o: &AccuracyOptions) -> Result<ExitCode, Failure> {
     )
     .map_err(|e| Failure(1, e))?;
     // Figure: temperature error (%) against cost, one series per integrator, and the 1 % line.
-    let errors: Vec<ErrorSeries> = INTEGRATORS
+    let mut curves: Vec<Curve> = INTEGRATORS
         .iter()
-        .map(|&i| ErrorSeries {
-            label: format!("{i} (dt = 0.005 … 0.05)"),
-            points: rows
+        .enumerate()
+        .map(|(k, &i)| {
+            let pts: Vec<(f64, f64, f64)> = rows
                 .iter()
                 .filter(|r| r.integrator == i)
                 .map(|r| {
                     (
                         1e3 * r.seconds_per_tau,
                         100.0 * (r.temperature.value - base.kt) / base.kt,
-                        100.0 * r.temperature.stderr.unwrap_or(0.0) / base.kt,
+                        100.0 * r.temperature.stderr.unwrap_or(f64::NAN) / base.kt,
                     )
                 })
-                .collect(),
+                .collect();
+            Curve::with_errors(format!("{i} (dt = 0.005 … 0.05)"), &pts, Style::series(k))
         })
         .collect();
     let xmax = rows
         .iter()
         .map(|r| 1e3 * r.seconds_per_tau)
         .fold(0.0, f64::max);
+    curves.push(Curve::new(
+        "1 % error",
+        vec![(0.0, 1.0), (xmax, 1.0)],
+        Style::theory(1),
+    ));
     let svg = o.out.join("accuracy.svg");
-    plot::linear(
+    plot::write(
         &svg,
-        "Run time against error: kinetic temperature (L = 10) vs cost (L = 20)",
-        "wall time per τ of the L = 20 solvent (ms)",
-        "T − kT (% of kT)",
-        &[Curve {
-            label: "1 % error".into(),
-            points: vec![(0.0, 1.0), (xmax, 1.0)],
-            markers: false,
-            dashed: true,
-        }],
-        &errors,
+        &Figure {
+            title: "Run time against error: kinetic temperature (L = 10) vs cost (L = 20)".into(),
+            panels: vec![Panel::new(
+                "wall time per τ of the L = 20 solvent / ms",
+                "(T − kT)/kT / %",
+                (Scale::Linear, Scale::Linear),
+                curves,
+            )],
+        },
     )
     .map_err(|e| Failure(1, e))?;
     // Speed-up at 1 % temperature error against velocity Verlet at dt = 0.01.
