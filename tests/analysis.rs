@@ -156,6 +156,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
             assert!(svg.contains(s), "{file}: series {s:?} missing");
         }
         for ext in ["png", "pdf"] {
+            // PDF is marble-analysis' default feature `pdf`, on in this package's build.
             let f = out.join(file).with_extension(ext);
             assert!(
                 std::fs::metadata(&f).is_ok_and(|m| m.len() > 1000),

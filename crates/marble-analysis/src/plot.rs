@@ -587,7 +587,7 @@ type Root<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 /// The legend's width for these labels, in pixels.
 fn legend_width(labels: &[&str]) -> u32 {
     let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
-    (56 + (chars as f64 * 7.4) as u32).clamp(150, 470)
+    (56 + (chars.min(LEGEND_CHARS) as f64 * 7.6) as u32).clamp(150, 490)
 }
 
 /// Whether a point of `c` is drawn as |y| with an open marker (negative on a log value axis).
@@ -964,6 +964,27 @@ fn draw_marker(
     }
 }
 
+/// `label` broken at spaces into lines of at most `max` characters (a longer word stands
+/// alone on its line).
+fn wrap(label: &str, max: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in label.split(' ') {
+        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > max {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    lines.push(line);
+    lines
+}
+
+/// Characters per legend line.
+const LEGEND_CHARS: usize = 56;
+
 fn draw_legend(
     root: &Root,
     area: &Root,
@@ -975,8 +996,14 @@ fn draw_legend(
         .iter()
         .filter(|c| !c.label.is_empty())
         .collect();
-    let n = entries.len() + usize::from(abs_label.is_some());
-    if n == 0 {
+    let wrapped: Vec<Vec<String>> = entries
+        .iter()
+        .map(|c| c.label.as_str())
+        .chain(abs_label)
+        .map(|l| wrap(l, LEGEND_CHARS))
+        .collect();
+    let n_lines: usize = wrapped.iter().map(Vec::len).sum();
+    if n_lines == 0 {
         return Ok(());
     }
     let ((x0, y0), (x1, y1)) = {
@@ -984,9 +1011,10 @@ fn draw_legend(
         ((xr.start, yr.start), (xr.end, yr.end))
     };
     let top = y0 + 20 + if panel.subtitle.is_empty() { 0 } else { 24 };
-    let spacing = ((y1 - top - 60) / n as i32).clamp(12, 22);
-    let font = if spacing < 18 { 12 } else { 14 };
-    let box_h = spacing * n as i32 + 12;
+    let line_h = ((y1 - top - 60) / n_lines as i32).clamp(11, 18);
+    let gap = line_h / 3;
+    let font = if line_h < 15 { 11 } else { 14 };
+    let box_h = line_h * n_lines as i32 + gap * wrapped.len() as i32 + 8;
     root.draw(&Rectangle::new(
         [(x0, top), (x1 - 8, top + box_h)],
         RGBColor(150, 150, 150).stroke_width(1),
@@ -1002,45 +1030,44 @@ fn draw_legend(
                 .pos(Pos::new(HPos::Left, VPos::Center)),
         )
     };
-    for (i, c) in entries.iter().enumerate() {
-        let y = top + 6 + spacing / 2 + spacing * i as i32;
+    let mut y_line = top + 4 + gap / 2 + line_h / 2;
+    for (i, lines) in wrapped.iter().enumerate() {
+        let y = y_line;
         let xm = x0 + 20;
-        match c.style.draw {
-            Draw::Line(dash) => {
+        match entries
+            .get(i)
+            .map(|c| (c.style.draw, c.style.colour, &c.errors))
+        {
+            Some((Draw::Line(dash), colour, _)) => {
                 let seg = vec![vec![
                     (xm as f64 - 13.0, y as f64),
                     (xm as f64 + 13.0, y as f64),
                 ]];
                 for s in dashed(&seg, dash) {
-                    root.draw(&PathElement::new(s, c.style.colour.stroke_width(2)))
+                    root.draw(&PathElement::new(s, colour.stroke_width(2)))
                         .map_err(drawing_error)?;
                 }
             }
-            Draw::Markers(m) => {
-                if c.errors.iter().any(|e| e.is_finite() && *e > 0.0) {
-                    let style = c.style.colour.stroke_width(1);
-                    root.draw(&PathElement::new(vec![(xm, y - 8), (xm, y + 8)], style))
+            Some((Draw::Markers(m), colour, errors)) => {
+                if errors.iter().any(|e| e.is_finite() && *e > 0.0) {
+                    let st = colour.stroke_width(1);
+                    root.draw(&PathElement::new(vec![(xm, y - 7), (xm, y + 7)], st))
                         .map_err(drawing_error)?;
-                    for yy in [y - 8, y + 8] {
-                        root.draw(&PathElement::new(vec![(xm - 4, yy), (xm + 4, yy)], style))
+                    for yy in [y - 7, y + 7] {
+                        root.draw(&PathElement::new(vec![(xm - 4, yy), (xm + 4, yy)], st))
                             .map_err(drawing_error)?;
                     }
                 }
-                draw_marker(root, (xm as f64, y as f64), m, c.style.colour, true)?;
+                draw_marker(root, (xm as f64, y as f64), m, colour, true)?;
             }
+            // The line for |y| of negative values: an open circle.
+            None => draw_marker(root, (xm as f64, y as f64), Marker::Circle, BLACK, false)?,
         }
-        root.draw(&text(&c.label, y)).map_err(drawing_error)?;
-    }
-    if let Some(l) = abs_label {
-        let y = top + 6 + spacing / 2 + spacing * entries.len() as i32;
-        draw_marker(
-            root,
-            ((x0 + 20) as f64, y as f64),
-            Marker::Circle,
-            BLACK,
-            false,
-        )?;
-        root.draw(&text(l, y)).map_err(drawing_error)?;
+        for (k, l) in lines.iter().enumerate() {
+            root.draw(&text(l, y + k as i32 * line_h))
+                .map_err(drawing_error)?;
+        }
+        y_line += line_h * lines.len() as i32 + gap;
     }
     Ok(())
 }
@@ -1227,6 +1254,17 @@ mod tests {
         assert!(pieces.is_empty());
         let d = dashed(&[vec![(0.0, 0.0), (32.0, 0.0)]], Dash::Dashed);
         assert_eq!(d, vec![vec![(0, 0), (10, 0)], vec![(16, 0), (26, 0)]]);
+    }
+
+    #[test]
+    fn long_legend_labels_are_wrapped_at_spaces() {
+        let label =
+            "t^(−3/2) tail (Alder–Wainwright), γ = 0, L = 14: η = 1.23 m/(στ), D = 0.0137 σ²/τ";
+        let lines = wrap(label, LEGEND_CHARS);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert!(lines.iter().all(|l| l.chars().count() <= LEGEND_CHARS));
+        assert_eq!(lines.join(" "), label);
+        assert_eq!(wrap("MSD", LEGEND_CHARS), ["MSD"]);
     }
 
     #[test]

@@ -65,6 +65,7 @@ pub fn png(svg: &str) -> Result<Vec<u8>, String> {
         .map_err(|e| format!("cannot encode the PNG: {e}"))
 }
 
+#[cfg(feature = "pdf")]
 /// The PDF of an SVG document: one page of the figure's size, vector graphics, the font
 /// subset embedded.
 ///
@@ -80,7 +81,8 @@ pub fn pdf(svg: &str) -> Result<Vec<u8>, String> {
     .map_err(|e| format!("cannot convert the figure to PDF: {e}"))
 }
 
-/// Writes `svg` to `path` (which ends in `.svg`) and its PNG and PDF beside it, same stem.
+/// Writes `svg` to `path` (which ends in `.svg`) and its PNG and PDF beside it, same stem
+/// (the PDF with the default feature `pdf`).
 ///
 /// # Errors
 /// A file cannot be written or the figure cannot be rendered.
@@ -92,6 +94,7 @@ pub fn write_all(path: &Path, svg: &str) -> Result<(), String> {
     let name = |ext: &str| path.with_extension(ext);
     let in_file = |e: String| format!("{}: {e}", path.display());
     write(&name("png"), &png(svg).map_err(in_file)?)?;
+    #[cfg(feature = "pdf")]
     write(&name("pdf"), &pdf(svg).map_err(in_file)?)?;
     Ok(())
 }

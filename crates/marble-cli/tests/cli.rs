@@ -817,7 +817,8 @@ fn plain_estimators_on_a_tail_free_table_and_the_tail_model_only_on_request() {
 }
 
 /// `analyze` writes every figure as SVG, PNG and PDF with the same stem: the PNG has the PNG
-/// signature and twice the SVG's pixel size, the PDF is a PDF with the font embedded. The
+/// signature and twice the SVG's pixel size, the PDF (feature `pdf`, on by default) is a PDF
+/// with the font embedded. The
 /// table's velocity has an anticorrelated part, so C_v is negative at the first lag and the
 /// log-log VACF figure shows |C_v| with open markers and says so in its legend.
 #[test]
@@ -899,6 +900,9 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
             "{stem}.png: pixel size"
         );
         assert!(png.len() > 20_000, "{stem}.png: {} bytes", png.len());
+        if !cfg!(feature = "pdf") {
+            continue;
+        }
         let pdf = std::fs::read(out.join(format!("{stem}.pdf"))).unwrap();
         assert!(pdf.starts_with(b"%PDF-"), "{stem}.pdf: no PDF header");
         assert!(pdf.len() > 10_000, "{stem}.pdf: {} bytes", pdf.len());
