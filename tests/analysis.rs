@@ -10,6 +10,25 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// The text of an SVG document, tags left out and white space collapsed (a legend label may
+/// be wrapped over two lines).
+fn text_of(svg: &str) -> String {
+    let mut out = String::new();
+    let mut in_tag = false;
+    for c in svg.chars() {
+        match c {
+            '<' => {
+                in_tag = true;
+                out.push(' ');
+            }
+            '>' => in_tag = false,
+            c if !in_tag => out.push(c),
+            _ => {}
+        }
+    }
+    out.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// Analysis settings for synthetic Ornstein–Uhlenbeck colloids: their velocity correlation is
 /// a single exponential, without the hydrodynamic tail of a periodic fluid, so the tail
 /// correction (tested in marble-analysis) is off.
@@ -79,13 +98,13 @@ fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory 
     }
 }
 
-/// Three independent runs per group, two γ and two L: all four figures are written as valid
-/// SVG with their series, the tables have the interface's columns, and the three methods
+/// Three independent runs per group, three γ (0, 1, 5) and two L: every figure is written as
+/// SVG with its series and as PNG and PDF beside it, the tables have the interface's columns, and the three methods
 /// recover the synthetic D = 0.02 within 3 standard errors.
 #[test]
 fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
     let mut trs = Vec::new();
-    for (g, l) in [(5.0, 20.0), (1.0, 20.0), (5.0, 30.0)] {
+    for (g, l) in [(5.0, 20.0), (1.0, 20.0), (0.0, 20.0), (5.0, 30.0)] {
         for seed in 0..3 {
             trs.push(synthetic(
                 g,
@@ -99,7 +118,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
     let out = tmp("figs");
     let result = serde_json::to_value(analyze(&trs, &ou_settings(), &out).unwrap()).unwrap();
     let groups = result["groups"].as_array().unwrap();
-    assert_eq!(groups.len(), 3);
+    assert_eq!(groups.len(), 4);
     for g in groups {
         assert_eq!(g["inputs"].as_array().unwrap().len(), 3);
         for m in ["green_kubo", "msd", "drag"] {
@@ -114,6 +133,22 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
             assert!(g["params"][k].is_number());
         }
     }
+    // MARBLE_KEEP_FIGURES=DIR keeps the figures (SVG, PNG, PDF) for a look.
+    if let Ok(keep) = std::env::var("MARBLE_KEEP_FIGURES") {
+        let _ = std::fs::create_dir_all(&keep);
+        for stem in [
+            "vacf",
+            "msd",
+            "diffusion_vs_gamma",
+            "diffusion_vs_box",
+            "windows",
+        ] {
+            for ext in ["svg", "png", "pdf"] {
+                let f = format!("{stem}.{ext}");
+                let _ = std::fs::copy(out.join(&f), std::path::Path::new(&keep).join(&f));
+            }
+        }
+    }
     for (file, series) in [
         (
             "vacf.svg",
@@ -123,10 +158,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
                 "γ = 5, L = 20",
             ],
         ),
-        (
-            "msd.svg",
-            vec!["fit over [25, 100] τ: D = ", "γ = 1, L = 20"],
-        ),
+        ("msd.svg", vec!["γ = 1, L = 20: fit over [25, 100] τ, D = "]),
         (
             "diffusion_vs_gamma.svg",
             vec![
@@ -152,8 +184,9 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
             "{file} is not an SVG document"
         );
         assert!(svg.contains("<text"), "{file}: no text elements");
+        let text = text_of(&svg);
         for s in series {
-            assert!(svg.contains(s), "{file}: series {s:?} missing");
+            assert!(text.contains(s), "{file}: series {s:?} missing in {text}");
         }
         for ext in ["png", "pdf"] {
             // PDF is marble-analysis' default feature `pdf`, on in this package's build.
@@ -175,23 +208,7 @@ fn analysis_writes_tables_figures_and_recovers_known_diffusion() {
         assert!(out.join(format!("{stem}.parquet")).exists());
     }
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    assert_eq!(summary.lines().count(), 4);
-    // MARBLE_KEEP_FIGURES=DIR keeps the figures (SVG, PNG, PDF) for a look.
-    if let Ok(keep) = std::env::var("MARBLE_KEEP_FIGURES") {
-        let _ = std::fs::create_dir_all(&keep);
-        for stem in [
-            "vacf",
-            "msd",
-            "diffusion_vs_gamma",
-            "diffusion_vs_box",
-            "windows",
-        ] {
-            for ext in ["svg", "png", "pdf"] {
-                let f = format!("{stem}.{ext}");
-                let _ = std::fs::copy(out.join(&f), std::path::Path::new(&keep).join(&f));
-            }
-        }
-    }
+    assert_eq!(summary.lines().count(), 5);
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -907,9 +907,9 @@ pub fn analyze(
         msd_curves.push(plot::Curve::with_errors(label.clone(), &shown, style));
         msd_curves.push(plot::Curve::new(
             format!(
-                "fit over [{}, {}] τ: D = {} σ²/τ",
-                significant(fit.2, 3),
-                significant(fit.3, 3),
+                "{label}: fit over [{}, {}] τ, D = {} σ²/τ",
+                plot::number(fit.2),
+                plot::number(fit.3),
                 with_error(msd.value, msd.stderr)
             ),
             vec![

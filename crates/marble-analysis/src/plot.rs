@@ -274,8 +274,18 @@ pub fn svg(fig: &Figure) -> Result<String, String> {
         let (_, body) = root.split_vertically(TITLE_H);
         let n = fig.panels.len().max(1);
         let areas = body.split_evenly((n, 1));
+        // One legend width for all panels, so that their plots line up.
+        let lw = fig
+            .panels
+            .iter()
+            .map(|p| {
+                let labels: Vec<&str> = p.curves.iter().map(|c| c.label.as_str()).collect();
+                legend_width(&labels)
+            })
+            .max()
+            .unwrap_or(150);
         for (panel, area) in fig.panels.iter().zip(&areas) {
-            draw_panel(&root, area, panel)?;
+            draw_panel(&root, area, panel, lw)?;
         }
         root.present().map_err(drawing_error)?;
     }
@@ -288,6 +298,16 @@ fn drawing_error<E: std::fmt::Debug>(e: E) -> String {
 
 // ---------------------------------------------------------------------------------------
 // Ticks
+
+/// A number for a legend: three significant digits, no trailing zeros (25, 0.5, 1.23).
+pub fn number(x: f64) -> String {
+    let s = crate::report::significant(x, 3);
+    if s.contains('.') && !s.contains(['e', 'E']) {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
 
 /// A "nice" tick spacing (1, 2 or 5 × 10ⁿ) giving at most `max` intervals over `span`.
 pub fn nice_step(span: f64, max: usize) -> f64 {
@@ -595,7 +615,7 @@ fn flipped(c: &Curve, y_scale: Scale, y: f64) -> bool {
     y_scale != Scale::Linear && !c.is_line() && y < 0.0
 }
 
-fn draw_panel(root: &Root, area: &Root, panel: &Panel) -> Result<(), String> {
+fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), String> {
     // Axis ranges: on a linear axis every curve counts (with its error bars); on a log axis
     // only the data (markers), so that theory lines do not stretch the range.
     let data = |c: &&Curve, scale: Scale| scale == Scale::Linear || !c.is_line();
@@ -629,17 +649,7 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel) -> Result<(), String> {
             .any(|&(x, y)| flipped(c, panel.y_scale, y) && cx.u(x).is_some())
     });
     let abs_label = format!("open: |{q}| where {q} < 0", q = panel.quantity);
-    let mut labels: Vec<&str> = panel
-        .curves
-        .iter()
-        .map(|c| c.label.as_str())
-        .filter(|l| !l.is_empty())
-        .collect();
-    if negatives {
-        labels.push(&abs_label);
-    }
     let (w, _) = area.dim_in_pixel();
-    let lw = legend_width(&labels);
     let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(lw) as i32);
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(panel.subtitle.as_str(), ("sans-serif", 17))
@@ -964,21 +974,25 @@ fn draw_marker(
     }
 }
 
-/// `label` broken at spaces into lines of at most `max` characters (a longer word stands
-/// alone on its line).
+/// `label` broken at spaces into lines of at most `max` characters, after a comma or colon
+/// where the line has one (a longer word stands alone on its line).
 fn wrap(label: &str, max: usize) -> Vec<String> {
     let mut lines: Vec<String> = Vec::new();
-    let mut line = String::new();
+    let mut words: Vec<&str> = Vec::new();
+    let width = |w: &[&str]| w.iter().map(|x| x.chars().count() + 1).sum::<usize>();
     for word in label.split(' ') {
-        if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > max {
-            lines.push(std::mem::take(&mut line));
+        if !words.is_empty() && width(&words) + word.chars().count() > max {
+            // Break after the last comma or colon of the line, else here.
+            let cut = words
+                .iter()
+                .rposition(|w| w.ends_with(',') || w.ends_with(':'))
+                .map_or(words.len(), |k| k + 1);
+            lines.push(words[..cut].join(" "));
+            words.drain(..cut);
         }
-        if !line.is_empty() {
-            line.push(' ');
-        }
-        line.push_str(word);
+        words.push(word);
     }
-    lines.push(line);
+    lines.push(words.join(" "));
     lines
 }
 
@@ -991,11 +1005,13 @@ fn draw_legend(
     panel: &Panel,
     abs_label: Option<&str>,
 ) -> Result<(), String> {
-    let entries: Vec<&Curve> = panel
+    // Data first, then theory and fits, each in the order given.
+    let mut entries: Vec<&Curve> = panel
         .curves
         .iter()
         .filter(|c| !c.label.is_empty())
         .collect();
+    entries.sort_by_key(|c| c.is_line());
     let wrapped: Vec<Vec<String>> = entries
         .iter()
         .map(|c| c.label.as_str())
@@ -1257,11 +1273,21 @@ mod tests {
     }
 
     #[test]
+    fn legend_numbers_have_no_trailing_zeros() {
+        assert_eq!(number(25.0), "25");
+        assert_eq!(number(100.0), "100");
+        assert_eq!(number(0.5), "0.5");
+        assert_eq!(number(1.2345), "1.23");
+        assert_eq!(number(1234.0), "1234");
+    }
+
+    #[test]
     fn long_legend_labels_are_wrapped_at_spaces() {
         let label =
             "t^(−3/2) tail (Alder–Wainwright), γ = 0, L = 14: η = 1.23 m/(στ), D = 0.0137 σ²/τ";
         let lines = wrap(label, LEGEND_CHARS);
         assert_eq!(lines.len(), 2, "{lines:?}");
+        assert!(lines[0].ends_with("L = 14:"), "{lines:?}");
         assert!(lines.iter().all(|l| l.chars().count() <= LEGEND_CHARS));
         assert_eq!(lines.join(" "), label);
         assert_eq!(wrap("MSD", LEGEND_CHARS), ["MSD"]);

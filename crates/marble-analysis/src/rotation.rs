@@ -625,8 +625,8 @@ fn figure_curves(
         format!(
             "Green–Kubo D_r = {} τ⁻¹ over [{}, {}] τ",
             value(&r.green_kubo),
-            significant(w0, 3),
-            significant(w1, 3)
+            plot::number(w0),
+            plot::number(w1)
         ),
         vec![(w0, r.green_kubo.value), (w1, r.green_kubo.value)],
         line(Dash::Solid),
@@ -636,8 +636,8 @@ fn figure_curves(
             format!(
                 "orientation D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
                 value(o),
-                significant(o0, 3),
-                significant(o1, 3)
+                plot::number(o0),
+                plot::number(o1)
             ),
             vec![(o0, o.value), (o1, o.value)],
             line(Dash::DashDot),
@@ -692,8 +692,8 @@ fn figure_curves(
                 format!(
                     "A exp(−2 D_r t), D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
                     value(o),
-                    significant(w[0], 3),
-                    significant(w[1], 3)
+                    plot::number(w[0]),
+                    plot::number(w[1])
                 ),
                 exp_curve(o.value, ln_a, (w[0], w[1])),
                 line(Dash::Solid),
