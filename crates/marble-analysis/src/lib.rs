@@ -905,6 +905,20 @@ pub fn analyze(
             })
             .collect();
         msd_curves.push(plot::Curve::with_errors(label.clone(), &shown, style));
+        // The group's slope through the group's mean curve over the window (one run's
+        // intercept where the window has no frame).
+        let (k0, k1) = (
+            ((fit.2 / dt).round() as usize).min(msd_c.len()),
+            ((fit.3 / dt).round() as usize + 1).min(msd_c.len()),
+        );
+        let intercept = if k1 > k0 {
+            let n = (k1 - k0) as f64;
+            let mean_m = msd_c[k0..k1].iter().sum::<f64>() / n;
+            let mean_t = (k0..k1).map(|k| k as f64 * dt).sum::<f64>() / n;
+            mean_m - 6.0 * msd.value * mean_t
+        } else {
+            fit.1
+        };
         msd_curves.push(plot::Curve::new(
             format!(
                 "{label}: fit over [{}, {}] τ, D = {} σ²/τ",
@@ -913,8 +927,8 @@ pub fn analyze(
                 with_error(msd.value, msd.stderr)
             ),
             vec![
-                (fit.2, fit.1 + 6.0 * msd.value * fit.2),
-                (fit.3, fit.1 + 6.0 * msd.value * fit.3),
+                (fit.2, intercept + 6.0 * msd.value * fit.2),
+                (fit.3, intercept + 6.0 * msd.value * fit.3),
             ],
             plot::Style::series_line(g, plot::Dash::Solid),
         ));

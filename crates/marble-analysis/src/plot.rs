@@ -1005,12 +1005,21 @@ fn draw_legend(
     panel: &Panel,
     abs_label: Option<&str>,
 ) -> Result<(), String> {
-    // Data first, then theory and fits, each in the order given.
-    let mut entries: Vec<&Curve> = panel
-        .curves
-        .iter()
-        .filter(|c| !c.label.is_empty())
-        .collect();
+    // Data first, then theory and fits, each in the order given; a curve without a finite
+    // point, and a repeat of an entry (the same theory for several groups), are left out.
+    let mut entries: Vec<&Curve> = Vec::new();
+    for c in &panel.curves {
+        let drawn = c
+            .points
+            .iter()
+            .any(|&(x, y)| x.is_finite() && y.is_finite());
+        let repeat = entries
+            .iter()
+            .any(|e| e.label == c.label && e.style == c.style);
+        if drawn && !c.label.is_empty() && !repeat {
+            entries.push(c);
+        }
+    }
     entries.sort_by_key(|c| c.is_line());
     let wrapped: Vec<Vec<String>> = entries
         .iter()
@@ -1027,7 +1036,9 @@ fn draw_legend(
         ((xr.start, yr.start), (xr.end, yr.end))
     };
     let top = y0 + 20 + if panel.subtitle.is_empty() { 0 } else { 24 };
-    let line_h = ((y1 - top - 60) / n_lines as i32).clamp(11, 18);
+    // Lines and a third of a line between entries fill at most the panel's height.
+    let units = 3 * n_lines as i32 + wrapped.len() as i32;
+    let line_h = (3 * (y1 - top - 24) / units.max(1)).clamp(11, 18);
     let gap = line_h / 3;
     let font = if line_h < 15 { 11 } else { 14 };
     let box_h = line_h * n_lines as i32 + gap * wrapped.len() as i32 + 8;
@@ -1270,6 +1281,26 @@ mod tests {
         assert!(pieces.is_empty());
         let d = dashed(&[vec![(0.0, 0.0), (32.0, 0.0)]], Dash::Dashed);
         assert_eq!(d, vec![vec![(0, 0), (10, 0)], vec![(16, 0), (26, 0)]]);
+    }
+
+    #[test]
+    fn the_legend_leaves_out_empty_curves_and_repeats() {
+        let theory = |_| {
+            Curve::new(
+                "no slip: η = 1.23 m/(στ)",
+                vec![(1.0, 2.0), (3.0, 2.0)],
+                Style::theory(1),
+            )
+        };
+        let curves = vec![
+            Curve::new("data", vec![(1.0, 1.0), (2.0, 3.0)], Style::series(0)),
+            Curve::new("no data", vec![(f64::NAN, 1.0)], Style::series(1)),
+            theory(0),
+            theory(1),
+        ];
+        let s = svg(&figure(curves, (Scale::Linear, Scale::Linear))).unwrap();
+        assert_eq!(s.matches("no slip: η = 1.23 m/(στ)").count(), 1);
+        assert_eq!(s.matches("data").count(), 1, "the empty curve is listed");
     }
 
     #[test]

@@ -623,7 +623,7 @@ fn figure_curves(
     let [w0, w1] = r.green_kubo_window;
     gk_panel.push(Curve::new(
         format!(
-            "Green–Kubo D_r = {} τ⁻¹ over [{}, {}] τ",
+            "{label}: Green–Kubo D_r = {} τ⁻¹ over [{}, {}] τ",
             value(&r.green_kubo),
             plot::number(w0),
             plot::number(w1)
@@ -634,7 +634,7 @@ fn figure_curves(
     if let (Some(o), Some([o0, o1])) = (&r.orientation, r.orientation_window) {
         gk_panel.push(Curve::new(
             format!(
-                "orientation D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
+                "{label}: orientation D_r = {} τ⁻¹, fit over [{}, {}] τ",
                 value(o),
                 plot::number(o0),
                 plot::number(o1)
@@ -690,7 +690,7 @@ fn figure_curves(
         if let Some((_, ln_a)) = orientation_fit(&c.correlation, c.dt, (w[0], w[1])) {
             corr_panel.push(Curve::new(
                 format!(
-                    "A exp(−2 D_r t), D_r = {} τ⁻¹ (fit over [{}, {}] τ)",
+                    "{label}: A exp(−2 D_r t), D_r = {} τ⁻¹, fit over [{}, {}] τ",
                     value(o),
                     plot::number(w[0]),
                     plot::number(w[1])
