@@ -189,7 +189,7 @@ fn print_status(dir: &Path) -> Result<ExitCode, Failure> {
     let rows = crate::plan::status(dir).map_err(bad_input)?;
     let width = rows.iter().map(|r| r.name.len()).max().unwrap_or(3).max(3);
     println!(
-        "{:width$}  {:<22}  {:>21}  core-h",
+        "{:width$}  {:<22}  {:>13}  core-h",
         "run", "status", "steps"
     );
     let (mut done, mut partial, mut fresh, mut failed) = (0, 0, 0, 0);
