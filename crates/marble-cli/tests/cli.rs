@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{marble, tmp};
+use common::{gaussian, marble, tmp};
 
 /// Every documented bad input: exit code 2 and exactly one line naming key/file, value and
 /// what is allowed — no panic message, no backtrace.
@@ -698,17 +698,8 @@ fn plain_estimators_on_a_tail_free_table_and_the_tail_model_only_on_request() {
     let d = tmp("ou-table");
     let (dt, tau, s2, n) = (0.5f64, 2.0f64, 0.01f64, 100_000usize);
     let exact = s2 * tau;
-    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
-    let mut uni = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut gauss = move || {
-        let (a, b) = (1.0 - uni(), uni());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    };
+    let state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut gauss = gaussian(state);
     let a = (-dt / tau).exp();
     let b = (s2 * (1.0 - a * a)).sqrt();
     let (mut v, mut r) = (
@@ -1108,17 +1099,8 @@ fn a_sweep_is_a_plan_of_start_or_continue_runs() {
 fn analyze_writes_each_figure_as_svg_png_and_pdf() {
     let d = tmp("figures");
     let (dt, tau, s2, n) = (0.5f64, 2.0f64, 0.01f64, 20_000usize);
-    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut uni = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut gauss = move || {
-        let (a, b) = (1.0 - uni(), uni());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    };
+    let state: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut gauss = gaussian(state);
     // v = OU + (e_k − e_{k−1}): the second part has variance 4⟨v_OU²⟩ and C(dt) = −1/2 of it,
     // which outweighs the OU part's e^(−dt/τ) = 0.78.
     let a = (-dt / tau).exp();

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{marble, tmp};
+use common::{gaussian, marble, tmp};
 
 /// Whether python3 imports `module`; without it, panics when `require` is set in the
 /// environment (CI), else prints why the checks are skipped.
@@ -603,17 +603,8 @@ fn header_index(csv: &str, col: &str) -> usize {
 /// returns (unwrapped positions, velocities).
 fn ou_colloid(n: usize, seed: u64) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
     let (dt, tau, s2): (f64, f64, f64) = (0.5, 2.0, 0.01);
-    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut uni = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut gauss = move || {
-        let (a, b) = (1.0 - uni(), uni());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    };
+    let state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut gauss = gaussian(state);
     let a = (-dt / tau).exp();
     let b = (s2 * (1.0 - a * a)).sqrt();
     let drift = 0.5 * s2 * tau;

@@ -345,14 +345,9 @@ pub fn existing(path: &Path) -> Result<(), Failure> {
     }
 }
 
-/// Whether the existing file `path` looks like an earlier export of `format` (xyz, gsd, csv,
-/// parquet) by its first bytes.
-fn looks_like_export(path: &Path, format: &str) -> bool {
-    let mut head = [0u8; 64];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
-        .unwrap_or(0);
-    let head = &head[..n];
+/// Whether a file whose first bytes are `head` looks like an earlier export of `format` (xyz,
+/// gsd, csv, parquet).
+fn looks_like_export(head: &[u8], format: &str) -> bool {
     let first_line = std::str::from_utf8(head)
         .ok()
         .and_then(|s| s.lines().next())
@@ -382,20 +377,20 @@ pub fn claim_export_file(path: &Path, format: &str, force: bool) -> Result<(), F
         )));
     }
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    let mut magic = [0u8; 8];
+    let mut head = [0u8; 64];
     let n = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut magic))
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
         .unwrap_or(0);
-    let trajectory = n == 8
-        && (magic == marble_core::frames::FRAMES_MAGIC
-            || magic == marble_core::frames::SNAPSHOT_MAGIC);
+    let head = &head[..n];
+    let trajectory = head.starts_with(&marble_core::frames::FRAMES_MAGIC)
+        || head.starts_with(&marble_core::frames::SNAPSHOT_MAGIC);
     if RUN_FILES.contains(&name) || trajectory {
         return Err(bad_input(format!(
             "--out {}: is a run's own file; choose another --out",
             path.display()
         )));
     }
-    if force || looks_like_export(path, format) {
+    if force || looks_like_export(head, format) {
         return Ok(());
     }
     Err(bad_input(format!(

@@ -23,3 +23,19 @@ pub fn tmp(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// Standard normal numbers (Box–Muller on xorshift64 from `state`, which must not be 0): the
+/// synthetic trajectories' reproducible noise.
+#[allow(dead_code)]
+pub fn gaussian(mut state: u64) -> impl FnMut() -> f64 {
+    let mut uni = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    move || {
+        let (a, b) = (1.0 - uni(), uni());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    }
+}
