@@ -13,7 +13,7 @@
 //! Every statistic is a deviation in standard errors (σ).
 
 use crate::result::{AnalysisResult, GroupResult, Method, RadiusByMethod};
-use crate::study::DragStudy;
+use crate::study::{DragStudy, TimeStepOptions};
 use crate::theory;
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +64,9 @@ pub struct StudySize {
     pub seeds: usize,
     pub tau: f64,
     pub force: f64,
+    /// Further forces at `box_gamma` in the main box for `linear_response` (ε/σ).
+    #[serde(default)]
+    pub forces: Vec<f64>,
     /// Checks the study does not evaluate, and why.
     #[serde(default)]
     pub skip: Vec<String>,
@@ -90,6 +93,8 @@ pub struct Criteria {
     pub analysis: AnalysisChoice,
     pub study: StudySize,
     pub reduced: StudySize,
+    /// The time-step study of `dt_convergence` (run by the full validation only).
+    pub time_steps: TimeStepOptions,
     pub check: Vec<Criterion>,
     #[serde(default)]
     pub history: Vec<History>,
@@ -241,7 +246,8 @@ pub struct Acceptance {
 }
 
 /// A group's colloid temperatures: the inverse-variance mean over its runs, (value, stderr)
-/// in ε.
+/// in ε. The translational one is that of the colloid's motion relative to the solvent about
+/// its drift ([`temperature_about_drift`]), which equipartition puts at kT.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GroupTemperatures {
     pub gamma: f64,
@@ -249,6 +255,272 @@ pub struct GroupTemperatures {
     pub kt: f64,
     pub translational: Option<(f64, f64)>,
     pub rotational: Option<(f64, f64)>,
+}
+
+/// The colloid's translational temperature μ⟨(δV_rel)²⟩/3 of its velocity relative to the
+/// solvent, V_rel = V − ū, about its mean (the drift under a force), μ = M M_s/(M + M_s) the
+/// reduced mass with the solvent's mass M_s, from what a run measures: the lab-frame
+/// `lab` = M⟨V²⟩/3 and the mean colloid velocity `mean_velocity` of a run with zero total
+/// momentum (marble's: the force F on the colloid is balanced by −F/N_s on every bead).
+///
+/// With M V + M_s ū = 0, V_rel = V (M + M_s)/M_s, so μ⟨δV_rel²⟩/3 = (M⟨δV²⟩/3)(M + M_s)/M_s
+/// and M⟨δV²⟩/3 = lab − M|V̄|²/3. The lab-frame value is not kT: at rest it is
+/// kT M_s/(M + M_s) (0.915 kT at L = 11, 0.960 at L = 14: the colloid shares the zero total
+/// momentum with the solvent), and the drift adds M|V̄|²/3 (≈ 0.19 kT at γ = 0, L = 14,
+/// F = 3 ε/σ). The same factor scales the error.
+pub fn temperature_about_drift(
+    lab: f64,
+    mean_velocity: [f64; 3],
+    mass: f64,
+    solvent_mass: f64,
+) -> f64 {
+    let v2: f64 = mean_velocity.iter().map(|v| v * v).sum();
+    (lab - mass * v2 / 3.0) * (mass + solvent_mass) / solvent_mass
+}
+
+/// The runs of the checks beyond the drag study.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Further {
+    /// The main box at `box_gamma` analysed at the further forces: (F, its analysis).
+    pub linear_response: Vec<(f64, AnalysisResult)>,
+    /// The time-step study, one point per (integrator, dt, γ) that ran.
+    pub time_steps: Vec<TimeStepPoint>,
+    /// Series of the time-step study that failed (integrator, dt, what happened).
+    pub time_step_failures: Vec<(String, f64, String)>,
+}
+
+/// One point of the time-step study: its estimates (value, stderr) by quantity
+/// (`green_kubo`, `msd`, `drag`, `T_trans`, `T_rot`), None where not measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeStepPoint {
+    pub integrator: String,
+    pub dt: f64,
+    pub gamma: f64,
+    pub values: Vec<(String, Option<(f64, f64)>)>,
+}
+
+/// The quantities of the time-step study, in the order of its checks.
+pub const TIME_STEP_QUANTITIES: [&str; 5] = ["green_kubo", "msd", "drag", "T_trans", "T_rot"];
+
+/// Weighted least squares y ≈ c₀ f₀ + c₁ f₁ over rows (f₀, f₁, y, σ_y): the coefficients and
+/// their covariance, None when the normal matrix is singular or an error is not positive.
+pub fn weighted_fit2(rows: &[(f64, f64, f64, f64)]) -> Option<([f64; 2], [[f64; 2]; 2])> {
+    let (mut a, mut b, mut c, mut u, mut v) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &(f0, f1, y, s) in rows {
+        if !(s > 0.0 && s.is_finite() && y.is_finite()) {
+            return None;
+        }
+        let w = 1.0 / (s * s);
+        a += w * f0 * f0;
+        b += w * f0 * f1;
+        c += w * f1 * f1;
+        u += w * f0 * y;
+        v += w * f1 * y;
+    }
+    let det = a * c - b * b;
+    if det.is_nan() || det.abs() <= 1e-12 * (a * c).abs() || rows.len() < 2 {
+        return None;
+    }
+    let cov = [[c / det, -b / det], [-b / det, a / det]];
+    Some((
+        [cov[0][0] * u + cov[0][1] * v, cov[1][0] * u + cov[1][1] * v],
+        cov,
+    ))
+}
+
+/// `d_of_l_slope`: D(L) at `box_gamma`, converted to Hasimoto's frame (× (1 − φ)²), fitted with
+/// D∞ [1 + 4.18879 (R/L)³] − S/L, the (R/L)³ term of Eq. 22 with the geometric R; S against
+/// ξ kT/(6πη). The plain straight line D = D∞ − S/L through the measured values is reported
+/// beside it, as is D∞ against Stokes.
+fn d_of_l_slope(a: &AnalysisResult, study: &DragStudy, crit: &Criteria) -> Result<Check, String> {
+    let g5 = study.box_gamma;
+    let eta = a.settings.eta;
+    let mut rows = Vec::new();
+    let mut plain = Vec::new();
+    let mut text = Vec::new();
+    let (mut kt, mut r) = (1.0, 3.0);
+    for l in study.all_boxes() {
+        let (g, d) = drag_of(a, g5, l)?;
+        (kt, r) = (g.params.kt, g.params.radius);
+        let f = (1.0 - theory::volume_fraction(r, l)).powi(2);
+        rows.push((1.0 + 4.18879 * (r / l).powi(3), -1.0 / l, d.0 * f, d.1 * f));
+        plain.push((1.0, -1.0 / l, d.0, d.1));
+        text.push(format!("L = {l}: {:.5} ± {:.5}", d.0, d.1));
+    }
+    let expected = theory::HASIMOTO_XI * kt / (6.0 * std::f64::consts::PI * eta);
+    let stokes = kt / (6.0 * std::f64::consts::PI * eta * r);
+    let fit = weighted_fit2(&rows);
+    let (stat, main) = match fit {
+        Some((c, cov)) => {
+            let (s, ds) = (c[1], cov[1][1].sqrt());
+            let z = (s - expected) / ds;
+            (
+                z,
+                format!(
+                    "slope S = {s:.5} ± {ds:.5} σ³/τ against ξkT/(6πη) = {expected:.5} (η = {eta:.4}): {z:+.2}σ; D∞ = {:.5} ± {:.5} against Stokes (no slip, R = {r}) {stokes:.5}",
+                    c[0],
+                    cov[0][0].sqrt()
+                ),
+            )
+        }
+        None => (
+            f64::NAN,
+            "the fit is undefined (fewer than two boxes with errors)".into(),
+        ),
+    };
+    let plain_text = weighted_fit2(&plain)
+        .map(|(c, cov)| {
+            format!(
+                "; the plain straight line through the measured D: S = {:.5} ± {:.5}",
+                c[1],
+                cov[1][1].sqrt()
+            )
+        })
+        .unwrap_or_default();
+    crit.check(
+        format!("d_of_l_slope(γ={g5})"),
+        stat,
+        format!(
+            "γ = {g5}: D(L) ({}) in Hasimoto's frame fitted with D∞[1 + 4.19(R/L)³] − S/L: {main}{plain_text}",
+            text.join(", ")
+        ),
+    )
+}
+
+/// `rotational_slip`: the slip length from D_r (value ± error) against the one from the drag
+/// (its error the side of the interval b(D ∓ σ) that faces the rotational value).
+fn rotational_slip(gamma: f64, g: &GroupResult, crit: &Criteria) -> Result<Check, String> {
+    let l = g.params.box_length;
+    let name = format!("rotational_slip(γ={gamma}, L={l})");
+    let rot = g
+        .slip_length_rotational
+        .as_ref()
+        .and_then(|b| Some((b.value, b.stderr?)));
+    let trans = g.finite_slip_length();
+    let (Some((br, sr)), Some(bt)) = (rot, trans) else {
+        return crit.check(
+            name,
+            f64::NAN,
+            format!("γ = {gamma}, L = {l}: a slip length is missing (translational {:?}, rotational {rot:?})", g.slip_length),
+        );
+    };
+    let side = match g.slip_length_range {
+        Some([lo, hi]) => {
+            let edge = if br > bt { hi } else { lo };
+            edge.finite().map_or(f64::INFINITY, |e| (e - bt).abs())
+        }
+        None => f64::NAN,
+    };
+    let z = (br - bt) / (sr * sr + side * side).sqrt();
+    let z = if side.is_infinite() { 0.0 } else { z };
+    crit.check(
+        name,
+        z,
+        format!(
+            "γ = {gamma}, L = {l}: slip length from rotation {br:.3} ± {sr:.3} σ against translation (drag) {bt:.3} σ (−/+ {side:.3} toward it): {z:+.2}σ"
+        ),
+    )
+}
+
+/// `linear_response`: the drag D at `box_gamma` in the main box at every force, pairwise.
+fn linear_response(
+    a: &AnalysisResult,
+    study: &DragStudy,
+    further: &[(f64, AnalysisResult)],
+    crit: &Criteria,
+) -> Result<Check, String> {
+    let (g5, l0) = (study.box_gamma, study.box_length);
+    let (g, d) = drag_of(a, g5, l0)?;
+    let mut points = vec![(study.force, d)];
+    for (f, other) in further {
+        points.push((*f, drag_of(other, g5, l0)?.1));
+    }
+    points.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut worst = 0.0f64;
+    for i in 0..points.len() {
+        for j in i + 1..points.len() {
+            worst = worst.max(sigmas(points[i].1, points[j].1).abs());
+        }
+    }
+    let p = &g.params;
+    let (f_max, d_max) = points.last().map(|x| (x.0, x.1 .0)).unwrap_or((0.0, 0.0));
+    let v = f_max * d_max / p.kt;
+    let re = p.density * v * 2.0 * p.radius / a.settings.eta;
+    crit.check(
+        format!("linear_response(γ={g5}, L={l0})"),
+        worst,
+        format!(
+            "γ = {g5}, L = {l0}: drag D {} agree within {worst:.2}σ; at F = {f_max} the drift is {v:.4} σ/τ, Re = ρV·2R/η = {re:.2}",
+            points
+                .iter()
+                .map(|(f, d)| format!("at F = {f}: {:.5} ± {:.5}", d.0, d.1))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    )
+}
+
+/// `dt_convergence`: per integrator, γ and quantity, the weighted straight line q(dt) through
+/// the time steps; the statistic is its slope in standard errors (the change across the range
+/// over its error).
+fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, String> {
+    let mut out = Vec::new();
+    let mut keys: Vec<(String, f64)> = further
+        .time_steps
+        .iter()
+        .map(|p| (p.integrator.clone(), p.gamma))
+        .collect();
+    keys.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+    keys.dedup();
+    for (integrator, gamma) in keys {
+        let mut pts: Vec<&TimeStepPoint> = further
+            .time_steps
+            .iter()
+            .filter(|p| p.integrator == integrator && p.gamma == gamma)
+            .collect();
+        pts.sort_by(|x, y| x.dt.total_cmp(&y.dt));
+        for q in TIME_STEP_QUANTITIES {
+            let series: Vec<(f64, (f64, f64))> = pts
+                .iter()
+                .filter_map(|p| {
+                    let v = p.values.iter().find(|(k, _)| k == q)?.1?;
+                    Some((p.dt, v))
+                })
+                .collect();
+            let rows: Vec<(f64, f64, f64, f64)> =
+                series.iter().map(|&(dt, (v, e))| (1.0, dt, v, e)).collect();
+            let (z, change) = match (weighted_fit2(&rows), series.first(), series.last()) {
+                (Some((c, cov)), Some(lo), Some(hi)) if series.len() == pts.len() => {
+                    let span = hi.0 - lo.0;
+                    (
+                        c[1] / cov[1][1].sqrt(),
+                        format!("{:+.5} ± {:.5}", c[1] * span, cov[1][1].sqrt() * span),
+                    )
+                }
+                _ => (f64::NAN, "– (a time step without this estimate)".into()),
+            };
+            out.push(crit.check(
+                format!("dt_convergence({integrator}, γ={gamma}, {q})"),
+                z,
+                format!(
+                    "{integrator}, γ = {gamma}: {q} at dt = {}: change across the range {change} ({z:+.2}σ)",
+                    series
+                        .iter()
+                        .map(|(dt, (v, e))| format!("{dt}: {v:.5} ± {e:.5}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )?);
+        }
+    }
+    for (integrator, dt, what) in &further.time_step_failures {
+        out.push(crit.check(
+            format!("dt_convergence({integrator}, dt={dt})"),
+            f64::NAN,
+            format!("{integrator} at dt = {dt}: {what}"),
+        )?);
+    }
+    Ok(out)
 }
 
 impl Acceptance {
@@ -293,6 +565,7 @@ pub fn evaluate(
     surface_range: f64,
     crit: &Criteria,
     temperatures: &[GroupTemperatures],
+    further: &Further,
     skip: &[String],
 ) -> Result<Acceptance, String> {
     let eta = a.settings.eta;
@@ -486,6 +759,31 @@ pub fn evaluate(
             ),
         )?);
     }
+    let skipped = |id: &str| skip.iter().any(|s| s == id);
+    let mut absent = Vec::new();
+    // 7. The slip length from rotation against the one from translation, every γ > 0 of the
+    // main box (at γ = 0 the translational b is infinite or meaningless).
+    for (gamma, g, _) in drags.iter().filter(|d| d.0 > 0.0) {
+        checks.push(rotational_slip(*gamma, g, crit)?);
+    }
+    // 8. The slope of D(1/L) against the measured η.
+    if study.all_boxes().len() >= 3 {
+        checks.push(d_of_l_slope(a, study, crit)?);
+    } else if !skipped("d_of_l_slope") {
+        absent.push("d_of_l_slope: needs three boxes or more".to_string());
+    }
+    // 9. Linear response in the force.
+    if !further.linear_response.is_empty() {
+        checks.push(linear_response(a, study, &further.linear_response, crit)?);
+    } else if !skipped("linear_response") {
+        absent.push("linear_response: no runs at further forces".to_string());
+    }
+    // 10. Time-step convergence.
+    if !further.time_steps.is_empty() || !further.time_step_failures.is_empty() {
+        checks.extend(dt_convergence(further, crit)?);
+    } else if !skipped("dt_convergence") {
+        absent.push("dt_convergence: no time-step study".to_string());
+    }
     // Skipped families, and the planned criteria, are listed, not judged.
     checks.retain(|c| {
         let id = c.name.split('(').next().unwrap_or(&c.name);
@@ -495,6 +793,7 @@ pub fn evaluate(
         .iter()
         .map(|id| format!("{id}: skipped by this study size"))
         .collect();
+    not_evaluated.extend(absent);
     not_evaluated.extend(crit.planned().map(|c| {
         format!(
             "{}: planned ({}; needs {})",
@@ -528,6 +827,7 @@ pub fn evaluate(
 pub(crate) mod tests {
     use super::*;
     use crate::result::tests::{group, settings};
+    use crate::result::{RotationalSlipLength, SlipLength};
     use crate::study::{validate_plan, ValidateOptions, ValidatePlan};
 
     pub(crate) fn plan() -> ValidatePlan {
@@ -537,6 +837,10 @@ pub(crate) mod tests {
             tau: 1500.0,
             seeds: 3,
             force: 3.0,
+            forces: vec![1.5, 6.0],
+            integrator: None,
+            dt: None,
+            time_steps: None,
         })
     }
 
@@ -550,7 +854,16 @@ pub(crate) mod tests {
                 .into_iter()
                 .map(|(g, l)| {
                     let d = at(g, l);
-                    group(g, l, (d, s), (d, s), Some((d, s)))
+                    let mut r = group(g, l, (d, s), (d, s), Some((d, s)));
+                    r.slip_length_range = Some([SlipLength::Finite(0.2), SlipLength::Finite(0.3)]);
+                    r.slip_length_rotational = Some(RotationalSlipLength {
+                        value: 0.3,
+                        stderr: Some(0.1),
+                        from: "green_kubo".into(),
+                        green_kubo: Some(0.3),
+                        orientation: None,
+                    });
+                    r
                 })
                 .collect(),
             settings: settings(),
@@ -576,14 +889,28 @@ pub(crate) mod tests {
     fn a_study_that_follows_the_theory_passes_every_check() {
         let a = analysis(&physical, 0.0002);
         let temps = [temperatures(1.002, 0.001)];
-        let acc = evaluate(&a, &plan().study, 1.0, &Criteria::committed(), &temps, &[]).unwrap();
+        let acc = evaluate(
+            &a,
+            &plan().study,
+            1.0,
+            &Criteria::committed(),
+            &temps,
+            &Further::default(),
+            &[],
+        )
+        .unwrap();
         // 1 + 5 groups + 2 steps + drop + slip + no slip + 3 boxes + 5 groups' errors + 1
-        // group's temperatures.
-        assert_eq!(acc.checks.len(), 1 + 5 + 2 + 1 + 1 + 1 + 3 + 5 + 1);
+        // group's temperatures + 2 rotational slip lengths + the D(1/L) slope; without the
+        // further runs, linear response and the time steps are listed as not evaluated.
+        assert_eq!(acc.checks.len(), 1 + 5 + 2 + 1 + 1 + 1 + 3 + 5 + 1 + 2 + 1);
         assert_eq!(
-            acc.not_evaluated.len(),
-            Criteria::committed().planned().count()
+            acc.not_evaluated,
+            vec![
+                "linear_response: no runs at further forces",
+                "dt_convergence: no time-step study"
+            ]
         );
+        assert_eq!(Criteria::committed().planned().count(), 0);
         assert!(acc.passed(), "{:#?}", acc.checks);
         assert_eq!(acc.hydrodynamic_radii.len(), 5);
         assert!(acc.checks[0]
@@ -624,6 +951,7 @@ pub(crate) mod tests {
                 1.0,
                 &Criteria::committed(),
                 &[],
+                &Further::default(),
                 &[],
             )
             .unwrap();
@@ -640,14 +968,31 @@ pub(crate) mod tests {
         // GK 2.1 combined σ above MSD and drag (σ_combined = √2 · 0.0002).
         a.groups[1].diffusion.green_kubo.value += 2.1 * 0.0002 * 2f64.sqrt();
         a.groups[2].diffusion.drag = None;
-        let acc = evaluate(&a, &plan().study, 1.0, &Criteria::committed(), &[], &[]);
+        let acc = evaluate(
+            &a,
+            &plan().study,
+            1.0,
+            &Criteria::committed(),
+            &[],
+            &Further::default(),
+            &[],
+        );
         // γ = 20 lacks its drag: the study cannot be checked.
         assert!(acc
             .unwrap_err()
             .contains("no analysed group for γ = 20, L = 14"));
         a.groups[2] = analysis(&physical, 0.0002).groups[2].clone();
         a.groups[3].diffusion.msd.stderr = None;
-        let acc = evaluate(&a, &plan().study, 1.0, &Criteria::committed(), &[], &[]).unwrap();
+        let acc = evaluate(
+            &a,
+            &plan().study,
+            1.0,
+            &Criteria::committed(),
+            &[],
+            &Further::default(),
+            &[],
+        )
+        .unwrap();
         let agree: Vec<&Check> = acc
             .checks
             .iter()
@@ -680,6 +1025,7 @@ pub(crate) mod tests {
             1.0,
             &Criteria::committed(),
             &[],
+            &Further::default(),
             &[],
         )
         .unwrap();
@@ -709,6 +1055,7 @@ pub(crate) mod tests {
             1.0,
             &Criteria::committed(),
             &[],
+            &Further::default(),
             &[],
         )
         .unwrap();
@@ -725,6 +1072,7 @@ pub(crate) mod tests {
             2.0,
             &Criteria::committed(),
             &[],
+            &Further::default(),
             &[],
         )
         .unwrap();
@@ -734,6 +1082,177 @@ pub(crate) mod tests {
             .find(|c| c.name.starts_with("no_slip"))
             .unwrap();
         assert!(c.pass, "{}", c.line());
+    }
+
+    /// Runs at F = 1.5 and 6 that agree with F = 3, and a flat time-step study.
+    fn further() -> Further {
+        let flat = |integrator: &str, dt: f64| TimeStepPoint {
+            integrator: integrator.into(),
+            dt,
+            gamma: 5.0,
+            values: TIME_STEP_QUANTITIES
+                .iter()
+                .map(|q| (q.to_string(), Some((1.0, 0.01))))
+                .collect(),
+        };
+        Further {
+            linear_response: vec![
+                (1.5, analysis(&physical, 0.0004)),
+                (6.0, analysis(&physical, 0.0001)),
+            ],
+            time_steps: vec![flat("shardlow", 0.01), flat("shardlow", 0.03)],
+            time_step_failures: Vec::new(),
+        }
+    }
+
+    /// Linear response passes when the drag is the same at every force and fails when the
+    /// largest force's drag is 3σ off; the Reynolds number is stated.
+    #[test]
+    fn linear_response_compares_the_drag_at_every_force() {
+        let c = Criteria::committed();
+        let a = analysis(&physical, 0.0002);
+        let run = |f: &Further| {
+            let acc = evaluate(&a, &plan().study, 1.0, &c, &[], f, &[]).unwrap();
+            acc.checks
+                .into_iter()
+                .find(|k| k.name.starts_with("linear_response"))
+                .unwrap()
+        };
+        let ok = run(&further());
+        assert!(ok.pass && ok.statistic < 1e-9, "{}", ok.line());
+        assert!(
+            ok.detail.contains("at F = 6: ") && ok.detail.contains("Re = "),
+            "{}",
+            ok.detail
+        );
+        let mut off = further();
+        let shift = 3.0 * (0.0002f64.powi(2) + 0.0001f64.powi(2)).sqrt();
+        for g in &mut off.linear_response[1].1.groups {
+            if let Some(d) = g.diffusion.drag.as_mut() {
+                d.value += shift;
+            }
+        }
+        let bad = run(&off);
+        assert!(
+            !bad.pass && (bad.statistic - 3.0).abs() < 1e-6,
+            "{}",
+            bad.line()
+        );
+    }
+
+    /// A series flat within its errors passes; one whose value grows by 5 errors across the
+    /// dt range fails; a time step that blew up fails its series.
+    #[test]
+    fn dt_convergence_fits_a_line_through_the_time_steps() {
+        let c = Criteria::committed();
+        let point = |dt: f64, v: f64| TimeStepPoint {
+            integrator: "velocity-verlet".into(),
+            dt,
+            gamma: 20.0,
+            values: vec![("T_trans".into(), Some((v, 0.01)))],
+        };
+        let dts = [0.005, 0.01, 0.02, 0.03];
+        let run = |pts: Vec<TimeStepPoint>, failures: Vec<(String, f64, String)>| {
+            dt_convergence(
+                &Further {
+                    linear_response: Vec::new(),
+                    time_steps: pts,
+                    time_step_failures: failures,
+                },
+                &c,
+            )
+            .unwrap()
+        };
+        let flat = run(dts.iter().map(|&dt| point(dt, 1.0)).collect(), Vec::new());
+        let t = flat.iter().find(|k| k.name.ends_with("T_trans)")).unwrap();
+        assert!(t.pass && t.statistic.abs() < 1e-9, "{}", t.line());
+        // Quantities a point does not have fail rather than pass silently.
+        assert!(
+            !flat
+                .iter()
+                .find(|k| k.name.ends_with("drag)"))
+                .unwrap()
+                .pass
+        );
+        // A slope of 5 errors of the line: T = 1 + a dt with a chosen so that a/σ_a = 5.
+        let rows: Vec<(f64, f64, f64, f64)> = dts.iter().map(|&dt| (1.0, dt, 1.0, 0.01)).collect();
+        let sa = weighted_fit2(&rows).unwrap().1[1][1].sqrt();
+        let drifting = run(
+            dts.iter()
+                .map(|&dt| point(dt, 1.0 + 5.0 * sa * dt))
+                .collect(),
+            Vec::new(),
+        );
+        let t = drifting
+            .iter()
+            .find(|k| k.name.ends_with("T_trans)"))
+            .unwrap();
+        assert!(!t.pass && (t.statistic - 5.0).abs() < 1e-6, "{}", t.line());
+        let failed = run(
+            vec![point(0.005, 1.0)],
+            vec![("velocity-verlet".into(), 0.03, "blew up at step 6".into())],
+        );
+        let f = failed.last().unwrap();
+        assert!(!f.pass && f.detail.contains("blew up"), "{}", f.line());
+    }
+
+    /// Exact Hasimoto values in marble's frame (R = 3, the test's η) over L = 11, 14, 18 give
+    /// the slope ξkT/(6πη) with the fit of the criterion, while the plain straight line finds
+    /// 65 % of it (data/acceptance.toml, history of d_of_l_slope).
+    #[test]
+    fn the_d_of_l_slope_of_exact_hasimoto_values_is_xi_kt_over_6_pi_eta() {
+        let eta = settings().eta;
+        let exact = |_: f64, l: f64| theory::hasimoto_relative(1.0, eta, 3.0, l);
+        let a = analysis(&exact, 1e-6);
+        let k = d_of_l_slope(&a, &plan().study, &Criteria::committed()).unwrap();
+        assert!(k.pass && k.statistic.abs() < 0.05, "{}", k.line());
+        let expected = theory::HASIMOTO_XI / (6.0 * std::f64::consts::PI * eta);
+        let plain: f64 = k
+            .detail
+            .rsplit("S = ")
+            .next()
+            .and_then(|t| t.split(' ').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap();
+        assert!(
+            (plain / expected - 0.652).abs() < 0.01,
+            "{plain} against {expected}"
+        );
+        // A slope 20 % steeper fails.
+        let steep = |g: f64, l: f64| exact(g, l) - 0.2 * expected / l;
+        let k = d_of_l_slope(
+            &analysis(&steep, 1e-5),
+            &plan().study,
+            &Criteria::committed(),
+        )
+        .unwrap();
+        assert!(!k.pass, "{}", k.line());
+    }
+
+    /// The rotational slip length 0.3 ± 0.1 against the translational 0.25 in [0.2, 0.3]:
+    /// +0.45σ; moved to 0.6 it is 3σ off (the interval's upper side, 0.05, toward it).
+    #[test]
+    fn rotational_slip_uses_the_side_of_the_interval_toward_the_rotational_value() {
+        let c = Criteria::committed();
+        let mut g = analysis(&physical, 0.0002).groups[1].clone();
+        let k = rotational_slip(5.0, &g, &c).unwrap();
+        let z = 0.05 / (0.01f64 + 0.0025).sqrt();
+        assert!(k.pass && (k.statistic - z).abs() < 1e-9, "{}", k.line());
+        g.slip_length_rotational.as_mut().unwrap().value = 0.25 + 3.0 * (0.0125f64).sqrt();
+        let k = rotational_slip(5.0, &g, &c).unwrap();
+        assert!(!k.pass && (k.statistic - 3.0).abs() < 1e-9, "{}", k.line());
+        g.slip_length_rotational = None;
+        assert!(!rotational_slip(5.0, &g, &c).unwrap().pass);
+    }
+
+    /// The lab-frame M⟨V²⟩/3 at rest, kT M_s/(M + M_s), plus the drift's M|V̄|²/3, is kT.
+    #[test]
+    fn temperature_about_drift_undoes_the_zero_momentum_share_and_the_drift() {
+        let (m, ms, v) = (339.29, 8232.0, [0.02, -0.001, 0.0]);
+        let v2: f64 = v.iter().map(|x| x * x).sum();
+        let lab = ms / (m + ms) + m * v2 / 3.0;
+        assert!((temperature_about_drift(lab, v, m, ms) - 1.0).abs() < 1e-12);
+        assert!((temperature_about_drift(ms / (m + ms), [0.0; 3], m, ms) - 1.0).abs() < 1e-12);
     }
 
     fn temperatures(t: f64, e: f64) -> GroupTemperatures {
@@ -760,9 +1279,11 @@ pub(crate) mod tests {
             1.0,
             &c,
             &temps,
+            &further(),
             &[],
         )
         .unwrap();
+        assert!(acc.not_evaluated.is_empty(), "{:?}", acc.not_evaluated);
         let mut formed: Vec<&str> = acc
             .checks
             .iter()
@@ -799,6 +1320,7 @@ pub(crate) mod tests {
             1.0,
             &c,
             &[temperatures(1.02, 0.001)],
+            &Further::default(),
             &[],
         )
         .unwrap();
@@ -815,6 +1337,7 @@ pub(crate) mod tests {
             1.0,
             &c,
             &[temperatures(1.02, 0.001)],
+            &Further::default(),
             &skip,
         )
         .unwrap();

@@ -315,8 +315,37 @@ pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
             items(acc.not_evaluated.clone())
         )
     };
+    let forces = if o.forces.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " (linear response also at F = {} ε/σ)",
+            o.forces
+                .iter()
+                .map(|f| f.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let integrator = o.integrator.clone().unwrap_or_else(|| {
+        marble_core::scene::Scene::builtin()
+            .integrator
+            .name()
+            .to_string()
+    });
+    let time_steps = match &o.time_steps {
+        Some(t) => format!(
+            "time-step study at L = {} σ: γ = {:?}, dt = {:?} τ, {}, {} τ per run",
+            t.box_length,
+            t.gammas,
+            t.dts,
+            t.integrators.join(" and "),
+            t.tau
+        ),
+        None => "no time-step study".into(),
+    };
     format!(
-        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ; η = {} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}",
+        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ{forces}; {integrator} at dt = {} τ; {time_steps}; η = {} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}",
         o.box_length,
         s.gammas
             .iter()
@@ -328,6 +357,7 @@ pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
         o.seeds,
         o.tau,
         o.force,
+        s.dt,
         acc.eta,
         acc.eta_source,
         acc.criteria_written,
@@ -489,11 +519,12 @@ mod tests {
             1.0,
             &crate::acceptance::Criteria::committed(),
             &[],
+            &crate::acceptance::Further::default(),
             &[],
         )
         .unwrap();
         let text = validation_markdown(&plan, &acc);
-        assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ; η = 1.2 (measured). Criteria: data/acceptance.toml, written 2026-12-16.\n"), "{text}");
+        assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ (linear response also at F = 1.5, 6 ε/σ); velocity-verlet at dt = 0.01 τ; no time-step study; η = 1.2 (measured). Criteria: data/acceptance.toml, written 2026-12-17.\n"), "{text}");
         let items = text
             .lines()
             .filter(|l| l.starts_with("- PASS") || l.starts_with("- FAIL"))

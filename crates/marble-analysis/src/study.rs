@@ -185,7 +185,8 @@ impl DragStudy {
         (1..=self.seeds).map(|s| s.to_string()).collect()
     }
 
-    /// The two plans: γ × seed in the main box, then box × seed at `box_gamma`.
+    /// The two plans: γ × seed in the main box, then box × seed at `box_gamma` (none without
+    /// further boxes).
     pub fn plans(&self) -> Vec<Plan> {
         let values = |x: &[f64]| x.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>();
         let mut by_gamma = Plan {
@@ -198,6 +199,9 @@ impl DragStudy {
         by_gamma
             .base
             .push(format!("box.length={:?}", self.box_length));
+        if self.boxes.is_empty() {
+            return vec![by_gamma];
+        }
         let mut by_box = Plan {
             base: self.base(),
             grid: vec![
@@ -380,14 +384,95 @@ pub struct ValidateOptions {
     pub seeds: usize,
     /// Constant force on the colloid (ε/σ).
     pub force: f64,
+    /// Further forces at γ = 5 in the main box, for the linear-response check (ε/σ).
+    pub forces: Vec<f64>,
+    /// The integrator and time step of the drag study (None: the built-in scene's).
+    pub integrator: Option<String>,
+    pub dt: Option<f64>,
+    /// The time-step study (None: not run).
+    pub time_steps: Option<TimeStepOptions>,
 }
 
-/// What `marble validate` runs: the built-in scene's integrator and dt, γ = 0, 5, 20 in the
-/// main box and γ = 5 in the further boxes.
+/// The time-step study of `marble validate`: the drag study's runs in one box at each γ, time
+/// step and integrator (velocity Verlet only where γ·dt ≤ `explicit_limit`: beyond it the
+/// explicit surface friction is unstable).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeStepOptions {
+    pub box_length: f64,
+    pub gammas: Vec<f64>,
+    pub dts: Vec<f64>,
+    pub integrators: Vec<String>,
+    pub explicit_limit: f64,
+    pub seeds: usize,
+    /// Production time per run (τ), the same at every dt.
+    pub tau: f64,
+    pub force: f64,
+    /// The fixed windows of the analysis (τ): Green–Kubo over [t_c, 2t_c], MSD over
+    /// [t_min, 4t_min], the same at every dt so that only the time step differs.
+    pub gk_cutoff: f64,
+    pub msd_t_min: f64,
+}
+
+/// One series of the time-step study: an integrator at one dt, its γ series.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeStepSeries {
+    pub integrator: String,
+    pub dt: f64,
+    /// Where its runs go, relative to the validation directory.
+    pub dir: String,
+    pub study: DragStudy,
+}
+
+impl TimeStepOptions {
+    /// A drag study per (integrator, dt), each with the γ it can run.
+    pub fn series(&self) -> Vec<TimeStepSeries> {
+        let mut out = Vec::new();
+        for integrator in &self.integrators {
+            for &dt in &self.dts {
+                let gammas: Vec<f64> = self
+                    .gammas
+                    .iter()
+                    .copied()
+                    .filter(|g| integrator != "velocity-verlet" || g * dt <= self.explicit_limit)
+                    .collect();
+                if gammas.is_empty() {
+                    continue;
+                }
+                out.push(TimeStepSeries {
+                    integrator: integrator.clone(),
+                    dt,
+                    dir: format!("time-steps/{integrator}-dt{dt}"),
+                    study: DragStudy {
+                        overrides: vec![
+                            format!("run.integrator=\"{integrator}\""),
+                            format!("run.dt={dt:?}"),
+                        ],
+                        dt,
+                        steps: (self.tau / dt).round() as u64,
+                        force: self.force,
+                        box_length: self.box_length,
+                        gammas,
+                        boxes: Vec::new(),
+                        box_gamma: self.gammas.first().copied().unwrap_or(0.0),
+                        seeds: self.seeds,
+                    },
+                });
+            }
+        }
+        out
+    }
+}
+
+/// What `marble validate` runs: the drag study (γ = 0, 5, 20 in the main box, γ = 5 in the
+/// further boxes), the main box's γ = 5 at further forces, and the time-step study.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ValidatePlan {
     pub options: ValidateOptions,
     pub study: DragStudy,
+    /// (F, its study: γ = 5 in the main box), in the directory `force-<F>`.
+    pub linear_response: Vec<(f64, DragStudy)>,
+    pub time_steps: Vec<TimeStepSeries>,
 }
 
 impl ValidatePlan {
@@ -401,20 +486,49 @@ pub const VALIDATE_GAMMAS: [f64; 3] = [0.0, 5.0, 20.0];
 
 /// The plan of `marble validate` for its options.
 pub fn validate_plan(options: &ValidateOptions) -> ValidatePlan {
-    let dt = Scene::builtin().dt;
+    let dt = options.dt.unwrap_or(Scene::builtin().dt);
+    let mut overrides = Vec::new();
+    if let Some(i) = &options.integrator {
+        overrides.push(format!("run.integrator=\"{i}\""));
+    }
+    if options.dt.is_some() {
+        overrides.push(format!("run.dt={dt:?}"));
+    }
+    let study = DragStudy {
+        overrides,
+        dt,
+        steps: (options.tau / dt).round() as u64,
+        force: options.force,
+        box_length: options.box_length,
+        gammas: VALIDATE_GAMMAS.to_vec(),
+        boxes: options.boxes.clone(),
+        box_gamma: 5.0,
+        seeds: options.seeds,
+    };
+    let linear_response = options
+        .forces
+        .iter()
+        .map(|&f| {
+            (
+                f,
+                DragStudy {
+                    force: f,
+                    gammas: vec![study.box_gamma],
+                    boxes: Vec::new(),
+                    ..study.clone()
+                },
+            )
+        })
+        .collect();
     ValidatePlan {
         options: options.clone(),
-        study: DragStudy {
-            overrides: Vec::new(),
-            dt,
-            steps: (options.tau / dt).round() as u64,
-            force: options.force,
-            box_length: options.box_length,
-            gammas: VALIDATE_GAMMAS.to_vec(),
-            boxes: options.boxes.clone(),
-            box_gamma: 5.0,
-            seeds: options.seeds,
-        },
+        linear_response,
+        time_steps: options
+            .time_steps
+            .as_ref()
+            .map(TimeStepOptions::series)
+            .unwrap_or_default(),
+        study,
     }
 }
 
@@ -557,6 +671,10 @@ mod tests {
             tau: 1500.0,
             seeds: 4,
             force: 2.5,
+            forces: Vec::new(),
+            integrator: None,
+            dt: None,
+            time_steps: None,
         });
         let n = names(&p.plans());
         assert_eq!(n.len(), (3 + 2) * 4);
@@ -576,5 +694,83 @@ mod tests {
         assert_eq!(scene.colloid.unwrap().external_force, [2.5, 0.0, 0.0]);
         assert_eq!(Profile::from_name("paper"), Some(Profile::Paper));
         assert_eq!(Profile::from_name("slow"), None);
+    }
+
+    /// The time-step study: velocity Verlet only where γ·dt ≤ the explicit limit, one drag study
+    /// per (integrator, dt) in its own directory; the linear-response runs are the main box's
+    /// γ = 5 at the further forces; --integrator and --dt reach every run of the drag study.
+    #[test]
+    fn validate_plan_adds_forces_and_time_steps() {
+        let p = validate_plan(&ValidateOptions {
+            box_length: 14.0,
+            boxes: vec![11.0],
+            tau: 600.0,
+            seeds: 2,
+            force: 3.0,
+            forces: vec![1.5, 6.0],
+            integrator: Some("shardlow".into()),
+            dt: Some(0.03),
+            time_steps: Some(TimeStepOptions {
+                box_length: 11.0,
+                gammas: vec![0.0, 5.0, 100.0],
+                dts: vec![0.01, 0.03],
+                integrators: vec!["shardlow".into(), "velocity-verlet".into()],
+                explicit_limit: 1.0,
+                seeds: 1,
+                tau: 600.0,
+                force: 3.0,
+                gk_cutoff: 10.0,
+                msd_t_min: 10.0,
+            }),
+        });
+        assert_eq!(p.study.steps, 20_000);
+        assert!(p.plans()[0]
+            .base
+            .contains(&"run.integrator=\"shardlow\"".to_string()));
+        assert!(p.plans()[1].base.contains(&"run.dt=0.03".to_string()));
+        assert_eq!(p.linear_response.len(), 2);
+        let (f, lr) = &p.linear_response[1];
+        assert_eq!(
+            (*f, lr.gammas.clone(), lr.plans().len()),
+            (6.0, vec![5.0], 1)
+        );
+        assert!(lr.plans()[0]
+            .base
+            .contains(&"colloid.external_force=[6.0, 0.0, 0.0]".to_string()));
+        let t: Vec<(String, f64, Vec<f64>, u64)> = p
+            .time_steps
+            .iter()
+            .map(|s| {
+                (
+                    s.integrator.clone(),
+                    s.dt,
+                    s.study.gammas.clone(),
+                    s.study.steps,
+                )
+            })
+            .collect();
+        assert_eq!(
+            t,
+            vec![
+                ("shardlow".into(), 0.01, vec![0.0, 5.0, 100.0], 60_000),
+                ("shardlow".into(), 0.03, vec![0.0, 5.0, 100.0], 20_000),
+                (
+                    "velocity-verlet".into(),
+                    0.01,
+                    vec![0.0, 5.0, 100.0],
+                    60_000
+                ),
+                ("velocity-verlet".into(), 0.03, vec![0.0, 5.0], 20_000),
+            ]
+        );
+        assert_eq!(p.time_steps[3].dir, "time-steps/velocity-verlet-dt0.03");
+        let names = names(&p.time_steps[3].study.plans());
+        assert_eq!(
+            names,
+            vec![
+                "colloid.gamma=0.0__run.seed=1",
+                "colloid.gamma=5.0__run.seed=1"
+            ]
+        );
     }
 }

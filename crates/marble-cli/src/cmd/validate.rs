@@ -33,6 +33,21 @@ pub struct Args {
     /// Constant force on the colloid (ε/σ).
     #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub force: f64,
+    /// Further forces at γ = 5 in the main box, for the linear-response check (ε/σ), comma
+    /// separated; `--forces ''` runs none.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [1.5, 6.0])]
+    pub forces: Vec<f64>,
+    /// Integrator of the drag study (velocity-verlet or shardlow; default the built-in
+    /// scene's). The viscosity it measures uses the same.
+    #[arg(long)]
+    pub integrator: Option<String>,
+    /// Time step of the drag study (τ; default the built-in scene's 0.01).
+    #[arg(long, allow_negative_numbers = true)]
+    pub dt: Option<f64>,
+    /// Leave out the time-step study of data/acceptance.toml [time_steps] (about 40 minutes
+    /// on 2 cores); dt_convergence is then listed as not evaluated.
+    #[arg(long)]
+    pub skip_time_steps: bool,
     /// A viscosity.json from `marble viscosity` (otherwise measured first by its k → 0 study:
     /// about an hour of one core; see docs/viscosity.md).
     #[arg(long)]
@@ -60,7 +75,21 @@ impl Args {
                 tau: r.tau,
                 seeds: r.seeds,
                 force: r.force,
+                forces: r.forces,
+                integrator: None,
+                dt: None,
+                time_steps: None,
             });
+        }
+        for &f in &self.forces {
+            positive_arg("--forces", f)?;
+        }
+        if let Some(dt) = self.dt {
+            positive_arg("--dt", dt)?;
+        }
+        if let Some(i) = &self.integrator {
+            i.parse::<marble_core::scene::Integrator>()
+                .map_err(|e| bad_input(format!("--integrator {e}")))?;
         }
         positive_arg("--tau", self.tau)?;
         positive_arg("--force", self.force)?;
@@ -80,7 +109,24 @@ impl Args {
             tau: self.tau,
             seeds: self.seeds,
             force: self.force,
+            forces: self.forces.clone(),
+            integrator: self.integrator.clone(),
+            dt: self.dt,
+            time_steps: (!self.skip_time_steps).then(|| Criteria::committed().time_steps),
         })
+    }
+
+    /// The scene keys the drag study sets beyond the built-in scene's (integrator, dt): the
+    /// viscosity is measured with them.
+    fn integration(&self) -> Vec<String> {
+        let mut sets = Vec::new();
+        if let Some(i) = &self.integrator {
+            sets.push(format!("run.integrator=\"{i}\""));
+        }
+        if let Some(dt) = self.dt {
+            sets.push(format!("run.dt={dt:?}"));
+        }
+        sets
     }
 }
 
@@ -95,7 +141,11 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         (None, None) => {
             let vdir = args.out.join("viscosity");
             if !vdir.join("viscosity.json").exists() {
-                viscosity::run(viscosity::Args::defaults(&vdir, Vec::new(), args.quiet))?;
+                viscosity::run(viscosity::Args::defaults(
+                    &vdir,
+                    args.integration(),
+                    args.quiet,
+                ))?;
             }
             read_viscosity(&vdir.join("viscosity.json"))?
         }
@@ -106,12 +156,63 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         &plan.plans(),
         &args.out,
         None,
-        Some(eta),
+        Some(eta.clone()),
         args.viscosity.as_deref(),
         options,
         args.quiet,
     )?;
     let temperatures = group_temperatures(&dirs)?;
+    let mut further = acceptance::Further::default();
+    for (f, study) in &plan.linear_response {
+        let (r, _) = sweep::run_and_analyze(
+            &study.plans(),
+            &args.out.join(format!("force-{f}")),
+            None,
+            Some(eta.clone()),
+            args.viscosity.as_deref(),
+            options,
+            args.quiet,
+        )?;
+        further.linear_response.push((*f, r));
+    }
+    if let Some(t) = &plan.options.time_steps {
+        // Fixed windows: only the time step differs between the runs of a series.
+        let fixed = marble_analysis::diffusion::Options {
+            gk_cutoff: t.gk_cutoff,
+            msd_t_min: t.msd_t_min,
+            gk_cutoff_auto: false,
+            msd_t_min_auto: false,
+            ..options
+        };
+        for series in &plan.time_steps {
+            match sweep::run_and_analyze(
+                &series.study.plans(),
+                &args.out.join(&series.dir),
+                None,
+                Some(eta.clone()),
+                args.viscosity.as_deref(),
+                fixed,
+                args.quiet,
+            ) {
+                Ok((r, dirs)) => {
+                    let temps = group_temperatures(&dirs)?;
+                    further.time_steps.extend(time_step_points(
+                        &series.integrator,
+                        series.dt,
+                        &r,
+                        &temps,
+                    ));
+                }
+                // Interrupted: stop, the same command continues.
+                Err(Failure(130, e)) => return Err(Failure(130, e)),
+                Err(Failure(_, e)) => {
+                    further
+                        .time_step_failures
+                        .push((series.integrator.clone(), series.dt, e));
+                }
+            }
+        }
+    }
     let skip = if args.reduced {
         crit.reduced.skip.clone()
     } else {
@@ -119,8 +220,16 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     };
     let scene = plan.study.scene().map_err(bad_input)?;
     let surface_range = scene.colloid.as_ref().map_or(0.0, |c| c.coupling_cutoff);
-    let acc = acceptance::evaluate(&a, &plan.study, surface_range, &crit, &temperatures, &skip)
-        .map_err(|e| Failure(1, e))?;
+    let acc = acceptance::evaluate(
+        &a,
+        &plan.study,
+        surface_range,
+        &crit,
+        &temperatures,
+        &further,
+        &skip,
+    )
+    .map_err(|e| Failure(1, e))?;
     let path = args.out.join("VALIDATION.md");
     std::fs::write(&path, validation_markdown(&plan, &acc))
         .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
@@ -216,7 +325,18 @@ fn group_temperatures(dirs: &[PathBuf]) -> Result<Vec<GroupTemperatures>, Failur
         };
         let t = &summary.temperature;
         if let Some(m) = &t.colloid_translational {
-            out[pos].1.push((m.mean, m.stderr));
+            // About the drift, relative to the solvent (acceptance::temperature_about_drift).
+            let traj = marble_analysis::input::load(d, &[]).map_err(|e| Failure(1, e))?;
+            let mean = traj
+                .v
+                .each_ref()
+                .map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64);
+            let solvent_mass = summary.n_solvent as f64;
+            let factor = (c.mass + solvent_mass) / solvent_mass;
+            out[pos].1.push((
+                acceptance::temperature_about_drift(m.mean, mean, c.mass, solvent_mass),
+                m.stderr * factor,
+            ));
         }
         if let Some(m) = &t.colloid_rotational {
             out[pos].2.push((m.mean, m.stderr));
@@ -241,4 +361,39 @@ fn group_temperatures(dirs: &[PathBuf]) -> Result<Vec<GroupTemperatures>, Failur
             g
         })
         .collect())
+}
+
+/// The time-step study's points of one (integrator, dt) series: D by each method and the
+/// colloid's temperatures per γ.
+fn time_step_points(
+    integrator: &str,
+    dt: f64,
+    a: &marble_analysis::result::AnalysisResult,
+    temps: &[GroupTemperatures],
+) -> Vec<acceptance::TimeStepPoint> {
+    a.groups
+        .iter()
+        .map(|g| {
+            let gamma = g.params.gamma;
+            let t = temps.iter().find(|t| t.gamma == gamma);
+            let mut values: Vec<(String, Option<(f64, f64)>)> =
+                marble_analysis::result::Method::ALL
+                    .iter()
+                    .map(|&m| {
+                        (
+                            m.key().to_string(),
+                            g.diffusion.get(m).and_then(|e| e.with_error()),
+                        )
+                    })
+                    .collect();
+            values.push(("T_trans".into(), t.and_then(|t| t.translational)));
+            values.push(("T_rot".into(), t.and_then(|t| t.rotational)));
+            acceptance::TimeStepPoint {
+                integrator: integrator.into(),
+                dt,
+                gamma,
+                values,
+            }
+        })
+        .collect()
 }
