@@ -255,6 +255,9 @@ pub struct GroupTemperatures {
     pub kt: f64,
     pub translational: Option<(f64, f64)>,
     pub rotational: Option<(f64, f64)>,
+    /// No torque acts on the colloid (γ = 0, or the central coupling): its angular velocity
+    /// keeps its initial value, and T_rot is not a temperature.
+    pub rotation_free: bool,
 }
 
 /// The colloid's translational temperature μ⟨(δV_rel)²⟩/3 of its velocity relative to the
@@ -487,6 +490,10 @@ fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, Stri
                     Some((p.dt, v))
                 })
                 .collect();
+            // A quantity no point measures (T_rot where no torque acts) forms no check.
+            if series.is_empty() {
+                continue;
+            }
             let rows: Vec<(f64, f64, f64, f64)> =
                 series.iter().map(|&(dt, (v, e))| (1.0, dt, v, e)).collect();
             let (z, change) = match (weighted_fit2(&rows), series.first(), series.last()) {
@@ -731,12 +738,18 @@ pub fn evaluate(
     }
     // 6. The colloid's kinetic temperatures.
     for t in temperatures {
-        let parts: Vec<(&str, (f64, f64))> =
-            [("T_trans", t.translational), ("T_rot", t.rotational)]
-                .into_iter()
-                .filter_map(|(n, x)| Some((n, x?)))
-                .collect();
-        let worst = if parts.len() == 2 {
+        let rot = if t.rotation_free { None } else { t.rotational };
+        let parts: Vec<(&str, (f64, f64))> = [("T_trans", t.translational), ("T_rot", rot)]
+            .into_iter()
+            .filter_map(|(n, x)| Some((n, x?)))
+            .collect();
+        let free = if t.rotation_free {
+            "; T_rot not judged: no torque acts, the rotation keeps its initial ω"
+        } else {
+            ""
+        };
+        let expected = if t.rotation_free { 1 } else { 2 };
+        let worst = if parts.len() == expected {
             parts
                 .iter()
                 .map(|(_, (v, e))| 100.0 * ((v / t.kt - 1.0).abs() + 2.0 * e / t.kt))
@@ -748,7 +761,7 @@ pub fn evaluate(
             format!("colloid_temperatures(γ={}, L={})", t.gamma, t.box_length),
             worst,
             format!(
-                "γ = {}, L = {}: {} (|T/kT − 1| + 2σ up to {worst:.2} %)",
+                "γ = {}, L = {}: {} (|T/kT − 1| + 2σ up to {worst:.2} %){free}",
                 t.gamma,
                 t.box_length,
                 parts
@@ -1166,14 +1179,12 @@ pub(crate) mod tests {
         let flat = run(dts.iter().map(|&dt| point(dt, 1.0)).collect(), Vec::new());
         let t = flat.iter().find(|k| k.name.ends_with("T_trans)")).unwrap();
         assert!(t.pass && t.statistic.abs() < 1e-9, "{}", t.line());
-        // Quantities a point does not have fail rather than pass silently.
-        assert!(
-            !flat
-                .iter()
-                .find(|k| k.name.ends_with("drag)"))
-                .unwrap()
-                .pass
-        );
+        // A quantity no point measures forms no check; one that some points lack fails.
+        assert!(flat.iter().all(|k| !k.name.ends_with("drag)")));
+        let mut gap: Vec<TimeStepPoint> = dts.iter().map(|&dt| point(dt, 1.0)).collect();
+        gap[1].values[0].1 = None;
+        let t = run(gap, Vec::new());
+        assert!(!t[0].pass && t[0].statistic.is_nan(), "{}", t[0].line());
         // A slope of 5 errors of the line: T = 1 + a dt with a chosen so that a/σ_a = 5.
         let rows: Vec<(f64, f64, f64, f64)> = dts.iter().map(|&dt| (1.0, dt, 1.0, 0.01)).collect();
         let sa = weighted_fit2(&rows).unwrap().1[1][1].sqrt();
@@ -1262,6 +1273,7 @@ pub(crate) mod tests {
             kt: 1.0,
             translational: Some((t, e)),
             rotational: Some((1.0, e)),
+            rotation_free: false,
         }
     }
 
@@ -1307,6 +1319,40 @@ pub(crate) mod tests {
         }
         assert_eq!(c.study.seeds, plan().options.seeds);
         assert!(Criteria::parse("written = 1").is_err());
+    }
+
+    /// Without a torque (γ = 0) T_rot keeps its initial value and is not judged: T_rot = 2
+    /// with no error passes beside a T_trans at kT; the same T_rot with a torque fails.
+    #[test]
+    fn free_rotation_is_not_a_temperature() {
+        let c = Criteria::committed();
+        let a = analysis(&physical, 0.0002);
+        let mut t = temperatures(1.0, 0.001);
+        t.rotational = Some((2.0, 0.0));
+        let judge = |t: &GroupTemperatures| {
+            evaluate(
+                &a,
+                &plan().study,
+                1.0,
+                &c,
+                std::slice::from_ref(t),
+                &Further::default(),
+                &[],
+            )
+            .unwrap()
+            .checks
+            .into_iter()
+            .find(|k| k.name.starts_with("colloid_temperatures"))
+            .unwrap()
+        };
+        assert!(!judge(&t).pass);
+        t.rotation_free = true;
+        let k = judge(&t);
+        assert!(
+            k.pass && k.detail.contains("T_rot not judged"),
+            "{}",
+            k.line()
+        );
     }
 
     /// A temperature 2 % off fails the 1 % criterion; a skipped family is listed, not judged.

@@ -316,6 +316,8 @@ fn group_temperatures(dirs: &[PathBuf]) -> Result<Vec<GroupTemperatures>, Failur
                         kt: scene.kt,
                         translational: None,
                         rotational: None,
+                        rotation_free: c.gamma == 0.0
+                            || c.coupling == marble_core::scene::Coupling::Central,
                     },
                     Vec::new(),
                     Vec::new(),
@@ -387,7 +389,10 @@ fn time_step_points(
                     })
                     .collect();
             values.push(("T_trans".into(), t.and_then(|t| t.translational)));
-            values.push(("T_rot".into(), t.and_then(|t| t.rotational)));
+            values.push((
+                "T_rot".into(),
+                t.filter(|t| !t.rotation_free).and_then(|t| t.rotational),
+            ));
             acceptance::TimeStepPoint {
                 integrator: integrator.into(),
                 dt,
