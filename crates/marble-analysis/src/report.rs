@@ -1,7 +1,7 @@
 //! The Markdown reports: `REPORT.md` of `marble reproduce` and `VALIDATION.md` of
 //! `marble validate`. Every number comes from the analysis, the plan or the scene.
 
-use crate::acceptance::Acceptance;
+use crate::acceptance::{Acceptance, Further, TimeStepPoint, TIME_STEP_QUANTITIES};
 use crate::result::{AnalysisResult, GroupResult, Method, MethodEstimate, SlipLength};
 use crate::study::{reproduce_plan, Profile, ReproducePlan, ValidatePlan};
 use crate::theory;
@@ -298,7 +298,7 @@ pub fn reproduce_markdown(
 
 /// The text of `VALIDATION.md`: the plan, every check as a PASS/FAIL item, the count of failed
 /// checks and the hydrodynamic radii.
-pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
+pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance, further: &Further) -> String {
     let (o, s) = (&plan.options, &plan.study);
     let items = |lines: Vec<String>| {
         lines
@@ -345,7 +345,7 @@ pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
         None => "no time-step study".into(),
     };
     format!(
-        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ{forces}; {integrator} at dt = {} τ; {time_steps}; η = {} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}",
+        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ{forces}; {integrator} at dt = {} τ; {time_steps}; η = {} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}{}",
         o.box_length,
         s.gammas
             .iter()
@@ -365,7 +365,44 @@ pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance) -> String {
         acc.failed(),
         acc.checks.len(),
         items(acc.hydrodynamic_radii.iter().map(|r| r.line()).collect()),
+        time_step_table(&further.time_steps),
     )
+}
+
+/// The time-step study as a Markdown section: one row per (integrator, γ, dt) with every
+/// quantity to its error's digits; empty without points.
+pub fn time_step_table(points: &[TimeStepPoint]) -> String {
+    if points.is_empty() {
+        return String::new();
+    }
+    let mut rows: Vec<&TimeStepPoint> = points.iter().collect();
+    rows.sort_by(|a, b| {
+        a.integrator
+            .cmp(&b.integrator)
+            .then(a.gamma.total_cmp(&b.gamma))
+            .then(a.dt.total_cmp(&b.dt))
+    });
+    let mut out = String::from(
+        "\n## Time steps\n\nD in σ²/τ (Green–Kubo, MSD and drag), T in kT (T_trans about the drift relative to the solvent; T_rot only where a torque acts).\n\n| integrator | γ | dt | D GK | D MSD | D drag | T_trans | T_rot |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in rows {
+        let cell = |q: &str| {
+            p.values
+                .iter()
+                .find(|(k, _)| k == q)
+                .and_then(|(_, v)| *v)
+                .map(|(v, e)| with_error(v, Some(e)))
+                .unwrap_or_else(|| "–".into())
+        };
+        out.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            p.integrator,
+            p.gamma,
+            p.dt,
+            TIME_STEP_QUANTITIES.map(cell).join(" | ")
+        ));
+    }
+    out
 }
 
 #[cfg(test)]
@@ -523,7 +560,8 @@ mod tests {
             &[],
         )
         .unwrap();
-        let text = validation_markdown(&plan, &acc);
+        let text = validation_markdown(&plan, &acc, &crate::acceptance::Further::default());
+        assert!(!text.contains("## Time steps"));
         assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ (linear response also at F = 1.5, 6 ε/σ); velocity-verlet at dt = 0.01 τ; no time-step study; η = 1.2 (measured). Criteria: data/acceptance.toml, written 2026-12-17.\n"), "{text}");
         let items = text
             .lines()
@@ -541,5 +579,28 @@ mod tests {
         assert!(text.contains(
             "## Hydrodynamic radius\n\n- γ = 0.0, L = 14.0: no-slip hydrodynamic radius"
         ));
+    }
+
+    /// One row per point, ordered by integrator, γ and dt, values to their errors' digits.
+    #[test]
+    fn the_time_step_table_has_a_row_per_point() {
+        let p = |dt: f64, gamma: f64| TimeStepPoint {
+            integrator: "shardlow".into(),
+            dt,
+            gamma,
+            values: vec![
+                ("green_kubo".into(), Some((0.0051234, 0.00041))),
+                ("T_rot".into(), None),
+            ],
+        };
+        let t = time_step_table(&[p(0.03, 5.0), p(0.01, 5.0), p(0.01, 0.0)]);
+        let rows: Vec<&str> = t.lines().filter(|l| l.starts_with("| shardlow")).collect();
+        assert_eq!(rows.len(), 3);
+        assert_eq!(
+            rows[0],
+            "| shardlow | 0 | 0.01 | 0.00512 ± 0.00041 | – | – | – | – |"
+        );
+        assert!(rows[2].starts_with("| shardlow | 5 | 0.03 |"));
+        assert_eq!(time_step_table(&[]), "");
     }
 }

@@ -231,7 +231,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     )
     .map_err(|e| Failure(1, e))?;
     let path = args.out.join("VALIDATION.md");
-    std::fs::write(&path, validation_markdown(&plan, &acc))
+    std::fs::write(&path, validation_markdown(&plan, &acc, &further))
         .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
     let json = args.out.join("validation.json");
     std::fs::write(
