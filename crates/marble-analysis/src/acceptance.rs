@@ -271,14 +271,19 @@ pub struct GroupTemperatures {
 /// kT M_s/(M + M_s) (0.915 kT at L = 11, 0.960 at L = 14: the colloid shares the zero total
 /// momentum with the solvent), and the drift adds M|V̄|²/3 (≈ 0.19 kT at γ = 0, L = 14,
 /// F = 3 ε/σ). The same factor scales the error.
+///
+/// `mean_variance` is Σ_a Var(V̄_a), the variance of the run's mean velocity (≈ 6 D_lab/T for a
+/// run of length T): |V̄|² of one run holds it beside the drift², so it is added back (without
+/// it T reads low by 2 M D_lab/T, 0.6 % at γ = 0, L = 14, 1500 τ).
 pub fn temperature_about_drift(
     lab: f64,
     mean_velocity: [f64; 3],
+    mean_variance: f64,
     mass: f64,
     solvent_mass: f64,
 ) -> f64 {
     let v2: f64 = mean_velocity.iter().map(|v| v * v).sum();
-    (lab - mass * v2 / 3.0) * (mass + solvent_mass) / solvent_mass
+    (lab - mass * (v2 - mean_variance) / 3.0) * (mass + solvent_mass) / solvent_mass
 }
 
 /// The runs of the checks beyond the drag study.
@@ -436,7 +441,9 @@ fn linear_response(
     let (g, d) = drag_of(a, g5, l0)?;
     let mut points = vec![(study.force, d)];
     for (f, other) in further {
-        points.push((*f, drag_of(other, g5, l0)?.1));
+        // A force whose runs give no drag fails the check instead of stopping the validation.
+        let d = drag_of(other, g5, l0).map_or((f64::NAN, f64::NAN), |x| x.1);
+        points.push((*f, d));
     }
     points.sort_by(|x, y| x.0.total_cmp(&y.0));
     let mut worst = 0.0f64;
@@ -483,6 +490,11 @@ fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, Stri
             .collect();
         pts.sort_by(|x, y| x.dt.total_cmp(&y.dt));
         for q in TIME_STEP_QUANTITIES {
+            // A quantity no point lists (T_rot where no torque acts) forms no check; one that
+            // a point lists without a value fails its series.
+            if !pts.iter().any(|p| p.values.iter().any(|(k, _)| k == q)) {
+                continue;
+            }
             let series: Vec<(f64, (f64, f64))> = pts
                 .iter()
                 .filter_map(|p| {
@@ -490,10 +502,6 @@ fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, Stri
                     Some((p.dt, v))
                 })
                 .collect();
-            // A quantity no point measures (T_rot where no torque acts) forms no check.
-            if series.is_empty() {
-                continue;
-            }
             let rows: Vec<(f64, f64, f64, f64)> =
                 series.iter().map(|&(dt, (v, e))| (1.0, dt, v, e)).collect();
             let (z, change) = match (weighted_fit2(&rows), series.first(), series.last()) {
@@ -504,6 +512,10 @@ fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, Stri
                         format!("{:+.5} ± {:.5}", c[1] * span, cov[1][1].sqrt() * span),
                     )
                 }
+                _ if series.len() < 2 => (
+                    f64::NAN,
+                    "– (fewer than two time steps with this estimate)".into(),
+                ),
                 _ => (f64::NAN, "– (a time step without this estimate)".into()),
             };
             out.push(crit.check(
@@ -868,7 +880,7 @@ pub(crate) mod tests {
                 .map(|(g, l)| {
                     let d = at(g, l);
                     let mut r = group(g, l, (d, s), (d, s), Some((d, s)));
-                    r.slip_length_range = Some([SlipLength::Finite(0.2), SlipLength::Finite(0.3)]);
+                    r.slip_length_range = Some([SlipLength::Finite(0.2), SlipLength::Finite(0.4)]);
                     r.slip_length_rotational = Some(RotationalSlipLength {
                         value: 0.3,
                         stderr: Some(0.1),
@@ -1240,30 +1252,74 @@ pub(crate) mod tests {
         assert!(!k.pass, "{}", k.line());
     }
 
-    /// The rotational slip length 0.3 ± 0.1 against the translational 0.25 in [0.2, 0.3]:
-    /// +0.45σ; moved to 0.6 it is 3σ off (the interval's upper side, 0.05, toward it).
+    /// The translational b = 0.25 has the interval [0.2, 0.4]: a rotational 0.3 ± 0.1 above it
+    /// is compared with the upper side (0.15, +0.27σ), one below it, 0.1 ± 0.1, with the lower
+    /// (0.05, −1.34σ); 3σ off fails; a missing rotational b fails.
     #[test]
     fn rotational_slip_uses_the_side_of_the_interval_toward_the_rotational_value() {
         let c = Criteria::committed();
         let mut g = analysis(&physical, 0.0002).groups[1].clone();
         let k = rotational_slip(5.0, &g, &c).unwrap();
-        let z = 0.05 / (0.01f64 + 0.0025).sqrt();
+        let z = 0.05 / (0.01f64 + 0.15 * 0.15).sqrt();
         assert!(k.pass && (k.statistic - z).abs() < 1e-9, "{}", k.line());
-        g.slip_length_rotational.as_mut().unwrap().value = 0.25 + 3.0 * (0.0125f64).sqrt();
+        g.slip_length_rotational.as_mut().unwrap().value = 0.1;
+        let k = rotational_slip(5.0, &g, &c).unwrap();
+        let z = -0.15 / (0.01f64 + 0.05 * 0.05).sqrt();
+        assert!(k.pass && (k.statistic - z).abs() < 1e-9, "{}", k.line());
+        g.slip_length_rotational.as_mut().unwrap().value = 0.25 + 3.0 * (0.01f64 + 0.0225).sqrt();
         let k = rotational_slip(5.0, &g, &c).unwrap();
         assert!(!k.pass && (k.statistic - 3.0).abs() < 1e-9, "{}", k.line());
         g.slip_length_rotational = None;
         assert!(!rotational_slip(5.0, &g, &c).unwrap().pass);
     }
 
-    /// The lab-frame M⟨V²⟩/3 at rest, kT M_s/(M + M_s), plus the drift's M|V̄|²/3, is kT.
+    /// The lab-frame M⟨V²⟩/3 at rest, kT M_s/(M + M_s), plus the drift's M|V̄|²/3, gives kT; so
+    /// does a sampled run (its mean's scatter added back) on average, within 4 errors.
     #[test]
     fn temperature_about_drift_undoes_the_zero_momentum_share_and_the_drift() {
         let (m, ms, v) = (339.29, 8232.0, [0.02, -0.001, 0.0]);
         let v2: f64 = v.iter().map(|x| x * x).sum();
         let lab = ms / (m + ms) + m * v2 / 3.0;
-        assert!((temperature_about_drift(lab, v, m, ms) - 1.0).abs() < 1e-12);
-        assert!((temperature_about_drift(ms / (m + ms), [0.0; 3], m, ms) - 1.0).abs() < 1e-12);
+        assert!((temperature_about_drift(lab, v, 0.0, m, ms) - 1.0).abs() < 1e-12);
+        assert!((temperature_about_drift(ms / (m + ms), [0.0; 3], 0.0, m, ms) - 1.0).abs() < 1e-12);
+        // A sampled run: V = V̄ + δ with Var(δ_a) = kT M_s/(M(M + M_s)) per component (sums of
+        // 12 uniforms from splitmix64), 400 runs of 1000 samples; each run's mean scatter is
+        // added back, and the runs average to kT within 4 errors.
+        let mut state = 7u64;
+        let mut uniform = move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let var = ms / (m * (m + ms));
+        let (n, mut est) = (1000usize, Vec::new());
+        for _ in 0..400 {
+            let mut sum = [0.0; 3];
+            let mut sq = 0.0;
+            for _ in 0..n {
+                for a in 0..3 {
+                    let g: f64 = (0..12).map(|_| uniform()).sum::<f64>() - 6.0;
+                    let x = v[a] + g * var.sqrt();
+                    sum[a] += x;
+                    sq += x * x;
+                }
+            }
+            let mean = sum.map(|s| s / n as f64);
+            let lab = m * sq / n as f64 / 3.0;
+            est.push(temperature_about_drift(
+                lab,
+                mean,
+                3.0 * var / n as f64,
+                m,
+                ms,
+            ));
+        }
+        let avg = est.iter().sum::<f64>() / est.len() as f64;
+        let sd = (est.iter().map(|t| (t - avg).powi(2)).sum::<f64>() / est.len() as f64).sqrt();
+        let err = sd / (est.len() as f64).sqrt();
+        assert!((avg - 1.0).abs() < 4.0 * err, "{avg} ± {err}");
     }
 
     fn temperatures(t: f64, e: f64) -> GroupTemperatures {

@@ -703,8 +703,10 @@ pub fn analyze(
         let relative = theory::hasimoto_relative(p.kt, eta, p.radius, p.box_length);
         // Effective slip length from the most precise available estimate.
         let best = drag_est.map(|d| d.0).unwrap_or(gk);
-        let slip_of =
-            |d: f64| theory::slip_length_from_diffusion(p.kt, eta, p.radius, p.box_length, d);
+        // In marble's frame, as every measured D (the frame factor, not a model of the data).
+        let slip_of = |d: f64| {
+            theory::slip_length_from_relative_diffusion(p.kt, eta, p.radius, p.box_length, d)
+        };
         let slip = slip_of(best.value);
         let slip_range = best
             .stderr

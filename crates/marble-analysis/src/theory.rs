@@ -152,6 +152,30 @@ pub fn slip_length_from_diffusion(kt: f64, eta: f64, radius: f64, length: f64, d
     radius * (1.0 - f) / (3.0 * f - 2.0)
 }
 
+/// The effective slip length of a D measured as marble measures it, relative to the solvent
+/// with F balanced by −F/N_s on every bead: D × (1 − φ)² is Hasimoto's frame
+/// ([`hasimoto_relative`]), then [`slip_length_from_diffusion`]. The frame factor is
+/// kinematics and holds for any surface; the (R/L)³ term of Eq. 22 depends on the boundary
+/// condition and stays omitted, which reads the exact no-slip value as b ≈ 4.19 R (R/L)³
+/// (0.12 σ at R = 3, L = 14; 0.26 σ at L = 11; 0.06 σ at L = 18).
+///
+/// ```
+/// use marble_analysis::theory::{diffusion_with_slip, slip_length_from_relative_diffusion, volume_fraction};
+/// let (r, l) = (3.0, 14.0);
+/// let d_rel = diffusion_with_slip(1.0, 1.25, r, l, 0.4) / (1.0 - volume_fraction(r, l)).powi(2);
+/// assert!((slip_length_from_relative_diffusion(1.0, 1.25, r, l, d_rel) - 0.4).abs() < 1e-9);
+/// ```
+pub fn slip_length_from_relative_diffusion(
+    kt: f64,
+    eta: f64,
+    radius: f64,
+    length: f64,
+    d: f64,
+) -> f64 {
+    let f = (1.0 - volume_fraction(radius, length)).powi(2);
+    slip_length_from_diffusion(kt, eta, radius, length, d * f)
+}
+
 /// The no-slip hydrodynamic radius R_h of a measured D in a box of side L: the radius for
 /// which Hasimoto's Eq. 22 gives D (bisection; D(R) decreases monotonically for R < 0.4 L).
 /// The marble's friction acts on beads up to r_c beyond its surface, so its R_h can exceed R.

@@ -161,7 +161,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         options,
         args.quiet,
     )?;
-    let temperatures = group_temperatures(&dirs)?;
+    let temperatures = group_temperatures(&dirs, &a)?;
     let mut further = acceptance::Further::default();
     for (f, study) in &plan.linear_response {
         let (r, _) = sweep::run_and_analyze(
@@ -195,7 +195,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
                 args.quiet,
             ) {
                 Ok((r, dirs)) => {
-                    let temps = group_temperatures(&dirs)?;
+                    let temps = group_temperatures(&dirs, &r)?;
                     further.time_steps.extend(time_step_points(
                         &series.integrator,
                         series.dt,
@@ -288,7 +288,14 @@ fn analysis_options(crit: &Criteria) -> Result<marble_analysis::diffusion::Optio
 
 /// The colloid's temperatures per (γ, L) group of the runs: the inverse-variance mean of the
 /// runs' production averages (summary.json), with its error.
-fn group_temperatures(dirs: &[PathBuf]) -> Result<Vec<GroupTemperatures>, Failure> {
+///
+/// The translational one is taken about the run's drift ([`acceptance::temperature_about_drift`]),
+/// with the scatter of the run's mean velocity, 6 D_lab/T, from the group's D in `a` (drag, else
+/// Green–Kubo; D_lab = D (M_s/(M + M_s))², the colloid's share of the zero total momentum).
+fn group_temperatures(
+    dirs: &[PathBuf],
+    a: &marble_analysis::result::AnalysisResult,
+) -> Result<Vec<GroupTemperatures>, Failure> {
     // Per group: its temperatures and the runs' (mean, stderr) of T_trans and T_rot.
     type Runs = Vec<(f64, f64)>;
     let mut out: Vec<(GroupTemperatures, Runs, Runs)> = Vec::new();
@@ -335,8 +342,32 @@ fn group_temperatures(dirs: &[PathBuf]) -> Result<Vec<GroupTemperatures>, Failur
                 .map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64);
             let solvent_mass = summary.n_solvent as f64;
             let factor = (c.mass + solvent_mass) / solvent_mass;
+            let d = a
+                .groups
+                .iter()
+                .find(|g| g.params.gamma == key.0 && g.params.box_length == key.1)
+                .and_then(|g| {
+                    g.diffusion
+                        .drag
+                        .as_ref()
+                        .map(|d| d.value)
+                        .or(Some(g.diffusion.green_kubo.value))
+                })
+                .filter(|d| d.is_finite() && *d > 0.0)
+                .unwrap_or(0.0);
+            let span = match (traj.t.first(), traj.t.last()) {
+                (Some(t0), Some(t1)) if t1 > t0 => t1 - t0,
+                _ => f64::INFINITY,
+            };
+            let mean_variance = 6.0 * d / (factor * factor) / span;
             out[pos].1.push((
-                acceptance::temperature_about_drift(m.mean, mean, c.mass, solvent_mass),
+                acceptance::temperature_about_drift(
+                    m.mean,
+                    mean,
+                    mean_variance,
+                    c.mass,
+                    solvent_mass,
+                ),
                 m.stderr * factor,
             ));
         }
@@ -389,10 +420,10 @@ fn time_step_points(
                     })
                     .collect();
             values.push(("T_trans".into(), t.and_then(|t| t.translational)));
-            values.push((
-                "T_rot".into(),
-                t.filter(|t| !t.rotation_free).and_then(|t| t.rotational),
-            ));
+            // Where no torque acts T_rot is not a temperature: the point does not list it.
+            if !t.is_some_and(|t| t.rotation_free) {
+                values.push(("T_rot".into(), t.and_then(|t| t.rotational)));
+            }
             acceptance::TimeStepPoint {
                 integrator: integrator.into(),
                 dt,
