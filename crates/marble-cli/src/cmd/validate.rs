@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub force: f64,
     /// Further forces at γ = 5 in the main box, for the linear-response check (ε/σ), comma
-    /// separated; `--forces ''` runs none.
+    /// separated.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [1.5, 6.0])]
     pub forces: Vec<f64>,
     /// Integrator of the drag study (velocity-verlet or shardlow; default the built-in
@@ -203,8 +203,9 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
                         &temps,
                     ));
                 }
-                // Interrupted: stop, the same command continues.
-                Err(Failure(130, e)) => return Err(Failure(130, e)),
+                // Interrupted (the same command continues), or bad input such as a directory
+                // holding another scene: stop. A run that fails (blows up) fails its series.
+                Err(Failure(code @ (2 | 130), e)) => return Err(Failure(code, e)),
                 Err(Failure(_, e)) => {
                     further
                         .time_step_failures
