@@ -869,6 +869,20 @@ pub(crate) mod tests {
         })
     }
 
+    /// The committed criteria on `a` as the default plan's study, without temperatures or
+    /// further runs.
+    fn judge(a: &AnalysisResult) -> Result<Acceptance, String> {
+        evaluate(
+            a,
+            &plan().study,
+            1.0,
+            &Criteria::committed(),
+            &[],
+            &Further::default(),
+            &[],
+        )
+    }
+
     /// An analysis where every drag D is `at(γ, L)` with error `s`, GK and MSD equal to it.
     pub(crate) fn analysis(at: &dyn Fn(f64, f64) -> f64, s: f64) -> AnalysisResult {
         let p = plan();
@@ -970,16 +984,7 @@ pub(crate) mod tests {
                     physical(g, l)
                 }
             };
-            let acc = evaluate(
-                &analysis(&at, s),
-                &plan().study,
-                1.0,
-                &Criteria::committed(),
-                &[],
-                &Further::default(),
-                &[],
-            )
-            .unwrap();
+            let acc = judge(&analysis(&at, s)).unwrap();
             let c = &acc.checks[0];
             assert!((c.statistic - k).abs() < 1e-9, "{}", c.statistic);
             assert_eq!(c.pass, pass, "{k}: {}", c.line());
@@ -993,31 +998,14 @@ pub(crate) mod tests {
         // GK 2.1 combined σ above MSD and drag (σ_combined = √2 · 0.0002).
         a.groups[1].diffusion.green_kubo.value += 2.1 * 0.0002 * 2f64.sqrt();
         a.groups[2].diffusion.drag = None;
-        let acc = evaluate(
-            &a,
-            &plan().study,
-            1.0,
-            &Criteria::committed(),
-            &[],
-            &Further::default(),
-            &[],
-        );
+        let acc = judge(&a);
         // γ = 20 lacks its drag: the study cannot be checked.
         assert!(acc
             .unwrap_err()
             .contains("no analysed group for γ = 20, L = 14"));
         a.groups[2] = analysis(&physical, 0.0002).groups[2].clone();
         a.groups[3].diffusion.msd.stderr = None;
-        let acc = evaluate(
-            &a,
-            &plan().study,
-            1.0,
-            &Criteria::committed(),
-            &[],
-            &Further::default(),
-            &[],
-        )
-        .unwrap();
+        let acc = judge(&a).unwrap();
         let agree: Vec<&Check> = acc
             .checks
             .iter()
@@ -1044,16 +1032,7 @@ pub(crate) mod tests {
                 physical(g, l)
             }
         };
-        let acc = evaluate(
-            &analysis(&at, 0.0002),
-            &plan().study,
-            1.0,
-            &Criteria::committed(),
-            &[],
-            &Further::default(),
-            &[],
-        )
-        .unwrap();
+        let acc = judge(&analysis(&at, 0.0002)).unwrap();
         let c = acc
             .checks
             .iter()
@@ -1074,16 +1053,7 @@ pub(crate) mod tests {
                 physical(g, l)
             }
         };
-        let acc = evaluate(
-            &analysis(&big, 0.0002),
-            &plan().study,
-            1.0,
-            &Criteria::committed(),
-            &[],
-            &Further::default(),
-            &[],
-        )
-        .unwrap();
+        let acc = judge(&analysis(&big, 0.0002)).unwrap();
         let c = acc
             .checks
             .iter()

@@ -152,27 +152,24 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     };
     let crit = Criteria::committed();
     let options = analysis_options(&crit)?;
-    let (a, dirs) = sweep::run_and_analyze(
-        &plan.plans(),
-        &args.out,
-        None,
-        Some(eta.clone()),
-        args.viscosity.as_deref(),
-        options,
-        args.quiet,
-    )?;
-    let temperatures = group_temperatures(&dirs, &a)?;
-    let mut further = acceptance::Further::default();
-    for (f, study) in &plan.linear_response {
-        let (r, _) = sweep::run_and_analyze(
-            &study.plans(),
-            &args.out.join(format!("force-{f}")),
+    let study = |plans: &[marble_analysis::study::Plan],
+                 dir: &std::path::Path,
+                 options: marble_analysis::diffusion::Options| {
+        sweep::run_and_analyze(
+            plans,
+            dir,
             None,
             Some(eta.clone()),
             args.viscosity.as_deref(),
             options,
             args.quiet,
-        )?;
+        )
+    };
+    let (a, dirs) = study(&plan.plans(), &args.out, options)?;
+    let temperatures = group_temperatures(&dirs, &a)?;
+    let mut further = acceptance::Further::default();
+    for (f, s) in &plan.linear_response {
+        let (r, _) = study(&s.plans(), &args.out.join(format!("force-{f}")), options)?;
         further.linear_response.push((*f, r));
     }
     if let Some(t) = &plan.options.time_steps {
@@ -185,15 +182,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             ..options
         };
         for series in &plan.time_steps {
-            match sweep::run_and_analyze(
-                &series.study.plans(),
-                &args.out.join(&series.dir),
-                None,
-                Some(eta.clone()),
-                args.viscosity.as_deref(),
-                fixed,
-                args.quiet,
-            ) {
+            match study(&series.study.plans(), &args.out.join(&series.dir), fixed) {
                 Ok((r, dirs)) => {
                     let temps = group_temperatures(&dirs, &r)?;
                     further.time_steps.extend(time_step_points(
