@@ -345,7 +345,7 @@ pub fn validation_markdown(plan: &ValidatePlan, acc: &Acceptance, further: &Furt
         None => "no time-step study".into(),
     };
     format!(
-        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ{forces}; {integrator} at dt = {} τ; {time_steps}; η = {} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}{}",
+        "# marble validate\n\nL = {} σ (γ = {}) and L = {:?} (γ = {}); {} seeds × {} τ per point; F = {} ε/σ{forces}; {integrator} at dt = {} τ; {time_steps}; η = {:.4} ({}). Criteria: data/acceptance.toml, written {}.\n\n{}\n\n{} of {} checks failed.\n\n## Hydrodynamic radius\n\n{}\n{not_evaluated}{}",
         o.box_length,
         s.gammas
             .iter()
@@ -562,7 +562,7 @@ mod tests {
         .unwrap();
         let text = validation_markdown(&plan, &acc, &crate::acceptance::Further::default());
         assert!(!text.contains("## Time steps"));
-        assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ (linear response also at F = 1.5, 6 ε/σ); velocity-verlet at dt = 0.01 τ; no time-step study; η = 1.2 (measured). Criteria: data/acceptance.toml, written 2026-12-17.\n"), "{text}");
+        assert!(text.starts_with("# marble validate\n\nL = 14 σ (γ = 0, 5, 20) and L = [11.0, 18.0] (γ = 5); 3 seeds × 1500 τ per point; F = 3 ε/σ (linear response also at F = 1.5, 6 ε/σ); velocity-verlet at dt = 0.01 τ; no time-step study; η = 1.2000 (measured). Criteria: data/acceptance.toml, written 2026-12-17.\n"), "{text}");
         let items = text
             .lines()
             .filter(|l| l.starts_with("- PASS") || l.starts_with("- FAIL"))
