@@ -24,7 +24,7 @@ pub struct Args {
     /// Further boxes at γ = 5 (σ), comma separated.
     #[arg(long, value_delimiter = ',', default_values_t = [11.0, 18.0])]
     pub boxes: Vec<f64>,
-    /// Production time per run (τ, dt = 0.01).
+    /// Production time per run (τ; the steps follow from --dt, default the built-in 0.01).
     #[arg(long, allow_negative_numbers = true, default_value_t = 1500.0)]
     pub tau: f64,
     /// Independent seeds per point.
