@@ -307,6 +307,14 @@ pub struct TimeStepPoint {
     pub values: Vec<(String, Option<(f64, f64)>)>,
 }
 
+impl TimeStepPoint {
+    /// The estimate of quantity `q`: None when the point does not list it, Some(None) when it
+    /// lists it without a value.
+    pub fn get(&self, q: &str) -> Option<Option<(f64, f64)>> {
+        self.values.iter().find(|(k, _)| k == q).map(|(_, v)| *v)
+    }
+}
+
 /// The quantities of the time-step study, in the order of its checks.
 pub const TIME_STEP_QUANTITIES: [&str; 5] = ["green_kubo", "msd", "drag", "T_trans", "T_rot"];
 
@@ -346,10 +354,10 @@ fn d_of_l_slope(a: &AnalysisResult, study: &DragStudy, crit: &Criteria) -> Resul
     let mut rows = Vec::new();
     let mut plain = Vec::new();
     let mut text = Vec::new();
-    let (mut kt, mut r) = (1.0, 3.0);
+    let p = &drag_of(a, g5, study.box_length)?.0.params;
+    let (kt, r) = (p.kt, p.radius);
     for l in study.all_boxes() {
-        let (g, d) = drag_of(a, g5, l)?;
-        (kt, r) = (g.params.kt, g.params.radius);
+        let d = drag_of(a, g5, l)?.1;
         let f = (1.0 - theory::volume_fraction(r, l)).powi(2);
         rows.push((1.0 + 4.18879 * (r / l).powi(3), -1.0 / l, d.0 * f, d.1 * f));
         plain.push((1.0, -1.0 / l, d.0, d.1));
@@ -492,15 +500,12 @@ fn dt_convergence(further: &Further, crit: &Criteria) -> Result<Vec<Check>, Stri
         for q in TIME_STEP_QUANTITIES {
             // A quantity no point lists (T_rot where no torque acts) forms no check; one that
             // a point lists without a value fails its series.
-            if !pts.iter().any(|p| p.values.iter().any(|(k, _)| k == q)) {
+            if pts.iter().all(|p| p.get(q).is_none()) {
                 continue;
             }
             let series: Vec<(f64, (f64, f64))> = pts
                 .iter()
-                .filter_map(|p| {
-                    let v = p.values.iter().find(|(k, _)| k == q)?.1?;
-                    Some((p.dt, v))
-                })
+                .filter_map(|p| Some((p.dt, p.get(q)??)))
                 .collect();
             let rows: Vec<(f64, f64, f64, f64)> =
                 series.iter().map(|&(dt, (v, e))| (1.0, dt, v, e)).collect();

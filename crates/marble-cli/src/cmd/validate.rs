@@ -9,7 +9,6 @@ use marble_analysis::acceptance::{self, Criteria, GroupTemperatures};
 use marble_analysis::report::validation_markdown;
 use marble_analysis::study::{validate_plan, ValidateOptions};
 use marble_core::run::RunSummary;
-use marble_core::scene::Scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -291,11 +290,8 @@ fn group_temperatures(
     let mut out: Vec<(GroupTemperatures, Runs, Runs)> = Vec::new();
     for d in dirs {
         let summary = RunSummary::read(d).map_err(|e| Failure(1, e.to_string()))?;
-        let path = d.join("scene.toml");
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
-        let scene = Scene::from_toml_str(&text)
-            .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
+        let scene =
+            marble_core::run::resume_scene(d, &[]).map_err(|e| Failure(1, e.to_string()))?;
         let Some(c) = scene.colloid.as_ref() else {
             continue;
         };
@@ -336,12 +332,9 @@ fn group_temperatures(
                 .groups
                 .iter()
                 .find(|g| g.params.gamma == key.0 && g.params.box_length == key.1)
-                .and_then(|g| {
-                    g.diffusion
-                        .drag
-                        .as_ref()
-                        .map(|d| d.value)
-                        .or(Some(g.diffusion.green_kubo.value))
+                .map(|g| {
+                    let m = &g.diffusion;
+                    m.drag.as_ref().map_or(m.green_kubo.value, |d| d.value)
                 })
                 .filter(|d| d.is_finite() && *d > 0.0)
                 .unwrap_or(0.0);
