@@ -31,6 +31,7 @@ pub mod colour;
 pub mod export;
 pub mod frames;
 pub mod gsd;
+pub mod neighbours;
 pub mod philox;
 pub mod run;
 pub mod scene;

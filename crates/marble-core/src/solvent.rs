@@ -23,8 +23,9 @@
 //! all-pairs comparison covers the geometry, and a test of the fluctuation–dissipation
 //! covariance ⟨F_i·F_j⟩ covers the production noise.
 
-use crate::cells::{CellList, HalfStencil};
+use crate::cells::CellList;
 use crate::colour::Block;
+use crate::neighbours::{Isa, Neighbours};
 use crate::philox::{NoiseKey, Stream};
 use crate::team::Shared;
 use rayon::prelude::*;
@@ -96,56 +97,60 @@ pub fn forces_cells<const VIRIAL: bool>(
         .zip(fy.par_chunks_mut(CHUNK))
         .zip(fz.par_chunks_mut(CHUNK))
         .enumerate()
-        .map_init(Neighbours::default, |nb, (k, ((ox, oy), oz))| {
-            let base = k * CHUNK;
-            let mut vir = [0.0; 6];
-            let mut current = u32::MAX;
-            let mut st = Default::default();
-            for o in 0..ox.len() {
-                let i = base + o;
-                let c = cells.cell_of[i];
-                if c != current {
-                    st = cells.stencil(c as usize);
-                    current = c;
-                }
-                nb.collect::<true>(
-                    i,
-                    &st.ranges[..st.len],
-                    &st.shifts[..st.len],
-                    [b.x, b.y, b.z],
-                    rc2,
-                );
-                let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
-                let idi = b.id[i];
-                let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
-                nb.draw_noise_keyed(key, step, idi, b.id);
-                for q in 0..nb.len {
-                    let j = nb.j[q] as usize;
-                    let [dx, dy, dz, r2] = nb.d[q];
-                    let r = r2.sqrt();
-                    let inv_r = 1.0 / r;
-                    let vdot = ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
-                        * inv_r;
-                    let f = p.magnitude(r, vdot, nb.theta[q]) * inv_r;
-                    let (gx, gy, gz) = (f * dx, f * dy, f * dz);
-                    fxi += gx;
-                    fyi += gy;
-                    fzi += gz;
-                    if VIRIAL {
-                        vir[0] += 0.5 * dx * gx;
-                        vir[1] += 0.5 * dy * gy;
-                        vir[2] += 0.5 * dz * gz;
-                        vir[3] += 0.5 * dx * gy;
-                        vir[4] += 0.5 * dx * gz;
-                        vir[5] += 0.5 * dy * gz;
+        .map_init(
+            || Neighbours::new(Isa::Scalar),
+            |nb, (k, ((ox, oy), oz))| {
+                let base = k * CHUNK;
+                let mut vir = [0.0; 6];
+                let mut current = u32::MAX;
+                let mut st = Default::default();
+                for o in 0..ox.len() {
+                    let i = base + o;
+                    let c = cells.cell_of[i];
+                    if c != current {
+                        st = cells.stencil(c as usize);
+                        current = c;
                     }
+                    nb.collect::<true>(
+                        i,
+                        &st.ranges[..st.len],
+                        &st.shifts[..st.len],
+                        [b.x, b.y, b.z],
+                        rc2,
+                    );
+                    let (vxi, vyi, vzi) = (b.vx[i], b.vy[i], b.vz[i]);
+                    let idi = b.id[i];
+                    let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
+                    nb.draw_noise_keyed(key, step, idi, b.id);
+                    for q in 0..nb.len {
+                        let j = nb.j[q] as usize;
+                        let (dx, dy, dz, r2) = (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q]);
+                        let r = r2.sqrt();
+                        let inv_r = 1.0 / r;
+                        let vdot =
+                            ((vxi - b.vx[j]) * dx + (vyi - b.vy[j]) * dy + (vzi - b.vz[j]) * dz)
+                                * inv_r;
+                        let f = p.magnitude(r, vdot, nb.theta[q]) * inv_r;
+                        let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+                        fxi += gx;
+                        fyi += gy;
+                        fzi += gz;
+                        if VIRIAL {
+                            vir[0] += 0.5 * dx * gx;
+                            vir[1] += 0.5 * dy * gy;
+                            vir[2] += 0.5 * dz * gz;
+                            vir[3] += 0.5 * dx * gy;
+                            vir[4] += 0.5 * dx * gz;
+                            vir[5] += 0.5 * dy * gz;
+                        }
+                    }
+                    ox[o] = fxi;
+                    oy[o] = fyi;
+                    oz[o] = fzi;
                 }
-                ox[o] = fxi;
-                oy[o] = fyi;
-                oz[o] = fzi;
-            }
-            vir
-        })
+                vir
+            },
+        )
         .collect();
     let mut total = [0.0; 6];
     for v in &partial {
@@ -175,7 +180,26 @@ pub fn forces_half<const VIRIAL: bool>(
     fy: &mut [f64],
     fz: &mut [f64],
 ) -> Virial {
-    half_stencil::<VIRIAL, false>(cells, b, p, key, step, fx, fy, fz)
+    half_stencil::<VIRIAL, false>(Isa::detect(), cells, b, p, key, step, fx, fy, fz)
+}
+
+/// [`forces_half`] with a chosen instruction set (every choice gives the same bits; for the
+/// tests and benchmarks that compare them).
+///
+/// # Panics
+/// As [`forces_half`], and if the CPU lacks `isa`.
+pub fn forces_half_isa<const VIRIAL: bool>(
+    isa: Isa,
+    cells: &CellList,
+    b: &BeadView,
+    p: &PairParams,
+    key: &NoiseKey,
+    step: u64,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    fz: &mut [f64],
+) -> Virial {
+    half_stencil::<VIRIAL, false>(isa, cells, b, p, key, step, fx, fy, fz)
 }
 
 /// [`forces_half`] with the per-pair keyed noise θ(step, min id, max id) of the references
@@ -194,11 +218,12 @@ pub fn forces_half_keyed<const VIRIAL: bool>(
     fy: &mut [f64],
     fz: &mut [f64],
 ) -> Virial {
-    half_stencil::<VIRIAL, true>(cells, b, p, key, step, fx, fy, fz)
+    half_stencil::<VIRIAL, true>(Isa::detect(), cells, b, p, key, step, fx, fy, fz)
 }
 
 #[allow(clippy::too_many_arguments)]
 fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
+    isa: Isa,
     cells: &CellList,
     b: &BeadView,
     p: &PairParams,
@@ -230,9 +255,10 @@ fn half_stencil<const VIRIAL: bool, const KEYED: bool>(
         });
     }
     let out = [Shared::new(fx), Shared::new(fy), Shared::new(fz)];
-    let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
-        block_forces::<VIRIAL, KEYED>(nb, blk, cells, b, p, key, step, &out)
-    });
+    let parts = cells.colouring.run(
+        || Neighbours::new(isa),
+        |nb, blk| block_forces::<VIRIAL, KEYED>(nb, blk, cells, b, p, key, step, &out),
+    );
     sum_virials(&parts)
 }
 
@@ -296,13 +322,36 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
         }
         let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
         let len = nb.len;
-        for ((&j, &[dx, dy, dz, r2]), &theta) in
-            nb.j[..len].iter().zip(&nb.d[..len]).zip(&nb.theta[..len])
-        {
-            let j = j as usize;
+        #[cfg(target_arch = "x86_64")]
+        if nb.isa == Isa::Avx2 {
+            // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
+            unsafe { pair_forces_avx2(nb, i, [b.vx, b.vy, b.vz], p) };
+            let [gxs, gys, gzs, ..] = &nb.w;
+            for q in 0..len {
+                let (gx, gy, gz) = (gxs[q], gys[q], gzs[q]);
+                fxi += gx;
+                fyi += gy;
+                fzi += gz;
+                // SAFETY: as in the scalar loop below.
+                unsafe { sub3(out, nb.j[q] as usize, [gx, gy, gz]) };
+                if VIRIAL {
+                    add_virial(&mut vir, [nb.dx[q], nb.dy[q], nb.dz[q]], [gx, gy, gz]);
+                }
+            }
+            // SAFETY: as below.
+            unsafe {
+                out[0].add(i, fxi);
+                out[1].add(i, fyi);
+                out[2].add(i, fzi);
+            }
+            return;
+        }
+        for q in 0..len {
+            let j = nb.j[q] as usize;
+            let (dx, dy, dz, r2, theta) = (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
             let r = r2.sqrt();
             let inv_r = 1.0 / r;
-            // SAFETY: `collect` took j from a range it sliced out of x (bounds-checked), so
+            // SAFETY: `collect` took j from a range inside x (asserted or bounds-checked), so
             // j < x.len(), the length of every bead array (asserted on entry).
             let (vxj, vyj, vzj) = unsafe {
                 (
@@ -391,6 +440,24 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
     key: &NoiseKey,
     step: u64,
 ) -> Virial {
+    shardlow_sweep_isa::<VIRIAL>(Isa::detect(), cells, pos, vel, id, p, key, step)
+}
+
+/// [`shardlow_sweep`] with a chosen instruction set (every choice gives the same bits; for the
+/// tests and benchmarks that compare them).
+///
+/// # Panics
+/// As [`shardlow_sweep`], and if the CPU lacks `isa`.
+pub fn shardlow_sweep_isa<const VIRIAL: bool>(
+    isa: Isa,
+    cells: &CellList,
+    pos: [&[f64]; 3],
+    vel: [&mut [f64]; 3],
+    id: &[u32],
+    p: &SweepParams,
+    key: &NoiseKey,
+    step: u64,
+) -> Virial {
     let n = pos[0].len();
     let lens = [
         pos[1].len(),
@@ -406,166 +473,204 @@ pub fn shardlow_sweep<const VIRIAL: bool>(
     cells.assert_indexes(n);
     let [vx, vy, vz] = vel;
     let v = [Shared::new(vx), Shared::new(vy), Shared::new(vz)];
-    let parts = cells.colouring.run(Neighbours::default, |nb, blk| {
-        let mut vir = [0.0; 6];
-        nb.for_each_in_block(blk, cells, pos, p.cutoff, |nb, i| {
-            let idi = id[i];
-            // SAFETY (all accesses below): i and every j are below n (`collect` read them
-            // from x, bounds-checked; every array has n elements, asserted on entry) and lie
-            // in this block's footprint, disjoint from the other blocks of its colour
-            // (colour module; `start` non-decreasing, asserted).
-            let (mut vxi, mut vyi, mut vzi) = unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
-            nb.draw_noise(key, step, Stream::Split, idi);
-            let len = nb.len;
-            for ((&j, &[dx, dy, dz, r2]), &xi) in
-                nb.j[..len].iter().zip(&nb.d[..len]).zip(&nb.theta[..len])
-            {
-                let j = j as usize;
-                let r = r2.sqrt();
-                let inv_r = 1.0 / r;
-                let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
-                let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
-                let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
-                let h = 0.5 * p.delta_u(r, u, xi);
-                let (jx, jy, jz) = (h * ex, h * ey, h * ez);
-                vxi += jx;
-                vyi += jy;
-                vzi += jz;
-                unsafe { sub3(&v, j, [jx, jy, jz]) };
-                if VIRIAL {
-                    let s = 1.0 / p.dt;
-                    add_virial(&mut vir, [dx, dy, dz], [jx * s, jy * s, jz * s]);
+    let parts = cells.colouring.run(
+        || Neighbours::new(isa),
+        |nb, blk| {
+            let mut vir = [0.0; 6];
+            nb.for_each_in_block(blk, cells, pos, p.cutoff, |nb, i| {
+                let idi = id[i];
+                // SAFETY (all accesses below): i and every j are below n (`collect` read them
+                // from x, bounds-checked; every array has n elements, asserted on entry) and lie
+                // in this block's footprint, disjoint from the other blocks of its colour
+                // (colour module; `start` non-decreasing, asserted).
+                let (mut vxi, mut vyi, mut vzi) =
+                    unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
+                nb.draw_noise(key, step, Stream::Split, idi);
+                let len = nb.len;
+                #[cfg(target_arch = "x86_64")]
+                if nb.isa == Isa::Avx2 {
+                    // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
+                    unsafe { sweep_geometry_avx2(nb, p) };
+                    let [exs, eys, ezs, xs, kicks, dens] = &nb.w;
+                    for q in 0..len {
+                        let j = nb.j[q] as usize;
+                        let (ex, ey, ez) = (exs[q], eys[q], ezs[q]);
+                        let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
+                        let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
+                        // = 0.5 · SweepParams::delta_u, its operations in its order.
+                        let h = 0.5 * (2.0 * (kicks[q] - xs[q] * u) / dens[q]);
+                        let (jx, jy, jz) = (h * ex, h * ey, h * ez);
+                        vxi += jx;
+                        vyi += jy;
+                        vzi += jz;
+                        unsafe { sub3(&v, j, [jx, jy, jz]) };
+                        if VIRIAL {
+                            let s = 1.0 / p.dt;
+                            add_virial(
+                                &mut vir,
+                                [nb.dx[q], nb.dy[q], nb.dz[q]],
+                                [jx * s, jy * s, jz * s],
+                            );
+                        }
+                    }
+                    unsafe {
+                        v[0].set(i, vxi);
+                        v[1].set(i, vyi);
+                        v[2].set(i, vzi);
+                    }
+                    return;
                 }
-            }
-            unsafe {
-                v[0].set(i, vxi);
-                v[1].set(i, vyi);
-                v[2].set(i, vzi);
-            }
-        });
-        vir
-    });
+                for q in 0..len {
+                    let j = nb.j[q] as usize;
+                    let (dx, dy, dz, r2, xi) =
+                        (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
+                    let r = r2.sqrt();
+                    let inv_r = 1.0 / r;
+                    let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
+                    let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
+                    let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
+                    let h = 0.5 * p.delta_u(r, u, xi);
+                    let (jx, jy, jz) = (h * ex, h * ey, h * ez);
+                    vxi += jx;
+                    vyi += jy;
+                    vzi += jz;
+                    unsafe { sub3(&v, j, [jx, jy, jz]) };
+                    if VIRIAL {
+                        let s = 1.0 / p.dt;
+                        add_virial(&mut vir, [dx, dy, dz], [jx * s, jy * s, jz * s]);
+                    }
+                }
+                unsafe {
+                    v[0].set(i, vxi);
+                    v[1].set(i, vyi);
+                    v[2].set(i, vzi);
+                }
+            });
+            vir
+        },
+    );
     sum_virials(&parts)
 }
 
-/// The beads within the cutoff of one bead, found by a branch-free scan of its stencil
-/// (candidates are written unconditionally and kept by advancing the count).
-#[derive(Default)]
-struct Neighbours {
-    len: usize,
-    j: Vec<u32>,
-    d: Vec<[f64; 4]>,
-    theta: Vec<f64>,
+/// The arithmetic of one bead's pairs in [`forces_half`], four pairs per instruction: into
+/// `nb.w[0..3]` the force g_ij on bead i of each pair q < len, with the operations of the
+/// scalar loop in its order (no FMA), so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2; every j of the list below the velocity arrays' length, and `theta`
+/// drawn for the list (len rounded up to 4 entries).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn pair_forces_avx2(nb: &mut Neighbours, i: usize, vel: [&[f64]; 3], p: &PairParams) {
+    use std::arch::x86_64::*;
+    let len = nb.len;
+    let padded = (len + 3) & !3;
+    assert!(nb.theta.len() >= padded && nb.j.len() >= padded);
+    // The lanes beyond len read bead i (a valid index); their results are not used.
+    nb.j[len..padded].fill(i as u32);
+    let [vx, vy, vz] = vel;
+    let (vxi, vyi, vzi) = (
+        _mm256_set1_pd(vx[i]),
+        _mm256_set1_pd(vy[i]),
+        _mm256_set1_pd(vz[i]),
+    );
+    let one = _mm256_set1_pd(1.0);
+    let cut = _mm256_set1_pd(p.cutoff);
+    let a = _mm256_set1_pd(p.conservative);
+    let g = _mm256_set1_pd(p.gamma);
+    let nz = _mm256_set1_pd(p.noise);
+    let [gx, gy, gz, ..] = &mut nb.w;
+    for q in (0..padded).step_by(4) {
+        // SAFETY: q + 4 ≤ padded ≤ the length of every list array (asserted, `reserve`);
+        // the j are below the velocity arrays' length (the caller's contract).
+        unsafe {
+            let dx = _mm256_loadu_pd(nb.dx.as_ptr().add(q));
+            let dy = _mm256_loadu_pd(nb.dy.as_ptr().add(q));
+            let dz = _mm256_loadu_pd(nb.dz.as_ptr().add(q));
+            let r2 = _mm256_loadu_pd(nb.r2.as_ptr().add(q));
+            let theta = _mm256_loadu_pd(nb.theta.as_ptr().add(q));
+            let j = nb.j.get_unchecked(q..q + 4);
+            let gather = |v: &[f64]| {
+                _mm256_setr_pd(
+                    *v.get_unchecked(j[0] as usize),
+                    *v.get_unchecked(j[1] as usize),
+                    *v.get_unchecked(j[2] as usize),
+                    *v.get_unchecked(j[3] as usize),
+                )
+            };
+            let (vxj, vyj, vzj) = (gather(vx), gather(vy), gather(vz));
+            let r = _mm256_sqrt_pd(r2);
+            let inv_r = _mm256_div_pd(one, r);
+            // ((vxi − vxj) dx + (vyi − vyj) dy) + (vzi − vzj) dz, times 1/r
+            let vdot = _mm256_mul_pd(
+                _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_mul_pd(_mm256_sub_pd(vxi, vxj), dx),
+                        _mm256_mul_pd(_mm256_sub_pd(vyi, vyj), dy),
+                    ),
+                    _mm256_mul_pd(_mm256_sub_pd(vzi, vzj), dz),
+                ),
+                inv_r,
+            );
+            // PairParams::magnitude: (a w_R − (γ w_D) v̂) + (σ' w_R) θ
+            let w_r = _mm256_sub_pd(one, _mm256_div_pd(r, cut));
+            let w_d = _mm256_mul_pd(w_r, w_r);
+            let m = _mm256_add_pd(
+                _mm256_sub_pd(
+                    _mm256_mul_pd(a, w_r),
+                    _mm256_mul_pd(_mm256_mul_pd(g, w_d), vdot),
+                ),
+                _mm256_mul_pd(_mm256_mul_pd(nz, w_r), theta),
+            );
+            let f = _mm256_mul_pd(m, inv_r);
+            _mm256_storeu_pd(gx.as_mut_ptr().add(q), _mm256_mul_pd(f, dx));
+            _mm256_storeu_pd(gy.as_mut_ptr().add(q), _mm256_mul_pd(f, dy));
+            _mm256_storeu_pd(gz.as_mut_ptr().add(q), _mm256_mul_pd(f, dz));
+        }
+    }
 }
 
-impl Neighbours {
-    /// θ for the pairs q = 0 … len − 1 of bead i's list: word q mod 4 of the Philox block
-    /// (step, stream, id_i, 2³¹ + ⌊q/4⌋) (module documentation). Only for loops that evaluate
-    /// each pair once (half stencil).
-    #[inline(always)]
-    fn draw_noise(&mut self, key: &NoiseKey, step: u64, stream: Stream, idi: u32) {
-        let need = (self.len + 3) & !3;
-        if self.theta.len() < need {
-            self.theta.resize(need.max(self.j.len()), 0.0);
-        }
-        for (t, c) in self.theta[..need].chunks_exact_mut(4).enumerate() {
-            c.copy_from_slice(&key.pair_block(step, stream, idi, t as u32));
-        }
-    }
-
-    /// θ_ij = θ(step, min id, max id) for every neighbour (the references' keyed noise; the
-    /// same from either side of a pair), in a separate loop the compiler can vectorise.
-    #[inline(always)]
-    fn draw_noise_keyed(&mut self, key: &NoiseKey, step: u64, idi: u32, id: &[u32]) {
-        if self.theta.len() < self.len {
-            self.theta.resize(self.j.len(), 0.0);
-        }
-        for (t, &j) in self.theta[..self.len].iter_mut().zip(&self.j[..self.len]) {
-            *t = key.pair(step, idi, id[j as usize]);
-        }
-    }
-
-    /// Visits the beads of one block in cell order (the fixed order of the colour module): for
-    /// each bead i, collects its half-stencil neighbours within `cutoff` and calls `visit`.
-    #[inline(always)]
-    fn for_each_in_block(
-        &mut self,
-        blk: &Block,
-        cells: &CellList,
-        pos: [&[f64]; 3],
-        cutoff: f64,
-        mut visit: impl FnMut(&mut Neighbours, usize),
-    ) {
-        let rc2 = cutoff * cutoff;
-        let mut st = HalfStencil::default();
-        for cx in blk.x.clone() {
-            for cy in blk.y.clone() {
-                let col = cells.half_columns(cx, cy);
-                for cz in blk.z.clone() {
-                    let c = cells.index(cx, cy, cz);
-                    let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
-                    if c0 == c1 {
-                        continue;
-                    }
-                    cells.half_stencil_into(&col, cz, &mut st);
-                    for i in c0..c1 {
-                        st.ranges[0].0 = i as u32 + 1;
-                        self.collect::<false>(
-                            i,
-                            &st.ranges[..st.len],
-                            &st.shifts[..st.len],
-                            pos,
-                            rc2,
-                        );
-                        visit(self, i);
-                    }
-                }
-            }
-        }
-    }
-
-    /// Candidates from `ranges` (each with the periodic shift to subtract from bead i); with
-    /// `SKIP_SELF`, bead i itself is excluded (full stencil).
-    #[inline(always)]
-    fn collect<const SKIP_SELF: bool>(
-        &mut self,
-        i: usize,
-        ranges: &[(u32, u32)],
-        shifts: &[[f64; 3]],
-        pos: [&[f64]; 3],
-        rc2: f64,
-    ) {
-        self.len = 0;
-        let [x, y, z] = pos;
-        let (xi, yi, zi) = (x[i], y[i], z[i]);
-        for s in 0..ranges.len() {
-            let (lo, hi) = ranges[s];
-            let need = self.len + (hi - lo) as usize;
-            if self.j.len() < need {
-                self.j.resize(need.next_power_of_two(), 0);
-                self.d.resize(need.next_power_of_two(), [0.0; 4]);
-            }
-            let [sx, sy, sz] = shifts[s];
-            let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
-            let mut n = self.len;
-            let (lo, hi) = (lo as usize, hi as usize);
-            let (xr, yr, zr) = (&x[lo..hi], &y[lo..hi], &z[lo..hi]);
-            let (jb, db) = (&mut self.j[..need], &mut self.d[..need]);
-            for (k, ((&xj, &yj), &zj)) in xr.iter().zip(yr).zip(zr).enumerate() {
-                let j = lo + k;
-                let dx = xs - xj;
-                let dy = ys - yj;
-                let dz = zs - zj;
-                let r2 = dx * dx + dy * dy + dz * dz;
-                // SAFETY: n ≤ self.len + k < need = the length of jb and db (n grows by at
-                // most one per candidate, and there are hi − lo candidates).
-                unsafe {
-                    *jb.get_unchecked_mut(n) = j as u32;
-                    *db.get_unchecked_mut(n) = [dx, dy, dz, r2];
-                }
-                n += ((r2 < rc2) & (!SKIP_SELF | (j != i))) as usize;
-            }
-            self.len = n;
+/// The geometry of one bead's pairs in [`shardlow_sweep`], four pairs per instruction: into
+/// `nb.w` r̂ (three arrays), x = γ w_D Δt, the kick √(2k_BTγΔt) w_R ξ and 1 + x of each pair
+/// (the parts of [`SweepParams::delta_u`] that do not depend on the velocities), with the
+/// operations of the scalar code in its order (no FMA), so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2, and `theta` drawn for the list (len rounded up to 4 entries).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sweep_geometry_avx2(nb: &mut Neighbours, p: &SweepParams) {
+    use std::arch::x86_64::*;
+    let padded = (nb.len + 3) & !3;
+    assert!(nb.theta.len() >= padded && nb.j.len() >= padded);
+    let one = _mm256_set1_pd(1.0);
+    let cut = _mm256_set1_pd(p.cutoff);
+    let g = _mm256_set1_pd(p.gamma);
+    let dt = _mm256_set1_pd(p.dt);
+    let c = _mm256_set1_pd((2.0 * p.kt * p.gamma * p.dt).sqrt());
+    let [ex, ey, ez, xs, kicks, dens] = &mut nb.w;
+    for q in (0..padded).step_by(4) {
+        // SAFETY: q + 4 ≤ padded ≤ the length of every list array (asserted, `reserve`).
+        unsafe {
+            let dx = _mm256_loadu_pd(nb.dx.as_ptr().add(q));
+            let dy = _mm256_loadu_pd(nb.dy.as_ptr().add(q));
+            let dz = _mm256_loadu_pd(nb.dz.as_ptr().add(q));
+            let r2 = _mm256_loadu_pd(nb.r2.as_ptr().add(q));
+            let xi = _mm256_loadu_pd(nb.theta.as_ptr().add(q));
+            let r = _mm256_sqrt_pd(r2);
+            let inv_r = _mm256_div_pd(one, r);
+            _mm256_storeu_pd(ex.as_mut_ptr().add(q), _mm256_mul_pd(dx, inv_r));
+            _mm256_storeu_pd(ey.as_mut_ptr().add(q), _mm256_mul_pd(dy, inv_r));
+            _mm256_storeu_pd(ez.as_mut_ptr().add(q), _mm256_mul_pd(dz, inv_r));
+            let w_r = _mm256_sub_pd(one, _mm256_div_pd(r, cut));
+            // x = ((γ w_R) w_R) Δt, kick = (√(2k_BTγΔt) w_R) ξ
+            let x = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(g, w_r), w_r), dt);
+            _mm256_storeu_pd(xs.as_mut_ptr().add(q), x);
+            _mm256_storeu_pd(
+                kicks.as_mut_ptr().add(q),
+                _mm256_mul_pd(_mm256_mul_pd(c, w_r), xi),
+            );
+            _mm256_storeu_pd(dens.as_mut_ptr().add(q), _mm256_add_pd(one, x));
         }
     }
 }
@@ -631,6 +736,83 @@ mod tests {
         let mut f = [vec![0.0; n_force], vec![0.0; n_force], vec![0.0; n_force]];
         let [fx, fy, fz] = &mut f;
         forces_half::<false>(cells, &sim.beads(), &sim.pair, &sim.key, 0, fx, fy, fz);
+    }
+
+    /// A solvent of side 7 after 30 steps (thermal velocities, sorted cells).
+    fn thermal() -> Simulation {
+        let sc = Scene::builtin()
+            .with_overrides(&["colloid.enabled=false".into(), "box.length=7.0".into()])
+            .unwrap();
+        let mut sim = Simulation::new(&sc).unwrap();
+        for _ in 0..30 {
+            sim.step(false).unwrap();
+        }
+        sim
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Every instruction set gives the half-stencil forces and virial of the scalar code bit
+    /// for bit (the vector code repeats its operations in its order; neighbours module).
+    #[test]
+    fn half_stencil_forces_are_the_same_bits_for_every_instruction_set() {
+        let sim = thermal();
+        let n = sim.n_solvent();
+        let run = |isa: Isa| {
+            let mut f = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            let [fx, fy, fz] = &mut f;
+            let vir = forces_half_isa::<true>(
+                isa,
+                &sim.cells,
+                &sim.beads(),
+                &sim.pair,
+                &sim.key,
+                5,
+                fx,
+                fy,
+                fz,
+            );
+            (f.map(|a| bits(&a)), bits(&vir))
+        };
+        let reference = run(Isa::Scalar);
+        assert!(reference.0[0].iter().any(|&b| b != 0));
+        for isa in Isa::all_available() {
+            assert_eq!(run(isa), reference, "{}", isa.name());
+        }
+    }
+
+    /// Every instruction set gives the Shardlow sweep's velocities and virial of the scalar
+    /// code bit for bit.
+    #[test]
+    fn shardlow_sweep_is_the_same_bits_for_every_instruction_set() {
+        let sim = thermal();
+        let p = SweepParams {
+            cutoff: sim.scene.cutoff,
+            gamma: 4.5,
+            kt: 1.0,
+            dt: 0.03,
+        };
+        let run = |isa: Isa| {
+            let (mut vx, mut vy, mut vz) = (sim.vx.clone(), sim.vy.clone(), sim.vz.clone());
+            let vir = shardlow_sweep_isa::<true>(
+                isa,
+                &sim.cells,
+                [&sim.x, &sim.y, &sim.z],
+                [&mut vx, &mut vy, &mut vz],
+                &sim.id,
+                &p,
+                &sim.key,
+                9,
+            );
+            ([bits(&vx), bits(&vy), bits(&vz)], bits(&vir))
+        };
+        let reference = run(Isa::Scalar);
+        assert_ne!(reference.0[0], bits(&sim.vx));
+        for isa in Isa::all_available() {
+            assert_eq!(run(isa), reference, "{}", isa.name());
+        }
     }
 
     /// The matching call runs (the panics below come from the checks, not from the setup).
