@@ -227,6 +227,13 @@ fn dpd_conserves_total_momentum() {
 /// (fix nve + dpd/tstat, the same scheme, on this fluid) measures as T = 1.00786 ± 0.00040
 /// (`data/reference/lammps.toml`): marble's T (block averages) must agree with it within 4
 /// combined standard errors.
+///
+/// The run was 20 000 steps (σ_T ≈ 0.0010), which put the 1 % bound only 2.1σ above the
+/// expected 1.0079: a trajectory with another pair order (bins of r_c/4 along z, tried for
+/// speed; every pair and force the same, as `cell_list_forces_match_all_pairs_reference`
+/// showed) gave T = 1.01002 ± 0.00101 at seed 7 (2.0σ from LAMMPS) and 1.00784, 1.00703,
+/// 1.00611, 1.00806 (± 0.0011) at seeds 8–11. The bounds are unchanged; the run is 80 000
+/// steps (σ_T ≈ 0.0005, the 1 % bound 4σ above the expectation).
 #[test]
 fn thermostat_reaches_target_temperature() {
     let sc = scene(SOLVENT);
@@ -239,7 +246,7 @@ fn thermostat_reaches_target_temperature() {
         for _ in 0..1000 {
             sim.step(false).unwrap();
         }
-        (0..20000)
+        (0..80000)
             .map(|_| {
                 sim.step(false).unwrap();
                 sim.observables().temperature
