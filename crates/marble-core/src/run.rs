@@ -539,6 +539,12 @@ fn drive(
 /// # Errors
 /// A step fails.
 pub fn bench(scene: &Scene, warmup: u64, steps: u64) -> Result<(f64, f64), StepError> {
+    bench_steps(scene, warmup, steps).map(|(s, p, _)| (s, p))
+}
+
+/// [`bench`], also returning how many of all steps (warm-up included) ran on one thread
+/// because that had lately been faster than the team ([`Simulation::solo_steps`]).
+pub fn bench_steps(scene: &Scene, warmup: u64, steps: u64) -> Result<(f64, f64, u64), StepError> {
     let mut sim = Simulation::new(scene)?;
     for _ in 0..warmup {
         sim.step(false)?;
@@ -549,7 +555,7 @@ pub fn bench(scene: &Scene, warmup: u64, steps: u64) -> Result<(f64, f64), StepE
     }
     let s = t0.elapsed().as_secs_f64();
     let particles = (sim.n_solvent() + sim.colloid.is_some() as usize) as f64;
-    Ok((s, particles * steps as f64 / s))
+    Ok((s, particles * steps as f64 / s, sim.solo_steps()))
 }
 
 #[cfg(test)]

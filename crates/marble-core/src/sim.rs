@@ -141,6 +141,8 @@ pub struct Simulation {
     scratch_u: Vec<u32>,
     /// Steps whose parallel region was called off ([`Simulation::region_fallbacks`]).
     region_fallbacks: u64,
+    /// Team or one thread, step by step ([`team::Pacer`]).
+    pacer: team::Pacer,
 }
 
 impl Simulation {
@@ -243,6 +245,7 @@ impl Simulation {
             scratch_f: Default::default(),
             scratch_u: Vec::new(),
             region_fallbacks: 0,
+            pacer: team::Pacer::default(),
         };
         sim.sort();
         sim.compute_forces(true)?;
@@ -417,8 +420,10 @@ impl Simulation {
     /// cell in one step.
     pub fn step(&mut self, virial: bool) -> Result<(), StepError> {
         // One parallel region for the whole step: the pool's threads stay awake between its
-        // loops (crate::team).
-        let (result, how) = team::region_outcome(|| self.step_in_region(virial));
+        // loops; or the step on one thread, when that has lately been faster (crate::team).
+        let mut pacer = std::mem::take(&mut self.pacer);
+        let (result, how) = pacer.run(|| self.step_in_region(virial));
+        self.pacer = pacer;
         if how == team::Outcome::Fallback {
             self.region_fallbacks += 1;
         }
@@ -430,6 +435,12 @@ impl Simulation {
     /// the step ran on plain rayon loops: the same result, more slowly ([`crate::team`]).
     pub fn region_fallbacks(&self) -> u64 {
         self.region_fallbacks
+    }
+
+    /// How many of this simulation's steps ran on one thread because that had lately been
+    /// faster than the team (a loaded machine), probes included ([`team::Pacer`]).
+    pub fn solo_steps(&self) -> u64 {
+        self.pacer.solo_steps()
     }
 
     fn step_in_region(&mut self, virial: bool) -> Result<(), StepError> {

@@ -11,7 +11,13 @@
 //! progress). A loop over `n` items is split into one contiguous range per thread; a thread
 //! takes items from the front of its own range and, when that is empty, steals from the back
 //! of the others' ranges (so a slow thread does not hold up the loop, and neighbouring items
-//! mostly stay on one thread). If the helpers do not all arrive within 2 ms,
+//! mostly stay on one thread). A loop ends when its items are complete: the master does not
+//! wait for a helper that has not joined it by then (descheduled by another process, say),
+//! which then finds the loop closed; it waits only for a helper that holds an item. On a
+//! machine whose cores other processes use, even that can make a team step slower than a step
+//! on one thread, so the steps of a simulation are paced ([`Pacer`]): each runs as a team or
+//! alone ([`solo`]), whichever has lately been faster. If the helpers do not all arrive
+//! within 2 ms,
 //! the region is called off and the step runs on plain rayon loops (same results, slower on
 //! small systems). Call-offs are counted: [`fallbacks`] for the process,
 //! [`crate::sim::Simulation::region_fallbacks`] for one simulation's steps, so that a
@@ -72,10 +78,13 @@ type Job = dyn Fn(usize) + Sync;
 /// The shared state of one region.
 struct Team {
     members: usize,
-    /// Bumped by the master to publish a loop (or the exit).
-    generation: Padded<AtomicU64>,
-    /// Helpers that have finished the current loop.
-    done: Padded<AtomicUsize>,
+    /// The current loop: its generation (bits 32–63, bumped by the master to publish a loop
+    /// or the exit), whether it is closed to late helpers ([`CLOSED`]) and how many helpers
+    /// are inside it (bits 0–30). Joining and closing are both updates of this one word, so a
+    /// helper either joins an open loop, and the master waits for it, or finds it closed.
+    state: Padded<AtomicU64>,
+    /// Items of the current loop not yet completed.
+    remaining: Padded<AtomicUsize>,
     /// Helpers that have entered [`Team::serve`].
     arrived: Padded<AtomicUsize>,
     /// The current loop's per-member body (valid while a loop runs).
@@ -88,6 +97,18 @@ struct Team {
 
 thread_local! {
     static CURRENT: Cell<Option<(*const Team, usize)>> = const { Cell::new(None) };
+    /// Set by [`solo`]: every loop runs on this thread alone.
+    static SOLO: Cell<bool> = const { Cell::new(false) };
+}
+
+/// The bit of [`Team::state`] that closes a loop to helpers that have not joined it.
+const CLOSED: u64 = 1 << 31;
+/// The helpers inside the loop, in [`Team::state`].
+const ACTIVE: u64 = CLOSED - 1;
+
+#[inline]
+fn generation(state: u64) -> u64 {
+    state >> 32
 }
 
 #[inline]
@@ -142,25 +163,44 @@ impl Team {
         })
     }
 
-    /// Runs one loop over `n` items (master only).
+    /// Runs one loop over `n` items (master only). It returns when every item is complete
+    /// and every helper that joined the loop has left it; a helper that has not joined by then
+    /// (descheduled on a loaded machine, say) is not waited for: it finds the loop closed and
+    /// waits for the next. So a step costs no time slice per loop for a helper that is not
+    /// running, only for one that holds an item.
     fn run<'a>(&self, n: usize, body: &'a (dyn Fn(usize) + Sync + 'a)) {
         for m in 0..self.members {
             let (lo, hi) = (n * m / self.members, n * (m + 1) / self.members);
             self.ranges[m].0.store(pack(lo, hi), Ordering::Relaxed);
         }
-        // SAFETY: the reference is used by helpers only until they increment `done`, and this
-        // function does not return before all of them have.
+        // SAFETY: the reference is used by helpers only while they are inside the loop (joined
+        // in `state`), and this function does not return before all of them have left it.
         let job: &'static Job =
             unsafe { std::mem::transmute::<&'a (dyn Fn(usize) + Sync + 'a), &'static Job>(body) };
         *self.job.lock().unwrap_or_else(|e| e.into_inner()) = Some(job);
-        self.done.0.store(0, Ordering::Relaxed);
-        self.generation.0.fetch_add(1, Ordering::Release);
+        self.remaining.0.store(n, Ordering::Relaxed);
+        // No helper is inside the previous loop (it was closed and emptied): publish this one,
+        // open, with none inside.
+        let next = (generation(self.state.0.load(Ordering::Relaxed)) + 1) << 32;
+        self.state.0.store(next, Ordering::Release);
         // A loop nested in the master's share runs as a plain rayon loop, not as a second loop
         // of this team.
         let saved = CURRENT.with(|c| c.replace(None));
         let mine = catch_unwind(AssertUnwindSafe(|| body(0)));
         CURRENT.with(|c| c.set(saved));
-        wait_until(|| self.done.0.load(Ordering::Acquire) == self.members - 1);
+        if mine.is_err() {
+            // The master's share stopped early (its item in progress was marked complete by
+            // [`Completes`]): take the unclaimed items, so that the loop ends even if no
+            // helper joined it.
+            let mut left = 0;
+            while self.claim(0).is_some() {
+                left += 1;
+            }
+            self.remaining.0.fetch_sub(left, Ordering::AcqRel);
+        }
+        wait_until(|| self.remaining.0.load(Ordering::Acquire) == 0);
+        self.state.0.fetch_or(CLOSED, Ordering::AcqRel);
+        wait_until(|| self.state.0.load(Ordering::Acquire) & ACTIVE == 0);
         *self.job.lock().unwrap_or_else(|e| e.into_inner()) = None;
         if let Err(p) = mine {
             std::panic::resume_unwind(p);
@@ -170,29 +210,59 @@ impl Team {
         }
     }
 
-    /// A helper's life: run every published loop until the exit.
+    /// A helper's life: join every published loop it finds open, until the exit.
     fn serve(&self, member: usize) {
         let mut seen = 0u64;
         self.arrived.0.fetch_add(1, Ordering::Release);
         loop {
-            wait_until(|| self.generation.0.load(Ordering::Acquire) != seen);
-            seen = self.generation.0.load(Ordering::Acquire);
+            wait_until(|| generation(self.state.0.load(Ordering::Acquire)) != seen);
             if self.exit.load(Ordering::Acquire) {
                 return;
             }
+            let mut s = self.state.0.load(Ordering::Acquire);
+            seen = generation(s);
+            let joined = loop {
+                if generation(s) != seen || s & CLOSED != 0 {
+                    break false;
+                }
+                match self.state.0.compare_exchange_weak(
+                    s,
+                    s + 1,
+                    Ordering::AcqRel,
+                    Ordering::Acquire,
+                ) {
+                    Ok(_) => break true,
+                    Err(now) => s = now,
+                }
+            };
+            if !joined {
+                continue;
+            }
             let job = *self.job.lock().unwrap_or_else(|e| e.into_inner());
             if let Some(job) = job {
+                // An item that panics is still marked complete ([`Completes`]); the others
+                // are run by the master, which claims until none is left.
                 if catch_unwind(AssertUnwindSafe(|| job(member))).is_err() {
                     self.panicked.store(true, Ordering::Relaxed);
                 }
             }
-            self.done.0.fetch_add(1, Ordering::Release);
+            self.state.0.fetch_sub(1, Ordering::Release);
         }
     }
 
     fn finish(&self) {
         self.exit.store(true, Ordering::Release);
-        self.generation.0.fetch_add(1, Ordering::Release);
+        self.state.0.fetch_add(1 << 32, Ordering::Release);
+    }
+}
+
+/// Marks one claimed item of the current loop complete when dropped: after its body returns,
+/// or while it unwinds from a panic (the loop must still end).
+struct Completes<'a>(&'a Team);
+
+impl Drop for Completes<'_> {
+    fn drop(&mut self) {
+        self.0.remaining.0.fetch_sub(1, Ordering::Release);
     }
 }
 
@@ -224,8 +294,8 @@ pub fn region_outcome<R: Send>(f: impl FnOnce() -> R + Send) -> (R, Outcome) {
     };
     let team = Team {
         members: threads,
-        generation: Padded(AtomicU64::new(0)),
-        done: Padded(AtomicUsize::new(0)),
+        state: Padded(AtomicU64::new(0)),
+        remaining: Padded(AtomicUsize::new(0)),
         arrived: Padded(AtomicUsize::new(0)),
         job: Mutex::new(None),
         ranges: (0..threads).map(|_| Padded(AtomicU64::new(0))).collect(),
@@ -298,6 +368,13 @@ where
     if n == 0 {
         return;
     }
+    if SOLO.with(|c| c.get()) {
+        let mut s = init();
+        for i in 0..n {
+            body(&mut s, i);
+        }
+        return;
+    }
     let current = CURRENT.with(|c| c.get());
     match current {
         Some((team, _)) => {
@@ -306,6 +383,7 @@ where
             let job = |member: usize| {
                 let mut s = init();
                 while let Some(i) = team.claim(member) {
+                    let _done = Completes(team);
                     body(&mut s, i);
                 }
             };
@@ -320,6 +398,133 @@ where
         None => (0..n)
             .into_par_iter()
             .for_each_init(&init, |s, i| body(s, i)),
+    }
+}
+
+/// Runs `f` on the calling thread alone: every [`for_each_init`] loop inside it is a plain
+/// loop (the same results: they never depend on which thread runs an item).
+pub fn solo<R>(f: impl FnOnce() -> R) -> R {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            SOLO.with(|c| c.set(self.0));
+        }
+    }
+    let _restore = Restore(SOLO.with(|c| c.replace(true)));
+    f()
+}
+
+/// Team steps before the first probe of a step on one thread, and between two probes.
+const FIRST_PROBE: u32 = 16;
+const TEAM_PERIOD: u32 = 256;
+/// One-thread steps between two probes of a team step, once one thread has proved faster:
+/// doubled after every probe the team loses, up to the longest.
+const SOLO_PERIOD: u32 = 32;
+const SOLO_PERIOD_MAX: u32 = 1024;
+/// Steps of a probe.
+const PROBE_STEPS: u32 = 2;
+
+/// Chooses for each step of a loop of steps whether it runs as a [`region`] of the whole pool
+/// or on one thread ([`solo`]), whichever has lately been faster. On a quiet machine the team
+/// wins and a probe of two one-thread steps every 256 costs about 0.6 % at 2 threads. On a
+/// machine whose cores other processes also use, a team waits a time slice whenever a helper
+/// that holds an item is descheduled, and can be slower than one thread (measured at L = 20
+/// beside `stress-ng --cpu 2` on 2 cores: 1.1–3.4·10⁶ particle-steps/s for the team against
+/// 2.3·10⁶ for one thread); then the steps run on one thread, with a probe of the team after
+/// 32, 64, … 1024 steps. The first probe comes after 16 steps, and a team whose steps grow
+/// 1.5× slower than its best is probed at once. The choice changes only the speed: results
+/// never depend on which threads run a loop.
+#[derive(Clone, Debug)]
+pub struct Pacer {
+    /// Running means (weight 1/4) of the wall time of a team step and of a one-thread step (s).
+    team: Option<f64>,
+    solo: Option<f64>,
+    /// The smallest running mean of a team step so far (s).
+    team_best: f64,
+    /// One-thread steps before the next probe of the team.
+    solo_period: u32,
+    team_mode: bool,
+    /// Steps of the current mode before the next probe of the other.
+    until_probe: u32,
+    /// Steps left of the current probe.
+    probing: u32,
+    solo_steps: u64,
+}
+
+impl Default for Pacer {
+    fn default() -> Self {
+        Pacer {
+            team: None,
+            solo: None,
+            team_best: f64::INFINITY,
+            solo_period: SOLO_PERIOD,
+            team_mode: true,
+            until_probe: FIRST_PROBE,
+            probing: 0,
+            solo_steps: 0,
+        }
+    }
+}
+
+impl Pacer {
+    /// Runs one step `f`, as a team or alone (see [`Pacer`]); returns how it ran.
+    pub fn run<R: Send>(&mut self, f: impl FnOnce() -> R + Send) -> (R, Outcome) {
+        if rayon::current_num_threads() < 2 || rayon::current_thread_index().is_none() {
+            return region_outcome(f);
+        }
+        let team = if self.probing > 0 {
+            !self.team_mode
+        } else {
+            self.team_mode
+        };
+        let started = std::time::Instant::now();
+        let (r, how) = if team {
+            region_outcome(f)
+        } else {
+            (solo(f), Outcome::Inline)
+        };
+        let t = started.elapsed().as_secs_f64();
+        let mean = if team { &mut self.team } else { &mut self.solo };
+        let m = mean.map_or(t, |m| 0.75 * m + 0.25 * t);
+        *mean = Some(m);
+        if team {
+            self.team_best = self.team_best.min(m);
+        } else {
+            self.solo_steps += 1;
+        }
+        if self.probing > 0 {
+            self.probing -= 1;
+            if self.probing == 0 {
+                if let (Some(a), Some(b)) = (self.team, self.solo) {
+                    // Switch only for a clear gain (10 %), so that noise does not flip it.
+                    if self.team_mode && b < 0.9 * a {
+                        self.team_mode = false;
+                        self.solo_period = SOLO_PERIOD;
+                    } else if !self.team_mode && a < 0.9 * b {
+                        self.team_mode = true;
+                    } else if !self.team_mode {
+                        self.solo_period = (2 * self.solo_period).min(SOLO_PERIOD_MAX);
+                    }
+                }
+                self.until_probe = if self.team_mode {
+                    TEAM_PERIOD
+                } else {
+                    self.solo_period
+                };
+            }
+        } else {
+            self.until_probe = self.until_probe.saturating_sub(1);
+            let slowed = self.team_mode && m > 1.5 * self.team_best;
+            if self.until_probe == 0 || slowed {
+                self.probing = PROBE_STEPS;
+            }
+        }
+        (r, how)
+    }
+
+    /// Steps that ran on one thread (probes included).
+    pub fn solo_steps(&self) -> u64 {
+        self.solo_steps
     }
 }
 
@@ -452,13 +657,13 @@ mod tests {
             .unwrap()
     }
 
-    /// Every item of every loop runs exactly once, inside and outside a region, for 1–4
-    /// threads and loop sizes from 0 to well above the thread count.
+    /// Every item of every loop runs exactly once, outside a region, inside one and on one
+    /// thread ([`solo`]), for 1–4 threads and loop sizes from 0 to well above the thread count.
     #[test]
     fn every_item_runs_exactly_once() {
         for t in 1..=4 {
             pool(t).install(|| {
-                for inside in [false, true] {
+                for how in 0..3 {
                     let check = || {
                         for n in [0usize, 1, 2, 3, 7, 64, 1000] {
                             let counts: Vec<AtomicUsize> =
@@ -468,16 +673,16 @@ mod tests {
                             });
                             assert!(
                                 counts.iter().all(|c| c.load(Ordering::Relaxed) == 1),
-                                "threads {t}, region {inside}, n {n}"
+                                "threads {t}, mode {how}, n {n}"
                             );
                             let v = map_collect(n, |i| i * i);
                             assert_eq!(v, (0..n).map(|i| i * i).collect::<Vec<_>>());
                         }
                     };
-                    if inside {
-                        region(check);
-                    } else {
-                        check();
+                    match how {
+                        0 => check(),
+                        1 => region(check),
+                        _ => solo(check),
                     }
                 }
             });
@@ -546,6 +751,33 @@ mod tests {
         // still call it off, so only the value is certain), and outside a pool it is inline.
         assert_eq!(p.install(|| region(|| 7)), 7);
         assert_eq!(region_outcome(|| 1), (1, Outcome::Inline));
+    }
+
+    /// The pacer runs the steps on one thread when those are faster than team steps (here
+    /// made 3× slower, as a loaded machine can), and as a team otherwise, with only its probes
+    /// on one thread.
+    #[test]
+    fn pacer_takes_the_faster_of_team_and_one_thread() {
+        let step = |solo_ms: u64, team_ms: u64| {
+            move || {
+                let alone = SOLO.with(|c| c.get());
+                let ms = if alone { solo_ms } else { team_ms };
+                std::thread::sleep(std::time::Duration::from_millis(ms));
+                alone
+            }
+        };
+        pool(2).install(|| {
+            let mut p = Pacer::default();
+            for _ in 0..150 {
+                p.run(step(1, 3));
+            }
+            assert!(p.solo_steps() > 110, "{} of 150 alone", p.solo_steps());
+            let mut p = Pacer::default();
+            for _ in 0..150 {
+                p.run(step(3, 1));
+            }
+            assert_eq!(p.solo_steps(), 2, "only the first probe alone");
+        });
     }
 
     /// A region returns its closure's value, nests (the inner one runs inline), and a panic in

@@ -150,8 +150,8 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
     let pool = pool(args.threads)?;
     let threads = pool.current_num_threads();
     let before = marble_core::team::fallbacks();
-    let (secs, pss) = pool
-        .install(|| run::bench(&scene, warmup, steps))
+    let (secs, pss, solo) = pool
+        .install(|| run::bench_steps(&scene, warmup, steps))
         .map_err(|e| Failure(1, e.to_string()))?;
     // Steps whose parallel region was called off (helpers not there within 2 ms) and ran on
     // plain rayon loops: the same trajectory, more slowly.
@@ -163,12 +163,12 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
             serde_json::json!({
                 "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(),
                 "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss,
-                "region_fallbacks": fallbacks
+                "region_fallbacks": fallbacks, "solo_steps": solo
             })
         );
     } else {
         println!(
-            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region",
+            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region, {} ran on one thread (faster under load)",
             scene.box_length,
             n,
             if scene.colloid.is_some() {
@@ -181,7 +181,8 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
             secs,
             1e3 * secs / steps as f64,
             fallbacks,
-            warmup + steps
+            warmup + steps,
+            solo
         );
     }
     println!("{pss:.6e}");
