@@ -42,6 +42,8 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["frobnicate"], "unrecognized subcommand 'frobnicate'"),
         (vec!["bench", "--steps", "0"], "--steps 0: must be a whole number ≥ 1"),
         (vec!["bench", "--vs-lammps", "--steps", "0"], "--steps 0: must be a whole number ≥ 1"),
+        (vec!["bench", "--load", "-1"], "--load -1: must be a whole number of busy threads from 0 to 256"),
+        (vec!["bench", "--accuracy", "--load", "2"], "--load with --accuracy: the accuracy study measures cost on a quiet machine"),
         (vec!["simulate", "--resume", "/nonexistent", "--set", "colloid.gamma=1"], "--resume with --set colloid.gamma: only run.steps and output.checkpoint_every may change"),
         (vec!["simulate", "--resume", "/nonexistent", "--set", "run.steps=10"], "/nonexistent/scene.toml: cannot read"),
         (vec!["bench", "--vs-lammps", "--lammps-dir", "/nonexistent"], "--vs-lammps: /nonexistent/bench.sh not found"),
@@ -673,6 +675,40 @@ fn bench_matrix_prints_every_case() {
         rows.iter().any(|r| r.contains("| 192000 | no | 2 |")),
         "{stdout}"
     );
+    // Candidates and pairs per bead of the half stencil at ρ = 3: 13.5 ρ r_c³ = 40.5 and
+    // (2π/3) ρ r_c³ = 6.28 (the pairs to within their thermal scatter).
+    for r in &rows {
+        let cols: Vec<&str> = r.split('|').map(str::trim).collect();
+        let (cand, pairs): (f64, f64) = (cols[7].parse().unwrap(), cols[8].parse().unwrap());
+        assert!((cand - 40.5).abs() < 0.5, "{r}");
+        assert!((pairs - 6.28).abs() < 0.1, "{r}");
+    }
+    let last: f64 = stdout.lines().last().unwrap().parse().unwrap();
+    assert!(last > 0.0);
+}
+
+/// `marble bench --load 2` measures beside two busy threads and still ends with a bare number,
+/// saying how many steps ran on one thread.
+#[test]
+fn bench_under_load_reports_the_steps_run_alone() {
+    let (code, stdout, stderr) = marble(&[
+        "bench",
+        "--load",
+        "2",
+        "--threads",
+        "2",
+        "--steps",
+        "40",
+        "--warmup",
+        "5",
+        "--set",
+        "box.length=10.0",
+        "--set",
+        "colloid.enabled=false",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("2 busy threads"), "{stderr}");
+    assert!(stdout.contains("ran on one thread"), "{stdout}");
     let last: f64 = stdout.lines().last().unwrap().parse().unwrap();
     assert!(last > 0.0);
 }

@@ -77,6 +77,15 @@ impl Colouring {
         self.n
     }
 
+    /// Calls `f` on every block in colour-then-block order, serially.
+    pub fn for_each_block(&self, mut f: impl FnMut(&Block)) {
+        for colour in &self.colours {
+            for b in colour {
+                f(b);
+            }
+        }
+    }
+
     /// Runs `work` on every block, the blocks of one colour in parallel (a
     /// [`crate::team::for_each_init`] loop) and the colours in sequence; returns the results in
     /// colour-then-block order (independent of threads). `init` makes per-task scratch space.

@@ -675,6 +675,33 @@ unsafe fn sweep_geometry_avx2(nb: &mut Neighbours, p: &SweepParams) {
     }
 }
 
+/// The work of one half-stencil pair loop on the current state: (candidates scanned, pairs
+/// within the cutoff), summed over all beads (serial; for benchmarks that report the time per
+/// candidate and per pair).
+pub fn pair_counts(cells: &CellList, pos: [&[f64]; 3], cutoff: f64) -> (u64, u64) {
+    let n = pos[0].len();
+    cells.assert_indexes(n);
+    let mut candidates = 0u64;
+    for c in 0..cells.n * cells.n * cells.n {
+        let st = cells.half_stencil(c);
+        let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
+        let all: u64 = st.ranges[..st.len]
+            .iter()
+            .map(|&(lo, hi)| (hi - lo) as u64)
+            .sum();
+        // Bead i of the cell scans its own cell only after itself.
+        for i in c0..c1 {
+            candidates += all - (i + 1 - c0) as u64;
+        }
+    }
+    let mut pairs = 0u64;
+    let mut nb = Neighbours::new(Isa::Scalar);
+    cells.colouring.for_each_block(|blk| {
+        nb.for_each_in_block(blk, cells, pos, cutoff, |nb, _| pairs += nb.len as u64);
+    });
+    (candidates, pairs)
+}
+
 /// Plain all-pairs reference (O(N²), minimum image), for testing the fast kernel.
 /// Written for clarity, not speed: each pair once, Newton's third law applied explicitly.
 pub fn forces_all_pairs(
@@ -813,6 +840,34 @@ mod tests {
         for isa in Isa::all_available() {
             assert_eq!(run(isa), reference, "{}", isa.name());
         }
+    }
+
+    /// `pair_counts` finds every pair within the cutoff once (against a count of all pairs) and
+    /// at least as many candidates.
+    #[test]
+    fn pair_counts_count_every_pair_once() {
+        let sim = thermal();
+        let (candidates, pairs) = pair_counts(&sim.cells, [&sim.x, &sim.y, &sim.z], 1.0);
+        let l = sim.scene.box_length;
+        let image = |d: f64| d - l * (d / l).round();
+        let n = sim.n_solvent();
+        let mut want = 0u64;
+        for i in 0..n {
+            for j in i + 1..n {
+                let d = [
+                    sim.x[i] - sim.x[j],
+                    sim.y[i] - sim.y[j],
+                    sim.z[i] - sim.z[j],
+                ]
+                .map(image);
+                want += u64::from(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < 1.0);
+            }
+        }
+        assert_eq!(pairs, want);
+        assert!(
+            candidates > 5 * pairs,
+            "{candidates} candidates for {pairs} pairs"
+        );
     }
 
     /// The matching call runs (the panics below come from the checks, not from the setup).

@@ -66,6 +66,54 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Background load while measuring: N busy threads (as `stress-ng --cpu N`) for the
+    /// single run, --matrix or --vs-lammps (LAMMPS then shares the cores with them too).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        allow_negative_numbers = true
+    )]
+    pub load: i64,
+}
+
+/// Busy threads that load the machine until dropped (`--load`).
+struct Load {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Load {
+    fn start(n: usize) -> Load {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|k| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = k as u64 + 1;
+                    while !stop.load(Ordering::Relaxed) {
+                        for _ in 0..10_000 {
+                            x = x
+                                .wrapping_mul(6364136223846793005)
+                                .wrapping_add(1442695040888963407);
+                        }
+                        std::hint::black_box(x);
+                    }
+                })
+            })
+            .collect();
+        Load { stop, threads }
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
 }
 
 /// Runs the mode `args` asks for.
@@ -76,6 +124,24 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     if args.steps == Some(0) {
         return Err(bad_input("--steps 0: must be a whole number ≥ 1"));
     }
+    if !(0..=256).contains(&args.load) {
+        return Err(bad_input(format!(
+            "--load {}: must be a whole number of busy threads from 0 to 256",
+            args.load
+        )));
+    }
+    if args.load > 0 && args.accuracy {
+        return Err(bad_input(
+            "--load with --accuracy: the accuracy study measures cost on a quiet machine; use --load with a single run, --matrix or --vs-lammps",
+        ));
+    }
+    let _load = (args.load > 0).then(|| {
+        eprintln!(
+            "marble: {} busy threads load the machine while it measures",
+            args.load
+        );
+        Load::start(args.load as usize)
+    });
     if args.matrix {
         matrix(
             &load_scene(&args.scene)?,
@@ -209,8 +275,8 @@ fn matrix(
     warmup: u64,
     json: bool,
 ) -> Result<ExitCode, Failure> {
-    println!("| L (σ) | beads | colloid | threads | ms/step | particle-steps/s |");
-    println!("|---|---|---|---|---|---|");
+    println!("| L (σ) | beads | colloid | threads | ms/step | particle-steps/s | candidates/bead | pairs/bead | core-ns/candidate | core-ns/pair |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut headline = 0.0;
     let threads = thread_list(threads);
     for l in [20.0, 40.0] {
@@ -223,13 +289,20 @@ fn matrix(
                 ],
             )?;
             let n = if l > 30.0 { (steps / 8).max(10) } else { steps };
+            let (candidates, pairs) = work_per_step(&scene)?;
+            let beads = scene.n_solvent() as f64;
             for &t in &threads {
                 let (secs, pss) = throughput(&scene, t, warmup.min(n), n)?;
+                let core_ns = 1e9 * secs / n as f64 * t as f64;
                 println!(
-                    "| {l} | {} | {} | {t} | {:.3} | {pss:.3e} |",
+                    "| {l} | {} | {} | {t} | {:.3} | {pss:.3e} | {:.1} | {:.2} | {:.2} | {:.1} |",
                     scene.n_solvent(),
                     if colloid { "yes" } else { "no" },
-                    1e3 * secs / n as f64
+                    1e3 * secs / n as f64,
+                    candidates as f64 / beads,
+                    pairs as f64 / beads,
+                    core_ns / candidates as f64,
+                    core_ns / pairs as f64
                 );
                 if json {
                     println!(
@@ -246,6 +319,20 @@ fn matrix(
     }
     println!("{headline:.6e}");
     Ok(ExitCode::SUCCESS)
+}
+
+/// Candidates scanned and pairs within r_c of one solvent pair loop, on the state after 20
+/// steps of `scene` (the whole step's time is divided by them in the matrix).
+fn work_per_step(scene: &Scene) -> Result<(u64, u64), Failure> {
+    let mut sim = Simulation::new(scene).map_err(|e| Failure(1, e.to_string()))?;
+    for _ in 0..20 {
+        sim.step(false).map_err(|e| Failure(1, e.to_string()))?;
+    }
+    Ok(marble_core::solvent::pair_counts(
+        &sim.cells,
+        [&sim.x, &sim.y, &sim.z],
+        scene.cutoff,
+    ))
 }
 
 /// The directory of LAMMPS' bench.sh: `--lammps-dir`, else $MARBLE_LAMMPS_BENCH, else
