@@ -681,7 +681,7 @@ fn bench_matrix_prints_every_case() {
         let cols: Vec<&str> = r.split('|').map(str::trim).collect();
         let (cand, pairs): (f64, f64) = (cols[7].parse().unwrap(), cols[8].parse().unwrap());
         assert!((cand - 40.5).abs() < 0.5, "{r}");
-        assert!((pairs - 6.28).abs() < 0.1, "{r}");
+        assert!((pairs - 2.0 * std::f64::consts::PI).abs() < 0.1, "{r}");
     }
     let last: f64 = stdout.lines().last().unwrap().parse().unwrap();
     assert!(last > 0.0);
