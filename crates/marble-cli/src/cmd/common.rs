@@ -195,21 +195,30 @@ pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
 
 /// SIGINT and SIGTERM: both raise `stop` (runs finish their step, flush and checkpoint);
 /// which one came decides the exit code.
+#[derive(Clone)]
 pub struct Signals {
     pub stop: Arc<AtomicBool>,
     term: Arc<AtomicBool>,
 }
 
 impl Signals {
-    /// Registers the handlers.
+    /// Registers the handlers, once per process: every call returns the same flags, so a
+    /// signal that comes between two sweeps of one command (validate runs several) stops the
+    /// next one instead of being lost with the flags of the last.
     pub fn register() -> Signals {
-        let stop = Arc::new(AtomicBool::new(false));
-        let term = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
-        }
-        let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term));
-        Signals { stop, term }
+        static SIGNALS: std::sync::OnceLock<Signals> = std::sync::OnceLock::new();
+        SIGNALS
+            .get_or_init(|| {
+                let stop = Arc::new(AtomicBool::new(false));
+                let term = Arc::new(AtomicBool::new(false));
+                for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                    let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+                }
+                let _ =
+                    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term));
+                Signals { stop, term }
+            })
+            .clone()
     }
 
     /// 143 after SIGTERM, else 130 (SIGINT).
@@ -397,4 +406,19 @@ pub fn claim_export_file(path: &Path, format: &str, force: bool) -> Result<(), F
         "--out {}: exists and is not a {format} export; choose another --out, or add --force to replace it",
         path.display()
     )))
+}
+
+#[cfg(test)]
+mod signal_tests {
+    use super::Signals;
+    use std::sync::Arc;
+
+    /// Every registration returns the same flags: a signal raised between two sweeps of one
+    /// command is seen by the next sweep.
+    #[test]
+    fn signals_are_registered_once_per_process() {
+        let (a, b) = (Signals::register(), Signals::register());
+        assert!(Arc::ptr_eq(&a.stop, &b.stop));
+        assert!(Arc::ptr_eq(&a.term, &b.term));
+    }
 }
