@@ -42,12 +42,11 @@ impl Isa {
         })
     }
 
-    /// Whether this CPU has AVX2 (and POPCNT, which every AVX2 CPU has).
+    /// Whether this CPU has AVX2.
     pub fn avx2_available() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
             std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("popcnt")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -269,7 +268,7 @@ impl Neighbours {
     /// # Safety
     /// The CPU must have AVX2.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,popcnt")]
+    #[target_feature(enable = "avx2")]
     unsafe fn collect_avx2(
         &mut self,
         i: usize,
@@ -289,33 +288,26 @@ impl Neighbours {
         let (xi, yi, zi) = (x[i], y[i], z[i]);
         let vrc2 = _mm256_set1_pd(rc2);
         let lanes = _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0);
-        // Room for every candidate of every range at once.
-        let mut total = 0;
-        for &(lo, hi) in ranges {
-            let (lo, hi) = (lo as usize, hi as usize);
+        for s in 0..ranges.len() {
+            let (lo, hi) = (ranges[s].0 as usize, ranges[s].1 as usize);
             assert!(lo <= hi && hi <= n_all, "range {lo}..{hi} of {n_all} beads");
-            total += hi - lo;
-        }
-        self.reserve(total);
-        let (px, py, pz) = (x.as_ptr(), y.as_ptr(), z.as_ptr());
-        let (oj, ox, oy, oz, or) = (
-            self.j.as_mut_ptr(),
-            self.dx.as_mut_ptr(),
-            self.dy.as_mut_ptr(),
-            self.dz.as_mut_ptr(),
-            self.r2.as_mut_ptr(),
-        );
-        let mut n = 0;
-        for (&(lo, hi), &[sx, sy, sz]) in ranges.iter().zip(shifts) {
-            let (lo, hi) = (lo as usize, hi as usize);
+            self.reserve(self.len + (hi - lo));
+            let [sx, sy, sz] = shifts[s];
             let (xs, ys, zs) = (xi - sx, yi - sy, zi - sz);
             let (vxs, vys, vzs) = (_mm256_set1_pd(xs), _mm256_set1_pd(ys), _mm256_set1_pd(zs));
+            let mut n = self.len;
             let mut k = lo;
-            // One group of four candidates from k, of which the lanes in `keep` count.
-            // SAFETY (for every call below): k + 4 ≤ n_all, the length of x, y and z (loads);
-            // n ≤ (candidates of the ranges before) + (k − lo) < total, and `reserve` gave
-            // every buffer total + 4 entries (stores).
-            let group = |k: usize, n: usize, keep: usize| -> usize {
+            let (px, py, pz) = (x.as_ptr(), y.as_ptr(), z.as_ptr());
+            let (oj, ox, oy, oz, or) = (
+                self.j.as_mut_ptr(),
+                self.dx.as_mut_ptr(),
+                self.dy.as_mut_ptr(),
+                self.dz.as_mut_ptr(),
+                self.r2.as_mut_ptr(),
+            );
+            // SAFETY (loads): k + 4 ≤ n_all, the length of x, y and z. (Stores): n ≤ self.len +
+            // (k − lo) < self.len + (hi − lo), and `reserve` gave every buffer 4 more entries.
+            while k < hi && k + 4 <= n_all {
                 unsafe {
                     let dx = _mm256_sub_pd(vxs, _mm256_loadu_pd(px.add(k)));
                     let dy = _mm256_sub_pd(vys, _mm256_loadu_pd(py.add(k)));
@@ -324,8 +316,10 @@ impl Neighbours {
                         _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
                         _mm256_mul_pd(dz, dz),
                     );
-                    let m =
-                        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, vrc2)) as usize & keep;
+                    let mut m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, vrc2)) as usize;
+                    if hi - k < 4 {
+                        m &= (1 << (hi - k)) - 1;
+                    }
                     let p = _mm256_loadu_si256(COMPRESS[m].as_ptr() as *const __m256i);
                     let pack = |v: __m256d| {
                         _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(v), p))
@@ -338,18 +332,9 @@ impl Neighbours {
                     let jp = _mm256_loadu_si256(COMPRESS_J[m].as_ptr() as *const __m256i);
                     let js = _mm256_permutevar8x32_epi32(jv, jp);
                     _mm_storeu_si128(oj.add(n) as *mut __m128i, _mm256_castsi256_si128(js));
-                    n + m.count_ones() as usize
+                    n += m.count_ones() as usize;
                 }
-            };
-            // Whole groups (k + 4 ≤ hi ≤ n_all), then a last partial group where the arrays go
-            // on beyond the range.
-            while k + 4 <= hi {
-                n = group(k, n, 0b1111);
                 k += 4;
-            }
-            if k < hi && k + 4 <= n_all {
-                n = group(k, n, (1 << (hi - k)) - 1);
-                k = hi;
             }
             // The end of the arrays: the scalar code for the last (< 4) candidates.
             while k < hi {
@@ -357,19 +342,16 @@ impl Neighbours {
                 let dy = ys - y[k];
                 let dz = zs - z[k];
                 let r2 = dx * dx + dy * dy + dz * dz;
-                // SAFETY: n < total + 4, within every buffer (as above).
-                unsafe {
-                    *oj.add(n) = k as u32;
-                    *ox.add(n) = dx;
-                    *oy.add(n) = dy;
-                    *oz.add(n) = dz;
-                    *or.add(n) = r2;
-                }
+                self.j[n] = k as u32;
+                self.dx[n] = dx;
+                self.dy[n] = dy;
+                self.dz[n] = dz;
+                self.r2[n] = r2;
                 n += (r2 < rc2) as usize;
                 k += 1;
             }
+            self.len = n;
         }
-        self.len = n;
     }
 }
 
