@@ -322,10 +322,7 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
         }
         let (mut fxi, mut fyi, mut fzi) = (0.0, 0.0, 0.0);
         let len = nb.len;
-        #[cfg(target_arch = "x86_64")]
-        if nb.isa == Isa::Avx2 {
-            // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
-            unsafe { pair_forces_avx2(nb, i, [b.vx, b.vy, b.vz], p) };
+        if pair_forces_vector(nb, i, [b.vx, b.vy, b.vz], p) {
             let [gxs, gys, gzs, ..] = &nb.w;
             for q in 0..len {
                 let (gx, gy, gz) = (gxs[q], gys[q], gzs[q]);
@@ -338,40 +335,34 @@ fn block_forces<const VIRIAL: bool, const KEYED: bool>(
                     add_virial(&mut vir, [nb.dx[q], nb.dy[q], nb.dz[q]], [gx, gy, gz]);
                 }
             }
-            // SAFETY: as below.
-            unsafe {
-                out[0].add(i, fxi);
-                out[1].add(i, fyi);
-                out[2].add(i, fzi);
-            }
-            return;
-        }
-        for q in 0..len {
-            let j = nb.j[q] as usize;
-            let (dx, dy, dz, r2, theta) = (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
-            let r = r2.sqrt();
-            let inv_r = 1.0 / r;
-            // SAFETY: `collect` took j from a range inside x (asserted or bounds-checked), so
-            // j < x.len(), the length of every bead array (asserted on entry).
-            let (vxj, vyj, vzj) = unsafe {
-                (
-                    *b.vx.get_unchecked(j),
-                    *b.vy.get_unchecked(j),
-                    *b.vz.get_unchecked(j),
-                )
-            };
-            let vdot = ((vxi - vxj) * dx + (vyi - vyj) * dy + (vzi - vzj) * dz) * inv_r;
-            let f = p.magnitude(r, vdot, theta) * inv_r;
-            let (gx, gy, gz) = (f * dx, f * dy, f * dz);
-            fxi += gx;
-            fyi += gy;
-            fzi += gz;
-            // SAFETY: j < n as above, and j lies in a cell of this block's write footprint
-            // (the cells are contiguous index ranges: `start` is non-decreasing, asserted),
-            // which no other block of this colour writes or reads (colour module).
-            unsafe { sub3(out, j, [gx, gy, gz]) };
-            if VIRIAL {
-                add_virial(&mut vir, [dx, dy, dz], [gx, gy, gz]);
+        } else {
+            for q in 0..len {
+                let j = nb.j[q] as usize;
+                let (dx, dy, dz, r2, theta) = (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
+                let r = r2.sqrt();
+                let inv_r = 1.0 / r;
+                // SAFETY: `collect` took j from a range inside x (asserted or bounds-checked), so
+                // j < x.len(), the length of every bead array (asserted on entry).
+                let (vxj, vyj, vzj) = unsafe {
+                    (
+                        *b.vx.get_unchecked(j),
+                        *b.vy.get_unchecked(j),
+                        *b.vz.get_unchecked(j),
+                    )
+                };
+                let vdot = ((vxi - vxj) * dx + (vyi - vyj) * dy + (vzi - vzj) * dz) * inv_r;
+                let f = p.magnitude(r, vdot, theta) * inv_r;
+                let (gx, gy, gz) = (f * dx, f * dy, f * dz);
+                fxi += gx;
+                fyi += gy;
+                fzi += gz;
+                // SAFETY: j < n as above, and j lies in a cell of this block's write footprint
+                // (the cells are contiguous index ranges: `start` is non-decreasing, asserted),
+                // which no other block of this colour writes or reads (colour module).
+                unsafe { sub3(out, j, [gx, gy, gz]) };
+                if VIRIAL {
+                    add_virial(&mut vir, [dx, dy, dz], [gx, gy, gz]);
+                }
             }
         }
         // SAFETY: i < n (`collect` read x[i] bounds-checked) and i lies in a cell of this
@@ -487,10 +478,7 @@ pub fn shardlow_sweep_isa<const VIRIAL: bool>(
                     unsafe { (v[0].get(i), v[1].get(i), v[2].get(i)) };
                 nb.draw_noise(key, step, Stream::Split, idi);
                 let len = nb.len;
-                #[cfg(target_arch = "x86_64")]
-                if nb.isa == Isa::Avx2 {
-                    // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
-                    unsafe { sweep_geometry_avx2(nb, p) };
+                if sweep_geometry_vector(nb, p) {
                     let [exs, eys, ezs, xs, kicks, dens] = &nb.w;
                     for q in 0..len {
                         let j = nb.j[q] as usize;
@@ -513,31 +501,26 @@ pub fn shardlow_sweep_isa<const VIRIAL: bool>(
                             );
                         }
                     }
-                    unsafe {
-                        v[0].set(i, vxi);
-                        v[1].set(i, vyi);
-                        v[2].set(i, vzi);
-                    }
-                    return;
-                }
-                for q in 0..len {
-                    let j = nb.j[q] as usize;
-                    let (dx, dy, dz, r2, xi) =
-                        (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
-                    let r = r2.sqrt();
-                    let inv_r = 1.0 / r;
-                    let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
-                    let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
-                    let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
-                    let h = 0.5 * p.delta_u(r, u, xi);
-                    let (jx, jy, jz) = (h * ex, h * ey, h * ez);
-                    vxi += jx;
-                    vyi += jy;
-                    vzi += jz;
-                    unsafe { sub3(&v, j, [jx, jy, jz]) };
-                    if VIRIAL {
-                        let s = 1.0 / p.dt;
-                        add_virial(&mut vir, [dx, dy, dz], [jx * s, jy * s, jz * s]);
+                } else {
+                    for q in 0..len {
+                        let j = nb.j[q] as usize;
+                        let (dx, dy, dz, r2, xi) =
+                            (nb.dx[q], nb.dy[q], nb.dz[q], nb.r2[q], nb.theta[q]);
+                        let r = r2.sqrt();
+                        let inv_r = 1.0 / r;
+                        let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
+                        let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
+                        let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
+                        let h = 0.5 * p.delta_u(r, u, xi);
+                        let (jx, jy, jz) = (h * ex, h * ey, h * ez);
+                        vxi += jx;
+                        vyi += jy;
+                        vzi += jz;
+                        unsafe { sub3(&v, j, [jx, jy, jz]) };
+                        if VIRIAL {
+                            let s = 1.0 / p.dt;
+                            add_virial(&mut vir, [dx, dy, dz], [jx * s, jy * s, jz * s]);
+                        }
                     }
                 }
                 unsafe {
@@ -550,6 +533,33 @@ pub fn shardlow_sweep_isa<const VIRIAL: bool>(
         },
     );
     sum_virials(&parts)
+}
+
+/// Runs [`pair_forces_avx2`] if `nb` is of [`Isa::Avx2`] and returns true; otherwise does
+/// nothing and returns false (the caller runs the scalar loop).
+#[inline(always)]
+fn pair_forces_vector(nb: &mut Neighbours, i: usize, vel: [&[f64]; 3], p: &PairParams) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if nb.isa == Isa::Avx2 {
+        // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
+        unsafe { pair_forces_avx2(nb, i, vel, p) };
+        return true;
+    }
+    let _ = (nb, i, vel, p);
+    false
+}
+
+/// Runs [`sweep_geometry_avx2`] if `nb` is of [`Isa::Avx2`] and returns true; otherwise false.
+#[inline(always)]
+fn sweep_geometry_vector(nb: &mut Neighbours, p: &SweepParams) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if nb.isa == Isa::Avx2 {
+        // SAFETY: a Neighbours of Isa::Avx2 exists only on a CPU with AVX2.
+        unsafe { sweep_geometry_avx2(nb, p) };
+        return true;
+    }
+    let _ = (nb, p);
+    false
 }
 
 /// The arithmetic of one bead's pairs in [`forces_half`], four pairs per instruction: into
