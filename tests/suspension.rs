@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use marble_core::colloid::{contact_forces, lj_force, ColloidState};
+use marble_core::colloid::{all_pairs, contact_forces, contact_pairs, lj_force, ColloidState};
 use marble_core::frames::{frame_fields_n, TrajectoryReader, FRAMES_FILE};
 use marble_core::run::{run, RunConfig};
 use marble_core::scene::{Scene, WCA_CUTOFF};
@@ -143,11 +143,13 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
         ..ColloidState::at_centre(l)
     };
     // Apart: no force.
-    let (f, vir) = contact_forces(&[at(2.0, 5.0), at(8.0, 5.0)], radius, eps, sigma, l).unwrap();
+    let r2 = [radius; 2];
+    let p2 = all_pairs(2);
+    let (f, vir) = contact_forces(&[at(2.0, 5.0), at(8.0, 5.0)], &r2, &p2, eps, sigma, l).unwrap();
     assert_eq!(f, vec![[0.0; 3]; 2]);
     assert_eq!(vir, [0.0; 6]);
     // Overlapping by 0.3 σ across the boundary at x = 0: centre distance 5.7 σ.
-    let (f, _) = contact_forces(&[at(1.0, 5.0), at(15.3, 5.0)], radius, eps, sigma, l).unwrap();
+    let (f, _) = contact_forces(&[at(1.0, 5.0), at(15.3, 5.0)], &r2, &p2, eps, sigma, l).unwrap();
     let cutoff = WCA_CUTOFF * sigma;
     let expected = lj_force(5.7, eps, sigma, 2.0 * radius - cutoff, cutoff);
     let s = 5.7 - 2.0 * radius + cutoff;
@@ -161,7 +163,8 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
     // Inside the core.
     let e = contact_forces(
         &[at(5.0, 5.0), at(9.0, 5.0), at(5.0, 9.5)],
-        radius,
+        &[radius; 3],
+        &all_pairs(3),
         eps,
         sigma,
         l,
@@ -169,6 +172,98 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
     .unwrap_err();
     assert_eq!(e.pair, (0, 1));
     assert!((e.distance - 4.0).abs() < 1e-12);
+    // Unequal radii 2 and 3: the gap is measured from R_a + R_b = 5 σ. Apart at 5.0 σ,
+    // overlapping by 0.2 σ at 4.8 σ.
+    let r23 = [2.0, 3.0];
+    let (f, _) = contact_forces(&[at(5.0, 5.0), at(10.0, 5.0)], &r23, &p2, eps, sigma, l).unwrap();
+    assert_eq!(f, vec![[0.0; 3]; 2]);
+    let (f, _) = contact_forces(&[at(5.0, 5.0), at(9.8, 5.0)], &r23, &p2, eps, sigma, l).unwrap();
+    let s = 4.8 - 5.0 + cutoff;
+    let by_hand = 24.0 * eps / s * (2.0 * (sigma / s).powi(12) - (sigma / s).powi(6));
+    assert!(
+        (f[1][0] - by_hand).abs() < 1e-9 * by_hand,
+        "{:?} against {by_hand}",
+        f
+    );
+}
+
+/// The colloid cell list ([`contact_pairs`]) against all pairs: for 300 random colloids of
+/// radii 1–3 σ in boxes from one too small for three cells to one of 30 cells per side, the
+/// forces over the cell list's pairs are bit-identical to those over all pairs, and every pair
+/// the cell list leaves out is beyond the reach.
+#[test]
+fn colloid_cell_list_gives_the_all_pairs_forces_bit_for_bit() {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for l in [15.0, 19.0, 40.0, 180.0] {
+        let n = 300;
+        let radii: Vec<f64> = (0..n).map(|_| 1.0 + 2.0 * uniform()).collect();
+        let reach = 2.0 * radii.iter().fold(0.0f64, |m, &r| m.max(r));
+        // Random centres, kept only where no pair is inside the core (so the forces exist).
+        let mut states: Vec<ColloidState> = Vec::new();
+        let mut kept = Vec::new();
+        for &r in &radii {
+            let p = [uniform() * l, uniform() * l, uniform() * l];
+            let clear = states
+                .iter()
+                .zip(&kept)
+                .all(|(c, &rc): (&ColloidState, &f64)| {
+                    let d2: f64 = (0..3)
+                        .map(|a| {
+                            let d = p[a] - c.position[a];
+                            (d - l * (d / l).round()).powi(2)
+                        })
+                        .sum();
+                    d2.sqrt() > r + rc - 0.5
+                });
+            if clear {
+                states.push(ColloidState {
+                    position: p,
+                    ..ColloidState::at_centre(l)
+                });
+                kept.push(r);
+            }
+        }
+        assert!(
+            states.len() > 20,
+            "L = {l}: {} colloids placed",
+            states.len()
+        );
+        let positions: Vec<[f64; 3]> = states.iter().map(|c| c.position).collect();
+        let cells = contact_pairs(&positions, reach, l);
+        let all = all_pairs(states.len());
+        let a = contact_forces(&states, &kept, &cells, 1.0, 1.0, l).unwrap();
+        let b = contact_forces(&states, &kept, &all, 1.0, 1.0, l).unwrap();
+        assert_eq!(a, b, "L = {l}");
+        let touching = b.0.iter().filter(|f| f.iter().any(|&x| x != 0.0)).count();
+        assert!(touching > 0 || l > 100.0, "L = {l}: no contacts exercised");
+        for &(i, j) in &all {
+            if cells.binary_search(&(i, j)).is_err() {
+                let d2: f64 = (0..3)
+                    .map(|k| {
+                        let d = positions[i][k] - positions[j][k];
+                        (d - l * (d / l).round()).powi(2)
+                    })
+                    .sum();
+                assert!(
+                    d2.sqrt() >= reach,
+                    "L = {l}: pair ({i}, {j}) at {} left out",
+                    d2.sqrt()
+                );
+            }
+        }
+        if l >= 4.0 * reach {
+            assert!(
+                cells.len() < all.len(),
+                "L = {l}: the cell list pruned nothing"
+            );
+        }
+    }
 }
 
 /// Two colloids sent at each other (2 σ/τ apart, across a surface gap of 0.9 σ) are stopped by
@@ -425,4 +520,161 @@ fn random_placement_keeps_the_colloids_apart_and_depends_on_the_seed_only() {
         "colloid.contact.sigma=10"
     ])
     .contains("found no place"));
+}
+
+/// A `[[colloids]]` scene: each entry sets its own radius, γ, mass and force and takes the rest
+/// from `[colloid]`; the beads start outside each colloid's own radius, the balance force is
+/// −ΣF_k/N_s, the resolved scene parses back to the same list, and bad entries are refused in
+/// one line naming the entry.
+#[test]
+fn a_colloids_list_gives_each_colloid_its_own_parameters_and_refuses_bad_entries() {
+    let text = "box.length = 16.0\n\
+                run.steps = 20\n\
+                [colloid]\ngamma = 5.0\n\
+                [[colloids]]\nposition = [4.0, 8.0, 8.0]\n\
+                [[colloids]]\nposition = [12.0, 8.0, 8.0]\nradius = 2.5\ngamma = 0.0\n\
+                external_force = [1.0, 0.0, 0.0]\n";
+    let scene = Scene::from_toml_str(text).unwrap();
+    assert_eq!(scene.n_colloids(), 2);
+    let (a, b) = (scene.colloid_spec(0), scene.colloid_spec(1));
+    assert_eq!((a.radius, a.gamma, a.external_force), (3.0, 5.0, [0.0; 3]));
+    assert_eq!(
+        (b.radius, b.gamma, b.external_force),
+        (2.5, 0.0, [1.0, 0.0, 0.0])
+    );
+    let v = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    assert!(
+        (b.mass - 3.0 * v(2.5)).abs() < 1e-9,
+        "auto mass follows the entry's radius"
+    );
+    assert!((b.inertia - 0.4 * b.mass * 6.25).abs() < 1e-9);
+    let expected_n = (3.0 * (16.0f64.powi(3) - v(3.0) - v(2.5))).round() as usize;
+    assert_eq!(scene.n_solvent(), expected_n);
+    let back = Scene::from_toml_str(&scene.to_resolved_toml()).unwrap();
+    assert_eq!(back.colloid_list, scene.colloid_list);
+
+    let sim = Simulation::new(&scene).unwrap();
+    assert_eq!(sim.balance, [-1.0 / expected_n as f64, 0.0, 0.0]);
+    let closest = |c: [f64; 3]| {
+        (0..sim.x.len())
+            .map(|i| {
+                let p = [sim.x[i], sim.y[i], sim.z[i]];
+                (0..3)
+                    .map(|a| {
+                        let d = p[a] - c[a];
+                        (d - 16.0 * (d / 16.0).round()).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (d0, d1) = (closest([4.0, 8.0, 8.0]), closest([12.0, 8.0, 8.0]));
+    assert!(d0 >= 3.0 && d0 < 3.1, "closest bead to colloid 0 at {d0}");
+    assert!(d1 >= 2.5 && d1 < 2.6, "closest bead to colloid 1 at {d1}");
+    // The rotational friction of colloid 1 is zero (γ = 0): no torque from the beads.
+    // Colloid 1 has γ = 0: its only bead force is the central LJ, with no torque (to
+    // rounding); colloid 0's surface friction gives it one.
+    let mut sim = sim;
+    sim.step(false).unwrap();
+    let norm = |t: [f64; 3]| (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+    assert!(
+        norm(sim.colloids[1].torque) < 1e-9,
+        "{:?}",
+        sim.colloids[1].torque
+    );
+    assert!(
+        norm(sim.colloids[0].torque) > 1e-3,
+        "{:?}",
+        sim.colloids[0].torque
+    );
+
+    let list = |entries: &str| {
+        Scene::from_toml_str(&format!("box.length = 16.0\n{entries}"))
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(
+        list("[[colloids]]\nposition = [4.0, 8.0, 8.0]\n[[colloids]]\nposition = [9.5, 8.0, 8.0]\n"),
+        "scene key `colloids[1].position` = [9.5, 8, 8]: its surface overlaps colloid 0's (centre distance 5.5000 σ < R_1 + R_0 = 6 σ, minimum image); move it apart"
+    );
+    assert_eq!(
+        list("[[colloids]]\nposition = [16.0, 8.0, 8.0]\n"),
+        "scene key `colloids[0].position` = [16, 8, 8]: every coordinate must lie in [0, box.length) = [0, 16) σ"
+    );
+    assert_eq!(
+        list("[[colloids]]\nposition = [4.0, 8.0, 8.0]\nlj = 2.0\n"),
+        "unknown scene key `colloids[0].lj`: allowed keys here are position, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force"
+    );
+    assert_eq!(
+        list("[[colloids]]\nradius = 2.0\n"),
+        "scene key `colloids[0].position` is missing: every [[colloids]] entry needs position = [x, y, z] (σ)"
+    );
+    assert_eq!(
+        list("[[colloids]]\nposition = [4.0, 8.0, 8.0]\ngamma = \"x\"\n"),
+        "scene key `colloids[0].gamma` = \"x\": must be a finite number"
+    );
+    assert_eq!(
+        list("[[colloids]]\nposition = [4.0, 8.0, 8.0]\nradius = -1.0\n"),
+        "scene key `colloids[0].radius` = -1: must exceed colloid.radius − colloid.lj.offset = 1 σ (the LJ wall's hard core r₀ = R − 1 σ moves with the radius)"
+    );
+    assert!(
+        list("[[colloids]]\nposition = [4.0, 8.0, 8.0]\nradius = 6.5\n").starts_with(
+            "scene keys `box.length` = 16 and `colloids[0].radius` = 6.5: the colloid's reach"
+        )
+    );
+    assert!(
+        list("colloid.lattice = 2\n[[colloids]]\nposition = [4.0, 8.0, 8.0]\n")
+            .contains("choose one placement"),
+    );
+    assert!(list("colloids = 3\n")
+        .starts_with("scene key `colloids` = 3: must be a non-empty array of tables"));
+    assert!(list("colloid.pair_spring = 10.0\n").starts_with(
+        "scene key `colloid.pair_spring` = 10: holds a pair, and this scene places 1 colloid(s)"
+    ));
+}
+
+/// `colloid.pair_spring` holds two colloids at their initial separation vector d₀ = r₁ − r₀
+/// (here across the periodic boundary): the spring force is −k(d − d₀) on colloid 1 and the
+/// opposite on colloid 0 (so the total force on the pair is the sum of the external forces
+/// alone), and in a run driven by F on both, the separation stays within a few kT/k of d₀
+/// while the pair moves.
+#[test]
+fn the_pair_spring_holds_two_colloids_at_their_separation() {
+    let text = "box.length = 16.0\nrun.dt = 0.02\nrun.integrator = \"shardlow\"\n\
+                colloid.pair_spring = 50.0\ncolloid.external_force = [0.0, 5.0, 0.0]\n\
+                [[colloids]]\nposition = [1.0, 8.0, 8.0]\n\
+                [[colloids]]\nposition = [8.5, 8.0, 8.0]\n";
+    let scene = Scene::from_toml_str(text).unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    // d₀ = 7.5 σ along x. Displace colloid 1 by (0.2, −0.1, 0.05): spring −k Δ on it.
+    let mut st = sim.colloids.clone();
+    st[1].position = [8.7, 7.9, 8.05];
+    let (f, _) = marble_core::colloid::pair_spring(&st, [7.5, 0.0, 0.0], 50.0, 16.0);
+    for (a, want) in [-10.0, 5.0, -2.5].iter().enumerate() {
+        assert!((f[1][a] - want).abs() < 1e-9, "{:?}", f);
+        assert_eq!(f[0][a], -f[1][a]);
+    }
+    let start = sim.colloids[0].position[1];
+    let mut worst: f64 = 0.0;
+    for _ in 0..1500 {
+        sim.step(false).unwrap();
+        let d: Vec<f64> = (0..3)
+            .map(|a| {
+                let dd = sim.colloids[1].position[a] - sim.colloids[0].position[a];
+                dd - 16.0 * (dd / 16.0).round()
+            })
+            .collect();
+        let dev = ((d[0] - 7.5).powi(2) + d[1].powi(2) + d[2].powi(2)).sqrt();
+        worst = worst.max(dev);
+    }
+    // kT/k = 0.02 σ²: the thermal deviation is √(3 · 2kT/k) ≈ 0.35 σ r.m.s. of d − d₀ (the
+    // relative coordinate feels k from both ends); a bound of 1.2 σ is 3.5 of those.
+    assert!(worst < 1.2, "separation left d₀ by {worst} σ");
+    // The spring does not pin the pair: it moved along +y under F. Expected: 30 τ at a drift
+    // of order F/(6πηR) × (1 − 2.84R/L) ≈ 0.09 × 0.47 σ/τ, less the start from rest (M/ζ ≈
+    // 5 τ), against a Brownian spread of the pair's centre √(Dt) ≈ 0.5 σ; the bound 0.2 σ
+    // tells a pinned pair from a moving one.
+    let moved = sim.colloids[0].position[1] + 16.0 * sim.colloids[0].image[1] as f64 - start;
+    assert!(moved > 0.2, "the pair moved {moved} σ along F");
 }

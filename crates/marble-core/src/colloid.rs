@@ -617,20 +617,75 @@ pub struct ContactOverlap {
     pub distance: f64,
 }
 
-/// The colloid–colloid repulsion between every pair of colloids of radius `radius`: the WCA
-/// potential of the surface gap, U(r) = 4ε[(σ/s)¹² − (σ/s)⁶ + ¼] for
-/// s = r − 2R + 2^(1/6)σ < 2^(1/6)σ, zero for r ≥ 2R (surfaces apart); the same shifted LJ as
-/// the bead–surface repulsion ([`lj_force`]) with offset 2R − 2^(1/6)σ and cutoff 2^(1/6)σ.
-/// All pairs a < b in colloid order (minimum image in the box of side `length`), so the sums
-/// are a function of the state alone; a lattice holds at most a few hundred colloids, for
-/// which this is cheaper than a cell list of colloids. Returns the force on each colloid and
-/// the virial Σ r_ab ⊗ F_ab.
+/// Every pair a < b of colloids whose centres may lie within `reach` of each other (minimum
+/// image in the box of side `length`), in ascending (a, b) order: the candidates of
+/// [`contact_forces`].
+///
+/// The colloids are binned into cells of side ≥ `reach` (at least three per side; a box with
+/// fewer gets all pairs), and each colloid looks at its own and the 26 neighbouring cells. The
+/// list is sorted, so it, and the forces summed over it, are a function of the state alone;
+/// the pairs it leaves out are beyond `reach` and contribute nothing.
+/// [`all_pairs`] is the plain reference.
+pub fn contact_pairs(positions: &[[f64; 3]], reach: f64, length: f64) -> Vec<(usize, usize)> {
+    let n = positions.len();
+    let m = if reach > 0.0 {
+        (length / reach).floor().min(1024.0) as usize
+    } else {
+        0
+    };
+    if m < 3 {
+        return all_pairs(n);
+    }
+    let side = length / m as f64;
+    let mi = m as isize;
+    let cell_of = |p: &[f64; 3]| p.map(|x| ((x / side).floor() as isize).rem_euclid(mi));
+    let index = |c: [isize; 3]| ((c[0] * mi + c[1]) * mi + c[2]) as usize;
+    let mut binned: Vec<(usize, usize)> = positions
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (index(cell_of(p)), k))
+        .collect();
+    binned.sort_unstable();
+    let mut out = Vec::new();
+    for (a, p) in positions.iter().enumerate() {
+        let c = cell_of(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let q = [c[0] + dx, c[1] + dy, c[2] + dz].map(|v| v.rem_euclid(mi));
+                    let i = index(q);
+                    let lo = binned.partition_point(|e| e.0 < i);
+                    let hi = binned.partition_point(|e| e.0 <= i);
+                    out.extend(binned[lo..hi].iter().filter(|e| e.1 > a).map(|e| (a, e.1)));
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// Every pair a < b of `n` colloids in ascending order (the reference of [`contact_pairs`]).
+pub fn all_pairs(n: usize) -> Vec<(usize, usize)> {
+    (0..n)
+        .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+        .collect()
+}
+
+/// The colloid–colloid repulsion over the candidate `pairs` (from [`contact_pairs`] or
+/// [`all_pairs`]), colloid k of radius `radii[k]`: the WCA potential of the surface gap,
+/// U(r) = 4ε[(σ/s)¹² − (σ/s)⁶ + ¼] for s = r − R_a − R_b + 2^(1/6)σ < 2^(1/6)σ, zero for
+/// r ≥ R_a + R_b (surfaces apart); the same shifted LJ as the bead–surface repulsion
+/// ([`lj_force`]) with offset R_a + R_b − 2^(1/6)σ and cutoff 2^(1/6)σ. The pairs are summed
+/// in the order given (minimum image in the box of side `length`), so the sums are a function
+/// of the state alone. Returns the force on each colloid and the virial Σ r_ab ⊗ F_ab.
 ///
 /// # Errors
 /// Two centres at or inside the offset (the potential's singularity).
 pub fn contact_forces(
     states: &[ColloidState],
-    radius: f64,
+    radii: &[f64],
+    pairs: &[(usize, usize)],
     epsilon: f64,
     sigma: f64,
     length: f64,
@@ -638,35 +693,50 @@ pub fn contact_forces(
     let mut f = vec![[0.0; 3]; states.len()];
     let mut vir = [0.0; 6];
     let cutoff = crate::scene::WCA_CUTOFF * sigma;
-    let offset = 2.0 * radius - cutoff;
-    let reach2 = (2.0 * radius) * (2.0 * radius);
-    for a in 0..states.len() {
-        for b in a + 1..states.len() {
-            let d = [0, 1, 2].map(|k| {
-                let dd = states[a].position[k] - states[b].position[k];
-                dd - length * (dd / length).round()
-            });
-            let r2 = dot(d, d);
-            if r2 >= reach2 {
-                continue;
-            }
-            let r = r2.sqrt();
-            if r <= offset || !r.is_finite() {
-                return Err(ContactOverlap {
-                    pair: (a, b),
-                    distance: r,
-                });
-            }
-            let mag = lj_force(r, epsilon, sigma, offset, cutoff);
-            let fab = [0, 1, 2].map(|k| mag * d[k] / r);
-            for k in 0..3 {
-                f[a][k] += fab[k];
-                f[b][k] -= fab[k];
-            }
-            add_virial(&mut vir, d, fab);
+    for &(a, b) in pairs {
+        let contact = radii[a] + radii[b];
+        let offset = contact - cutoff;
+        let d = [0, 1, 2].map(|k| {
+            let dd = states[a].position[k] - states[b].position[k];
+            dd - length * (dd / length).round()
+        });
+        let r2 = dot(d, d);
+        if r2 >= contact * contact {
+            continue;
         }
+        let r = r2.sqrt();
+        if r <= offset || !r.is_finite() {
+            return Err(ContactOverlap {
+                pair: (a, b),
+                distance: r,
+            });
+        }
+        let mag = lj_force(r, epsilon, sigma, offset, cutoff);
+        let fab = [0, 1, 2].map(|k| mag * d[k] / r);
+        for k in 0..3 {
+            f[a][k] += fab[k];
+            f[b][k] -= fab[k];
+        }
+        add_virial(&mut vir, d, fab);
     }
     Ok((f, vir))
+}
+
+/// The spring of `colloid.pair_spring` on two colloids: U = ½k|d − d₀|² with d = r₁ − r₀
+/// (minimum image in the box of side `length`) and rest vector `d0`. Returns the forces on
+/// colloids 0 and 1 (−k(d − d₀) on colloid 1, the opposite on colloid 0) and the virial
+/// d ⊗ F₁.
+pub fn pair_spring(
+    states: &[ColloidState],
+    d0: [f64; 3],
+    k: f64,
+    length: f64,
+) -> (Vec<[f64; 3]>, [f64; 6]) {
+    let d = [0, 1, 2].map(|a| min_image(states[1].position[a] - states[0].position[a], length));
+    let f1 = [0, 1, 2].map(|a| -k * (d[a] - d0[a]));
+    let mut vir = [0.0; 6];
+    add_virial(&mut vir, d, f1);
+    (vec![f1.map(|x| -x), f1], vir)
 }
 
 /// Advances the orientation by a rotation ω Δt (exact for constant ω).

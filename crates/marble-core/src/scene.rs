@@ -90,6 +90,7 @@ pub const KEYS: &[KeySpec] = &[
     key("colloid.external_force", "[0.0, 0.0, 0.0]", "ε/σ", Kind::Vec3, "constant force on each colloid; -N_c F/N_s on every bead balances it (N_c colloids, N_s beads)"),
     key("colloid.lattice", "1", "-", Kind::Count, "n: n³ identical colloids on a simple-cubic lattice, centres at ((i + ½)L/n, (j + ½)L/n, (k + ½)L/n); 1 = one colloid at the box centre"),
     key("colloid.random", "0", "-", Kind::Count, "N > 0: N identical colloids at random positions (drawn from run.seed, surfaces at least colloid.contact.sigma apart), instead of the lattice; 0 = the lattice"),
+    key("colloid.pair_spring", "0.0", "ε/σ²", Kind::Float, "k > 0 with exactly two colloids: a spring U = ½k|r₁ - r₀ - d₀|² on their separation vector (minimum image), d₀ the initial one, holds the pair at its separation and orientation; internal, so the pair's mean drift under equal forces is its mobility (b₁₁ + b₁₂)F; 0 = none"),
     key("colloid.lj.epsilon", "1.0", "ε", Kind::Float, "ε of the shifted LJ repulsion (Eq. 5)"),
     key("colloid.lj.sigma", "1.0", "σ", Kind::Float, "σ of the shifted LJ repulsion (Eq. 5)"),
     key("colloid.lj.offset", "2.0", "σ", Kind::Float, "r₀ of Eq. 5: a bead at r ≤ r₀ is a fatal overlap"),
@@ -258,6 +259,24 @@ struct SceneFile {
     solvent: SolventTable,
     colloid: ColloidTable,
     output: OutputTable,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    colloids: Vec<ColloidEntryTable>,
+}
+
+/// One `[[colloids]]` entry: a centre, and any of [`COLLOIDS_KEYS`] (else `[colloid]`'s).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColloidEntryTable {
+    position: [f64; 3],
+    radius: Option<f64>,
+    mass: Option<OrAuto>,
+    inertia: Option<OrAuto>,
+    gamma: Option<f64>,
+    coupling: Option<Coupling>,
+    weight: Option<Weight>,
+    coupling_cutoff: Option<f64>,
+    torque_arm: Option<TorqueArm>,
+    external_force: Option<[f64; 3]>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -305,6 +324,7 @@ struct ColloidTable {
     lj: LjTable,
     lattice: u64,
     random: u64,
+    pair_spring: f64,
     contact: ContactTable,
 }
 
@@ -369,6 +389,31 @@ impl ColloidSpec {
     }
 }
 
+/// One colloid of a `[[colloids]]` list: its own parameters and its initial centre.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColloidEntry {
+    pub spec: ColloidSpec,
+    /// Initial centre (σ), inside the box [0, L)³.
+    pub position: [f64; 3],
+}
+
+/// The keys of a `[[colloids]]` entry: `position` (required) and the `colloid.*` keys it may
+/// set for itself (the rest of `[colloid]`, the LJ wall and the contact, is shared; the LJ
+/// wall's hard core r₀ moves with the entry's radius, r₀ = R + colloid.lj.offset −
+/// colloid.radius, so the wall sits where it sits on the `[colloid]` sphere).
+pub const COLLOIDS_KEYS: &[&str] = &[
+    "position",
+    "radius",
+    "mass",
+    "inertia",
+    "gamma",
+    "coupling",
+    "weight",
+    "coupling_cutoff",
+    "torque_arm",
+    "external_force",
+];
+
 /// A validated scene: everything a run needs, in reduced units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -387,8 +432,12 @@ pub struct Scene {
     pub shear_force: f64,
     /// Mode n ≥ 1 of the shear body force (wavenumber 2πn/L).
     pub shear_mode: u64,
-    /// The colloid's parameters (shared by every colloid of a lattice); `None`: pure solvent.
+    /// The `[colloid]` parameters: every colloid's for a lattice or random placement, the
+    /// defaults of a `[[colloids]]` list; `None`: pure solvent.
     pub colloid: Option<ColloidSpec>,
+    /// The `[[colloids]]` list, each with its own parameters and centre; empty: the colloids
+    /// are placed by `colloid.lattice` or `colloid.random` and share `colloid`.
+    pub colloid_list: Vec<ColloidEntry>,
     /// Colloids per side of the simple-cubic lattice (n³ colloids; 1 = one at the centre).
     pub colloid_lattice: u64,
     /// Colloids at random positions instead of the lattice (0 = the lattice).
@@ -396,6 +445,8 @@ pub struct Scene {
     /// Colloid–colloid repulsion: ε (ε) and σ (σ) of the WCA of the surface gap.
     pub contact_epsilon: f64,
     pub contact_sigma: f64,
+    /// Stiffness of the spring on two colloids' separation vector (ε/σ²); 0 = none.
+    pub pair_spring: f64,
     pub output_every: u64,
     pub snapshot_every: u64,
     pub checkpoint_every: u64,
@@ -439,20 +490,54 @@ impl Scene {
         Scene::from_table(table)
     }
 
-    /// Number of solvent beads: ρ (L³ − N_c V_colloid), V_colloid = (4π/3)R³ per colloid.
+    /// Number of solvent beads: ρ (L³ − Σ_k V_k), V_k = (4π/3)R_k³ per colloid.
     pub fn n_solvent(&self) -> usize {
         let mut volume = self.box_length.powi(3);
-        if let Some(c) = &self.colloid {
-            let v = 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3);
-            volume -= self.n_colloids() as f64 * v;
+        let v = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        if !self.colloid_list.is_empty() {
+            for e in &self.colloid_list {
+                volume -= v(e.spec.radius);
+            }
+        } else if let Some(c) = &self.colloid {
+            volume -= self.n_colloids() as f64 * v(c.radius);
         }
         (self.density * volume).round() as usize
     }
 
-    /// Number of colloids: `colloid.random`, else `colloid.lattice`³; 0 without a colloid.
+    /// Colloid k's parameters: its `[[colloids]]` entry, else the shared `[colloid]`.
+    ///
+    /// # Panics
+    /// k ≥ [`Scene::n_colloids`].
+    pub fn colloid_spec(&self, k: usize) -> &ColloidSpec {
+        match self.colloid_list.get(k) {
+            Some(e) => &e.spec,
+            None => {
+                assert!(
+                    k < self.n_colloids(),
+                    "colloid {k} of {}",
+                    self.n_colloids()
+                );
+                self.colloid
+                    .as_ref()
+                    .expect("a scene with colloids has a spec")
+            }
+        }
+    }
+
+    /// Every colloid's parameters, in colloid order.
+    pub fn colloid_specs(&self) -> Vec<&ColloidSpec> {
+        (0..self.n_colloids())
+            .map(|k| self.colloid_spec(k))
+            .collect()
+    }
+
+    /// Number of colloids: the `[[colloids]]` list's length, else `colloid.random`, else
+    /// `colloid.lattice`³; 0 without a colloid.
     pub fn n_colloids(&self) -> usize {
         if self.colloid.is_none() {
             0
+        } else if !self.colloid_list.is_empty() {
+            self.colloid_list.len()
         } else if self.colloid_random > 0 {
             self.colloid_random as usize
         } else {
@@ -464,12 +549,16 @@ impl Scene {
     /// lattice ((i + ½)a, (j + ½)a, (k + ½)a), a = L/n, with i slowest and k fastest; one
     /// colloid sits at the box centre.
     ///
-    /// With `colloid.random` = N the sites are random instead ([`random_sites`]).
+    /// With `colloid.random` = N the sites are random instead ([`random_sites`]); a
+    /// `[[colloids]]` list gives its own.
     pub fn colloid_sites(&self) -> Vec<[f64; 3]> {
         let n = self.colloid_lattice;
         let Some(c) = &self.colloid else {
             return Vec::new();
         };
+        if !self.colloid_list.is_empty() {
+            return self.colloid_list.iter().map(|e| e.position).collect();
+        }
         if self.colloid_random > 0 {
             return random_sites(self, c.radius).expect("a validated scene places its colloids");
         }
@@ -501,6 +590,14 @@ impl Scene {
             set_path_unchecked(&mut t, "colloid.mass", Value::Float(c.mass));
             set_path_unchecked(&mut t, "colloid.inertia", Value::Float(c.inertia));
         }
+        if let Some(Value::Array(list)) = t.get_mut("colloids") {
+            for (v, e) in list.iter_mut().zip(&self.colloid_list) {
+                if let Value::Table(entry) = v {
+                    entry.insert("mass".into(), Value::Float(e.spec.mass));
+                    entry.insert("inertia".into(), Value::Float(e.spec.inertia));
+                }
+            }
+        }
         toml::to_string(&t).expect("a table of TOML values serialises")
     }
 
@@ -519,6 +616,7 @@ impl Scene {
             solvent,
             colloid: c,
             output,
+            colloids: entries,
         } = file;
         let box_length = box_.length;
         positive("box.length", box_length, "σ")?;
@@ -556,43 +654,8 @@ impl Scene {
         }
 
         let colloid = if c.enabled {
-            let radius = c.radius;
-            positive("colloid.radius", radius, "σ")?;
-            let lj_offset = c.lj.offset;
-            non_negative("colloid.lj.offset", lj_offset)?;
-            if radius <= lj_offset {
-                return err(format!(
-                    "scene key `colloid.radius` = {radius}: must be larger than colloid.lj.offset = {lj_offset} (r₀ is the hard core inside the surface)"
-                ));
-            }
-            let coupling_cutoff = c.coupling_cutoff;
-            positive("colloid.coupling_cutoff", coupling_cutoff, "σ")?;
-            let lj_cutoff = match c.lj.cutoff {
-                LjCutoff::Wca(WcaWord::Wca) => WCA_CUTOFF,
-                LjCutoff::Value(x) => x,
-            };
-            positive("colloid.lj.cutoff", lj_cutoff, "σ")?;
-            non_negative("colloid.lj.epsilon", c.lj.epsilon)?;
-            positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
-            let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
-            if reach + cutoff >= box_length / 2.0 {
-                return err(format!(
-                    "scene keys `box.length` = {box_length} and `colloid.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below box.length/2 or the colloid touches its periodic image; make box.length larger than {}",
-                    2.0 * (reach + cutoff)
-                ));
-            }
-            let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-            let mass = match c.mass {
-                OrAuto::Auto(AutoWord::Auto) => density * volume,
-                OrAuto::Value(x) => x,
-            };
-            positive("colloid.mass", mass, "m")?;
-            let inertia = match c.inertia {
-                OrAuto::Auto(AutoWord::Auto) => 0.4 * mass * radius * radius,
-                OrAuto::Value(x) => x,
-            };
-            positive("colloid.inertia", inertia, "mσ²")?;
-            non_negative("colloid.gamma", c.gamma)?;
+            let spec = resolve_colloid(&c, "colloid", box_length, density, cutoff)?;
+            let radius = spec.radius;
             if c.lattice == 0 {
                 return err("scene key `colloid.lattice` = 0: must be a whole number ≥ 1 (colloids per side of the lattice; for no colloid set colloid.enabled = false)".into());
             }
@@ -623,23 +686,26 @@ impl Scene {
                     ));
                 }
             }
-            Some(ColloidSpec {
-                radius,
-                mass,
-                inertia,
-                gamma: c.gamma,
-                coupling: c.coupling,
-                weight: c.weight,
-                coupling_cutoff,
-                torque_arm: c.torque_arm,
-                external_force: c.external_force,
-                lj_epsilon: c.lj.epsilon,
-                lj_sigma: c.lj.sigma,
-                lj_offset,
-                lj_cutoff,
-            })
+            Some(spec)
         } else {
             None
+        };
+        let colloid_list = if entries.is_empty() {
+            Vec::new()
+        } else if !c.enabled {
+            return err(format!(
+                "scene key `colloids` lists {} colloid(s) while colloid.enabled = false; remove the list or set colloid.enabled = true",
+                entries.len()
+            ));
+        } else if c.lattice != 1 || c.random != 0 {
+            return err(format!(
+                "scene key `colloids` lists {} colloid(s) with colloid.lattice = {} and colloid.random = {}: choose one placement (colloid.lattice = 1 and colloid.random = 0 with a list)",
+                entries.len(),
+                c.lattice,
+                c.random
+            ));
+        } else {
+            resolve_list(&c, &entries, box_length, density, cutoff)?
         };
         let scene = Scene {
             box_length,
@@ -656,10 +722,12 @@ impl Scene {
             shear_force: solvent.shear_force,
             shear_mode: solvent.shear_mode,
             colloid,
+            colloid_list,
             colloid_lattice: c.lattice,
             colloid_random: c.random,
             contact_epsilon: c.contact.epsilon,
             contact_sigma: c.contact.sigma,
+            pair_spring: c.pair_spring,
             output_every: output.every,
             snapshot_every: output.snapshot_every,
             checkpoint_every: output.checkpoint_every,
@@ -667,6 +735,14 @@ impl Scene {
         };
         if let (Some(c), true) = (&scene.colloid, scene.colloid_random > 0) {
             random_sites(&scene, c.radius)?;
+        }
+        non_negative("colloid.pair_spring", scene.pair_spring)?;
+        if scene.pair_spring > 0.0 && scene.n_colloids() != 2 {
+            return err(format!(
+                "scene key `colloid.pair_spring` = {}: holds a pair, and this scene places {} colloid(s); list exactly two in [[colloids]] or set it to 0",
+                scene.pair_spring,
+                scene.n_colloids()
+            ));
         }
         if scene.snapshot_every > 0 && scene.n_colloids() > 1 {
             return err(format!(
@@ -685,6 +761,129 @@ impl Scene {
         }
         Ok(scene)
     }
+}
+
+/// Resolves one colloid's parameters from its table: `p` names the table in error messages
+/// (`colloid`, or `colloids[k]` for an entry of the list).
+fn resolve_colloid(
+    c: &ColloidTable,
+    p: &str,
+    box_length: f64,
+    density: f64,
+    cutoff: f64,
+) -> Result<ColloidSpec, SceneError> {
+    let radius = c.radius;
+    positive(&format!("{p}.radius"), radius, "σ")?;
+    let lj_offset = c.lj.offset;
+    non_negative("colloid.lj.offset", lj_offset)?;
+    if radius <= lj_offset {
+        return err(format!(
+            "scene key `{p}.radius` = {radius}: must be larger than colloid.lj.offset = {lj_offset} (r₀ is the hard core inside the surface)"
+        ));
+    }
+    let coupling_cutoff = c.coupling_cutoff;
+    positive(&format!("{p}.coupling_cutoff"), coupling_cutoff, "σ")?;
+    let lj_cutoff = match c.lj.cutoff {
+        LjCutoff::Wca(WcaWord::Wca) => WCA_CUTOFF,
+        LjCutoff::Value(x) => x,
+    };
+    positive("colloid.lj.cutoff", lj_cutoff, "σ")?;
+    non_negative("colloid.lj.epsilon", c.lj.epsilon)?;
+    positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
+    let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
+    if reach + cutoff >= box_length / 2.0 {
+        return err(format!(
+            "scene keys `box.length` = {box_length} and `{p}.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below box.length/2 or the colloid touches its periodic image; make box.length larger than {}",
+            2.0 * (reach + cutoff)
+        ));
+    }
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let mass = match c.mass {
+        OrAuto::Auto(AutoWord::Auto) => density * volume,
+        OrAuto::Value(x) => x,
+    };
+    positive(&format!("{p}.mass"), mass, "m")?;
+    let inertia = match c.inertia {
+        OrAuto::Auto(AutoWord::Auto) => 0.4 * mass * radius * radius,
+        OrAuto::Value(x) => x,
+    };
+    positive(&format!("{p}.inertia"), inertia, "mσ²")?;
+    non_negative(&format!("{p}.gamma"), c.gamma)?;
+    Ok(ColloidSpec {
+        radius,
+        mass,
+        inertia,
+        gamma: c.gamma,
+        coupling: c.coupling,
+        weight: c.weight,
+        coupling_cutoff,
+        torque_arm: c.torque_arm,
+        external_force: c.external_force,
+        lj_epsilon: c.lj.epsilon,
+        lj_sigma: c.lj.sigma,
+        lj_offset,
+        lj_cutoff,
+    })
+}
+
+/// The `[[colloids]]` list, resolved over the `[colloid]` table `base`: each entry's keys
+/// replace the table's, and its centre must lie in the box with no two surfaces overlapping
+/// (centre distance ≥ R_i + R_j, minimum image).
+fn resolve_list(
+    base: &ColloidTable,
+    entries: &[ColloidEntryTable],
+    box_length: f64,
+    density: f64,
+    cutoff: f64,
+) -> Result<Vec<ColloidEntry>, SceneError> {
+    let mut out: Vec<ColloidEntry> = Vec::with_capacity(entries.len());
+    for (k, e) in entries.iter().enumerate() {
+        let mut t = base.clone();
+        t.radius = e.radius.unwrap_or(t.radius);
+        t.mass = e.mass.unwrap_or(t.mass);
+        t.inertia = e.inertia.unwrap_or(t.inertia);
+        t.gamma = e.gamma.unwrap_or(t.gamma);
+        t.coupling = e.coupling.unwrap_or(t.coupling);
+        t.weight = e.weight.unwrap_or(t.weight);
+        t.coupling_cutoff = e.coupling_cutoff.unwrap_or(t.coupling_cutoff);
+        t.torque_arm = e.torque_arm.unwrap_or(t.torque_arm);
+        t.external_force = e.external_force.unwrap_or(t.external_force);
+        // The LJ wall keeps its place relative to the surface: r₀ − R as in [colloid].
+        t.lj.offset = base.lj.offset + (t.radius - base.radius);
+        let p = format!("colloids[{k}]");
+        let shell = base.radius - base.lj.offset;
+        if t.lj.offset < 0.0 || t.radius <= shell {
+            return err(format!(
+                "scene key `{p}.radius` = {}: must exceed colloid.radius − colloid.lj.offset = {shell} σ (the LJ wall's hard core r₀ = R − {shell} σ moves with the radius)",
+                t.radius
+            ));
+        }
+        let spec = resolve_colloid(&t, &p, box_length, density, cutoff)?;
+        let x = e.position;
+        if !x.iter().all(|&v| (0.0..box_length).contains(&v)) {
+            return err(format!(
+                "scene key `{p}.position` = [{}, {}, {}]: every coordinate must lie in [0, box.length) = [0, {box_length}) σ",
+                x[0], x[1], x[2]
+            ));
+        }
+        for (j, o) in out.iter().enumerate() {
+            let d2: f64 = (0..3)
+                .map(|a| crate::colloid::min_image(x[a] - o.position[a], box_length).powi(2))
+                .sum();
+            let min = spec.radius + o.spec.radius;
+            if d2 < min * min {
+                return err(format!(
+                    "scene key `{p}.position` = [{}, {}, {}]: its surface overlaps colloid {j}'s (centre distance {:.4} σ < R_{k} + R_{j} = {min} σ, minimum image); move it apart",
+                    x[0],
+                    x[1],
+                    x[2],
+                    d2.sqrt()
+                ));
+            }
+        }
+        out.push(ColloidEntry { spec, position: x });
+    }
+    Ok(out)
 }
 
 /// Attempts per colloid of [`random_sites`] before the placement is given up.
@@ -769,6 +968,14 @@ pub fn builtin_scene_text() -> String {
         let line = format!("{leaf} = {}", k.default);
         out.push_str(&format!("{line:<40} # [{}] {}\n", k.unit, k.doc));
     }
+    out.push_str(&format!(
+        "\n# Colloids one by one, instead of colloid.lattice or colloid.random: one [[colloids]] table\n\
+         # per colloid, with its centre and any of {} (the rest from [colloid]).\n\
+         # [[colloids]]\n\
+         # position = [5.0, 10.0, 10.0]           # [σ] initial centre, in [0, box.length)\n\
+         # gamma = 20.0\n",
+        COLLOIDS_KEYS[1..].join(", ")
+    ));
     out
 }
 
@@ -813,8 +1020,13 @@ fn show(v: &Value) -> String {
 }
 
 fn check_kind(k: &KeySpec, v: &Value) -> Result<(), SceneError> {
-    let bad = |allowed: String| err(format!("scene key `{}` = {}: {allowed}", k.path, show(v)));
-    match k.kind {
+    check_kind_at(k.path, k.kind, v)
+}
+
+/// The check of [`check_kind`] for the key `path` of kind `kind`.
+fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
+    let bad = |allowed: String| err(format!("scene key `{path}` = {}: {allowed}", show(v)));
+    match kind {
         Kind::Float => match as_f64(v) {
             Some(x) if x.is_finite() => Ok(()),
             _ => bad("must be a finite number".into()),
@@ -887,6 +1099,9 @@ fn known_children(prefix: &str) -> Vec<String> {
             }
         }
     }
+    if prefix.is_empty() {
+        out.push("colloids".into());
+    }
     out
 }
 
@@ -909,7 +1124,9 @@ fn merge(base: &mut Table, user: &Table, prefix: &str) -> Result<(), SceneError>
         } else {
             format!("{prefix}.{k}")
         };
-        if is_leaf(&path) {
+        if path == "colloids" {
+            base.insert(path, check_colloids(v)?);
+        } else if is_leaf(&path) {
             set_path_unchecked(base, &path, normalise(&path, v.clone()));
         } else if known_children(&path).is_empty() {
             return Err(unknown(&path, prefix));
@@ -924,6 +1141,54 @@ fn merge(base: &mut Table, user: &Table, prefix: &str) -> Result<(), SceneError>
         }
     }
     Ok(())
+}
+
+/// Checks a `[[colloids]]` array: a non-empty array of tables, each with `position` and only
+/// [`COLLOIDS_KEYS`], each key of the kind of its `colloid.*` namesake.
+fn check_colloids(v: &Value) -> Result<Value, SceneError> {
+    let Some(list) = v.as_array().filter(|a| !a.is_empty()) else {
+        return err(format!(
+            "scene key `colloids` = {}: must be a non-empty array of tables ([[colloids]] with position = [x, y, z] and any of {})",
+            show(v),
+            COLLOIDS_KEYS[1..].join(", ")
+        ));
+    };
+    let mut out = Vec::with_capacity(list.len());
+    for (k, e) in list.iter().enumerate() {
+        let Some(t) = e.as_table() else {
+            return err(format!(
+                "scene key `colloids[{k}]` = {}: must be a table ([[colloids]] with position = [x, y, z])",
+                show(e)
+            ));
+        };
+        let mut entry = Table::new();
+        for (key, val) in t {
+            if !COLLOIDS_KEYS.contains(&key.as_str()) {
+                return err(format!(
+                    "unknown scene key `colloids[{k}].{key}`: allowed keys here are {}",
+                    COLLOIDS_KEYS.join(", ")
+                ));
+            }
+            let path = format!("colloids[{k}].{key}");
+            let kind = if key == "position" {
+                Kind::Vec3
+            } else {
+                KEYS.iter()
+                    .find(|s| s.path.strip_prefix("colloid.") == Some(key.as_str()))
+                    .expect("every entry key but position is a colloid key")
+                    .kind
+            };
+            check_kind_at(&path, kind, val)?;
+            entry.insert(key.clone(), val.clone());
+        }
+        if !entry.contains_key("position") {
+            return err(format!(
+                "scene key `colloids[{k}].position` is missing: every [[colloids]] entry needs position = [x, y, z] (σ)"
+            ));
+        }
+        out.push(Value::Table(entry));
+    }
+    Ok(Value::Array(out))
 }
 
 fn get_path<'a>(t: &'a Table, path: &str) -> Option<&'a Value> {
@@ -1078,7 +1343,7 @@ mod tests {
         );
         assert_eq!(
             set("colloid.gama=1"),
-            "unknown scene key `colloid.gama`: allowed keys here are enabled, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force, lattice, random, lj, contact"
+            "unknown scene key `colloid.gama`: allowed keys here are enabled, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force, lattice, random, pair_spring, lj, contact"
         );
         assert_eq!(
             set("colloid.gamma"),

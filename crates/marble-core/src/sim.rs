@@ -31,20 +31,26 @@ const INITIAL_VELOCITY: u32 = 1;
 const INITIAL_OMEGA: u32 = 2;
 
 /// Bead `id`'s initial position: uniform in the box outside every colloid's exclusion sphere
-/// (squared radius `excl2` around each of `centres`, minimum image; none without colloids).
+/// (squared radius `excl2[k]` around `centres[k]`, minimum image; none without colloids).
 /// Attempt t = 0, 1, … uses the words (t, Initial, id, 0) → x, y, z = L · word/2³²; the first
 /// attempt outside every sphere is kept.
-fn initial_position(key: &NoiseKey, id: u32, l: f64, centres: &[[f64; 3]], excl2: f64) -> [f64; 3] {
+fn initial_position(
+    key: &NoiseKey,
+    id: u32,
+    l: f64,
+    centres: &[[f64; 3]],
+    excl2: &[f64],
+) -> [f64; 3] {
     let image = |dd: f64| colloid::min_image(dd, l);
     let mut attempt = 0u64;
     loop {
         let w = key.initial(attempt, id, INITIAL_POSITION);
         let p = [w[0], w[1], w[2]].map(|w| l * unit_interval(w));
-        let outside = centres.iter().all(|c| {
+        let outside = centres.iter().zip(excl2).all(|(c, &e2)| {
             let d2: f64 = (0..3)
                 .map(|a| image(p[a] - c[a]) * image(p[a] - c[a]))
                 .sum();
-            d2 >= excl2
+            d2 >= e2
         });
         if outside {
             return p;
@@ -151,6 +157,10 @@ pub struct Simulation {
     pub key: NoiseKey,
     /// −F_ext/N_s on every bead (zero when there is no external force).
     pub balance: [f64; 3],
+    /// Each colloid's radius, in colloid order (for the colloid–colloid contacts).
+    radii: Vec<f64>,
+    /// The rest separation r₁ − r₀ (minimum image) of `colloid.pair_spring`, if there is one.
+    hold: Option<[f64; 3]>,
     /// Pair + colloid virial of the last force evaluation that asked for it.
     pub virial: Virial,
     /// Moments of the last full-step velocity pass.
@@ -191,11 +201,11 @@ impl Simulation {
                 ..ColloidState::at_centre(l)
             })
             .collect();
-        let excl2 = scene
-            .colloid
-            .as_ref()
+        let excl2: Vec<f64> = scene
+            .colloid_specs()
+            .iter()
             .map(|c| c.radius * c.radius)
-            .unwrap_or(0.0);
+            .collect();
         let sd = scene.kt.sqrt();
         let mut columns: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
         {
@@ -206,7 +216,7 @@ impl Simulation {
                 let [x, y, z, vx, vy, vz] = out.each_ref().map(|s| unsafe { s.slice(r.clone()) });
                 for (k, id) in r.enumerate() {
                     let id = id as u32;
-                    [x[k], y[k], z[k]] = initial_position(&key, id, l, &sites, excl2);
+                    [x[k], y[k], z[k]] = initial_position(&key, id, l, &sites, &excl2);
                     let v = initial_gaussians(&key, id, INITIAL_VELOCITY);
                     [vx[k], vy[k], vz[k]] = v.map(|g| sd * g);
                 }
@@ -219,10 +229,11 @@ impl Simulation {
             vy.iter().sum::<f64>(),
             vz.iter().sum::<f64>(),
         ];
-        if let Some(spec) = scene.colloid.as_ref() {
-            let sv = (scene.kt / spec.mass).sqrt();
-            let sw = (scene.kt / spec.inertia).sqrt();
+        {
             for (k, c) in colloids.iter_mut().enumerate() {
+                let spec = scene.colloid_spec(k);
+                let sv = (scene.kt / spec.mass).sqrt();
+                let sw = (scene.kt / spec.inertia).sqrt();
                 let cid = colloid_id(k);
                 c.velocity = initial_gaussians(&key, cid, INITIAL_VELOCITY).map(|g| sv * g);
                 c.omega = initial_gaussians(&key, cid, INITIAL_OMEGA).map(|g| sw * g);
@@ -243,6 +254,15 @@ impl Simulation {
         }
         let n_c = colloids.len() as f64;
         let balance = match &scene.colloid {
+            _ if !scene.colloid_list.is_empty() => {
+                let mut total = [0.0; 3];
+                for e in &scene.colloid_list {
+                    for a in 0..3 {
+                        total[a] += e.spec.external_force[a];
+                    }
+                }
+                total.map(|f| -f / n as f64)
+            }
             Some(c) if c.external_force != [0.0; 3] => {
                 c.external_force.map(|f| -(n_c * f) / n as f64)
             }
@@ -272,6 +292,9 @@ impl Simulation {
             ),
             key,
             balance,
+            radii: scene.colloid_specs().iter().map(|c| c.radius).collect(),
+            hold: (scene.pair_spring > 0.0)
+                .then(|| [0, 1, 2].map(|a| colloid::min_image(sites[1][a] - sites[0][a], l))),
             virial: [0.0; 6],
             moments: Moments::default(),
             perm: Vec::new(),
@@ -399,10 +422,13 @@ impl Simulation {
             });
         }
         let contact = if self.colloids.len() > 1 {
-            let spec = self.scene.colloid.as_ref().expect("colloids have a spec");
+            let positions: Vec<[f64; 3]> = self.colloids.iter().map(|c| c.position).collect();
+            let reach = 2.0 * self.radii.iter().fold(0.0, |m: f64, &r| m.max(r));
+            let pairs = colloid::contact_pairs(&positions, reach, self.scene.box_length);
             let (f, v) = colloid::contact_forces(
                 &self.colloids,
-                spec.radius,
+                &self.radii,
+                &pairs,
                 self.scene.contact_epsilon,
                 self.scene.contact_sigma,
                 self.scene.box_length,
@@ -419,9 +445,27 @@ impl Simulation {
         } else {
             Vec::new()
         };
-        let spec = self.scene.colloid.as_ref();
+        let contact = match self.hold {
+            Some(d0) => {
+                let (f, v) = colloid::pair_spring(
+                    &self.colloids,
+                    d0,
+                    self.scene.pair_spring,
+                    self.scene.box_length,
+                );
+                for a in 0..6 {
+                    vir[a] += v[a];
+                }
+                contact
+                    .iter()
+                    .zip(&f)
+                    .map(|(c, s)| [0, 1, 2].map(|a| c[a] + s[a]))
+                    .collect()
+            }
+            None => contact,
+        };
         for (k, c) in self.colloids.iter_mut().enumerate() {
-            let spec = spec.expect("colloids have a spec");
+            let spec = self.scene.colloid_spec(k);
             let p = ColloidParams {
                 spec,
                 kt: self.scene.kt,
@@ -553,9 +597,8 @@ impl Simulation {
                 self.step,
             )
         };
-        let spec = self.scene.colloid.as_ref();
         for (k, c) in self.colloids.iter_mut().enumerate() {
-            let spec = spec.expect("colloids have a spec");
+            let spec = self.scene.colloid_spec(k);
             let cp = ColloidParams {
                 spec,
                 kt: self.scene.kt,
@@ -626,9 +669,8 @@ impl Simulation {
                 }
             });
         }
-        let spec = self.scene.colloid.as_ref();
-        for c in self.colloids.iter_mut() {
-            let spec = spec.expect("colloids have a spec");
+        for (k, c) in self.colloids.iter_mut().enumerate() {
+            let spec = self.scene.colloid_spec(k);
             for a in 0..3 {
                 c.velocity[a] += h * c.force[a] / spec.mass;
                 c.omega[a] += h * c.torque[a] / spec.inertia;
@@ -672,9 +714,8 @@ impl Simulation {
             })
         };
         self.moments = reduce_moments(&parts);
-        let spec = self.scene.colloid.as_ref();
-        for c in self.colloids.iter_mut() {
-            let spec = spec.expect("colloids have a spec");
+        for (k, c) in self.colloids.iter_mut().enumerate() {
+            let spec = self.scene.colloid_spec(k);
             for a in 0..3 {
                 c.velocity[a] += h * c.force[a] / spec.mass;
                 c.omega[a] += h * c.torque[a] / spec.inertia;
@@ -745,8 +786,9 @@ impl Simulation {
         let mut momentum = m.momentum;
         let mut kin = m.kinetic;
         let (mut ct, mut cr) = (0.0, 0.0);
-        if let Some(spec) = &self.scene.colloid {
-            for c in &self.colloids {
+        if !self.colloids.is_empty() {
+            for (k, c) in self.colloids.iter().enumerate() {
+                let spec = self.scene.colloid_spec(k);
                 let v = c.velocity;
                 for a in 0..3 {
                     momentum[a] += spec.mass * v[a];
