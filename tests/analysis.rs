@@ -87,6 +87,7 @@ fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory 
             lattice: 1,
             colloids: 1,
             colloid: None,
+            listed: false,
         },
         dt,
         t: (0..n).map(|k| k as f64 * dt).collect(),

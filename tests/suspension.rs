@@ -350,9 +350,9 @@ fn lattice_scenes_place_their_colloids_and_refuse_bad_lattices() {
     assert!(refusal(&[
         "box.length=24.0",
         "colloid.lattice=2",
-        "output.snapshot_every=10"
+        "output.snapshot_every=15"
     ])
-    .starts_with("scene key `output.snapshot_every` = 10: snapshots record one colloid"));
+    .starts_with("scene key `output.snapshot_every` = 15: with 8 colloids a snapshot takes their centres from the frame at its step, so it must be a multiple of output.every = 10"));
 }
 
 /// A run of a lattice writes version 2 frames whose fields hold every colloid (`x.k`, …),
@@ -677,4 +677,85 @@ fn the_pair_spring_holds_two_colloids_at_their_separation() {
     // tells a pinned pair from a moving one.
     let moved = sim.colloids[0].position[1] + 16.0 * sim.colloids[0].image[1] as f64 - start;
     assert!(moved > 0.2, "the pair moved {moved} σ along F");
+}
+
+/// A run of listed colloids exported for the ecosystem: the colloid table has one row per frame
+/// and colloid with a `colloid` column, and reads back as one trajectory per colloid with the
+/// run's values; the GSD and XYZ snapshots hold every colloid after the beads, each with its
+/// own diameter 2R_k and its centre from the frames; the analysis takes each colloid's own
+/// parameters.
+#[test]
+fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameters() {
+    use marble_analysis::input::{export_colloid_table, load_all, Foreign};
+    use marble_core::export::{export_snapshots, SnapshotFormat};
+    let text = "box.length = 16.0\nrun.steps = 80\nrun.equilibration = 0\n\
+                run.integrator = \"shardlow\"\nrun.dt = 0.03\n\
+                output.every = 5\noutput.snapshot_every = 10\n\
+                [[colloids]]\nposition = [4.0, 4.0, 4.0]\n\
+                [[colloids]]\nposition = [12.0, 4.0, 4.0]\nradius = 2.0\ngamma = 20.0\n\
+                [[colloids]]\nposition = [8.0, 12.0, 12.0]\nradius = 2.5\n";
+    let sc = Scene::from_toml_str(text).unwrap();
+    let base = std::env::temp_dir().join(format!("marble-listed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dir = base.join("run");
+    let cfg = RunConfig {
+        out_dir: Some(dir.clone()),
+        stop: None,
+        threads: 1,
+    };
+    run(&sc, &cfg, &mut |_| {}).unwrap();
+    let runs = load_all(&dir, &[], &Foreign::default()).unwrap();
+    assert_eq!(runs.len(), 3);
+    assert_eq!(
+        runs.iter().map(|t| t.params.radius).collect::<Vec<_>>(),
+        [3.0, 2.0, 2.5]
+    );
+    assert_eq!(runs[1].params.gamma, 20.0);
+    assert!(runs[0].params.group_key().ends_with("colloids=3 list"));
+    assert_ne!(runs[0].params.group_key(), runs[1].params.group_key());
+
+    // The colloid table, read back.
+    let csv = base.join("colloid.csv");
+    let rows = export_colloid_table(&dir, &csv, false).unwrap();
+    assert_eq!(rows, 17 * 3);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], ["step", "t", "colloid", "x"]);
+    let second: Vec<&str> = text.lines().nth(2).unwrap().split(',').collect();
+    assert_eq!((second[0], second[2]), ("0", "1"));
+    let back = load_all(&csv, &[], &Foreign::default()).unwrap();
+    assert_eq!(back.len(), 3);
+    for (a, b) in runs.iter().zip(&back) {
+        assert_eq!(a.r, b.r);
+        assert_eq!(a.v, b.v);
+        assert_eq!(b.params.colloids, 3);
+    }
+
+    // GSD and XYZ: beads, then the three colloids.
+    let n = sc.n_solvent();
+    let gsd = base.join("t.gsd");
+    let rep = export_snapshots(&dir, &gsd, SnapshotFormat::Gsd).unwrap();
+    assert_eq!((rep.frames, rep.without_colloid_motion), (9, 0));
+    for (k, t) in runs.iter().enumerate() {
+        let foreign = Foreign {
+            id: Some((n + k) as u64),
+            ..Foreign::default()
+        };
+        let g = marble_analysis::foreign::load_gsd(&gsd, &[], &foreign).unwrap();
+        // Every other frame of the run (snapshots every 10 steps, frames every 5), to f32.
+        for (j, x) in g.r[0].iter().enumerate() {
+            assert!((x - t.r[0][2 * j]).abs() < 1e-4, "colloid {k} frame {j}: {x}");
+        }
+    }
+    let xyz = base.join("t.xyz");
+    export_snapshots(&dir, &xyz, SnapshotFormat::Xyz).unwrap();
+    let text = std::fs::read_to_string(&xyz).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0].parse::<usize>().unwrap(), n + 3);
+    for (k, r) in [3.0, 2.0, 2.5].iter().enumerate() {
+        let cells: Vec<&str> = lines[2 + n + k].split_whitespace().collect();
+        assert_eq!(cells[0], "colloid");
+        assert_eq!(cells[7].parse::<f64>().unwrap(), *r, "radius of colloid {k}");
+    }
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -41,6 +41,7 @@ fn trajectory(n: usize) -> Trajectory {
             lattice: 1,
             colloids: 1,
             colloid: None,
+            listed: false,
         },
         dt,
         t: (0..n).map(|k| k as f64 * dt).collect(),

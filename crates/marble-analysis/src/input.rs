@@ -30,22 +30,40 @@ pub struct Params {
     pub lattice: u64,
     /// Colloids in the run (1 for one colloid and for tables).
     pub colloids: u64,
+    /// The colloids were listed one by one (`[[colloids]]`; `lattice` is then 0).
+    pub listed: bool,
     /// The colloid's index when each colloid of a run with several is its own group
     /// (`marble analyze --per-colloid`); `None`: the colloids of a run form one group.
     pub colloid: Option<u64>,
 }
 
 impl Params {
-    /// From a (resolved) scene with a colloid.
+    /// From a (resolved) scene with a colloid: its first colloid's parameters.
     ///
     /// # Errors
     /// The scene has no colloid.
     pub fn from_scene(s: &Scene, origin: &str) -> Result<Params, String> {
-        let c = s.colloid.as_ref().ok_or_else(|| {
-            format!(
+        Params::from_scene_colloid(s, origin, 0)
+    }
+
+    /// From a (resolved) scene with a colloid: colloid k's parameters (its `[[colloids]]`
+    /// entry's, else `[colloid]`'s).
+    ///
+    /// # Errors
+    /// The scene has no colloid k.
+    pub fn from_scene_colloid(s: &Scene, origin: &str, k: usize) -> Result<Params, String> {
+        if s.colloid.is_none() {
+            return Err(format!(
                 "{origin}: the run has no colloid (colloid.enabled = false); nothing to analyse"
-            )
-        })?;
+            ));
+        }
+        if k >= s.n_colloids() {
+            return Err(format!(
+                "{origin}: the run has {} colloid(s), no colloid {k}",
+                s.n_colloids()
+            ));
+        }
+        let c = s.colloid_spec(k);
         Ok(Params {
             gamma: c.gamma,
             box_length: s.box_length,
@@ -57,12 +75,13 @@ impl Params {
             coupling: c.coupling.name().into(),
             external_force: c.external_force,
             paper_solvent: is_paper_solvent(s),
-            lattice: if s.colloid_random > 0 {
+            lattice: if s.colloid_random > 0 || !s.colloid_list.is_empty() {
                 0
             } else {
                 s.colloid_lattice
             },
             colloids: s.n_colloids() as u64,
+            listed: !s.colloid_list.is_empty(),
             colloid: None,
         })
     }
@@ -87,6 +106,7 @@ impl Params {
     pub fn group_key(&self) -> String {
         let mut lattice = match (self.colloids, self.lattice) {
             (0 | 1, _) => String::new(),
+            (n, 0) if self.listed => format!(" colloids={n} list"),
             (n, 0) => format!(" colloids={n} random"),
             (n, l) => format!(" colloids={n} lattice={l}"),
         };
@@ -236,9 +256,36 @@ pub fn load_with(
     }
     let params = stated_params(&name, overrides)?;
     let cols = table::read_columns(path)?;
-    let get = |k: &str| cols.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    table_trajectory(name, params, &cols, None)
+}
+
+/// One colloid's trajectory from a table's columns: the rows whose `colloid` column is
+/// `colloid` (`None`: every row; a table of several colloids has one row per frame and colloid).
+fn table_trajectory(
+    name: String,
+    params: Params,
+    cols: &[(String, Vec<f64>)],
+    colloid: Option<f64>,
+) -> Result<Trajectory, String> {
+    let rows: Option<Vec<bool>> = colloid.map(|k| {
+        cols.iter()
+            .find(|(n, _)| n == "colloid")
+            .map(|(_, v)| v.iter().map(|&c| c == k).collect())
+            .unwrap_or_default()
+    });
+    let get = |k: &str| {
+        cols.iter().find(|(n, _)| n == k).map(|(_, v)| match &rows {
+            Some(keep) => v
+                .iter()
+                .zip(keep)
+                .filter(|(_, &k)| k)
+                .map(|(&x, _)| x)
+                .collect(),
+            None => v.clone(),
+        })
+    };
     let need = |k: &str| {
-        get(k).ok_or_else(|| format!("{name}: missing column `{k}` (required: t, x, y, z, vx, vy, vz; optional: wx wy wz, qw qx qy qz, rx ry rz, fx fy fz, ux uy uz)"))
+        get(k).ok_or_else(|| format!("{name}: missing column `{k}` (required: t, x, y, z, vx, vy, vz; optional: colloid, wx wy wz, qw qx qy qz, rx ry rz, fx fy fz, ux uy uz)"))
     };
     let triple =
         |a: &str, b: &str, c: &str| -> Option<[Vec<f64>; 3]> { Some([get(a)?, get(b)?, get(c)?]) };
@@ -246,6 +293,10 @@ pub fn load_with(
     let r = [need("x")?, need("y")?, need("z")?];
     let v = [need("vx")?, need("vy")?, need("vz")?];
     let q = (|| Some([get("qw")?, get("qx")?, get("qy")?, get("qz")?]))();
+    let name = match colloid {
+        Some(k) => format!("{name} (colloid {k})"),
+        None => name,
+    };
     finish(
         name,
         params,
@@ -261,6 +312,18 @@ pub fn load_with(
         triple("ux", "uy", "uz"),
         Vec::new(),
     )
+}
+
+/// The distinct values of a table's `colloid` column in ascending order (empty without one).
+fn table_colloids(cols: &[(String, Vec<f64>)]) -> Vec<f64> {
+    let mut ks: Vec<f64> = cols
+        .iter()
+        .find(|(n, _)| n == "colloid")
+        .map(|(_, v)| v.clone())
+        .unwrap_or_default();
+    ks.sort_by(f64::total_cmp);
+    ks.dedup();
+    ks
 }
 
 /// The parameters of an input that is not a marble run: the built-in scene's under the
@@ -301,6 +364,24 @@ pub fn load_all(
         Some(f) => f,
         None => Format::of(path)?,
     };
+    if format == Format::Table && path.is_file() {
+        let name = path.display().to_string();
+        let cols = table::read_columns(path)?;
+        let ks = table_colloids(&cols);
+        if ks.len() > 1 {
+            let params = stated_params(&name, overrides)?;
+            return ks
+                .iter()
+                .map(|&k| {
+                    let mut p = params.clone();
+                    p.colloids = ks.len() as u64;
+                    p.lattice = 0;
+                    p.listed = true;
+                    table_trajectory(name.clone(), p, &cols, Some(k))
+                })
+                .collect();
+        }
+    }
     if format != Format::Run {
         return Ok(vec![load_with(path, overrides, foreign)?]);
     }
@@ -316,6 +397,12 @@ pub fn load_all(
                 let a = t.params.box_length / t.params.lattice as f64;
                 t.warnings.push(format!(
                     "{}: a lattice of {n} colloids in a box of L = {} σ, analysed as {n} runs of one group; its finite-size theory is that of one colloid in the box L, while the drag of the lattice, all colloids driven alike, is that of one colloid in a box of the lattice spacing L/n = {a} σ (compare with a one-colloid run there)",
+                    path.display(),
+                    t.params.box_length
+                ));
+            } else if k == 0 && t.params.listed {
+                t.warnings.push(format!(
+                    "{}: {n} listed colloids in a box of L = {} σ, grouped by their parameters; its finite-size theory is that of one colloid in the box L, not of the colloids together",
                     path.display(),
                     t.params.box_length
                 ));
@@ -344,7 +431,7 @@ fn load_colloid(dir: &Path, colloid: usize) -> Result<Trajectory, String> {
     let reader = TrajectoryReader::open(&path).map_err(|e| e.0)?;
     let scene = Scene::from_toml_str(&reader.header.scene)
         .map_err(|e| format!("{}: scene in the header: {e}", path.display()))?;
-    let params = Params::from_scene(&scene, &name)?;
+    let params = Params::from_scene_colloid(&scene, &name, colloid)?;
     let mut warnings = Vec::new();
     if reader.trailing_bytes > 0 {
         warnings.push(format!("{}: {} complete frames and {} trailing bytes of a cut record (run stopped mid-write); using the complete frames", path.display(), reader.n_records, reader.trailing_bytes));
@@ -479,10 +566,11 @@ pub(crate) fn finish(
 }
 
 /// Writes a run's colloid trajectory as a table, CSV (with its sidecar `FILE.meta.json`) or
-/// Parquet (key-value metadata): `step`, `t` (step · dt, rounded to the decimals of dt), then
-/// every colloid field of the frames in their order (x y z unwrapped centre, vx vy vz, wx wy
-/// wz, rx ry rz, qw qx qy qz, fx fy fz, tx ty tz, ux uy uz), with their units and the run's
-/// parameters and scene. Returns the number of rows.
+/// Parquet (key-value metadata): `step`, `t` (step · dt, rounded to the decimals of dt),
+/// `colloid` (its index, 0 for a one-colloid run), then every colloid field of the frames in
+/// their order (x y z unwrapped centre, vx vy vz, wx wy wz, rx ry rz, qw qx qy qz, fx fy fz,
+/// tx ty tz, ux uy uz), with their units and the run's parameters and scene. One row per frame
+/// and colloid, frame by frame and within a frame by colloid. Returns the number of rows.
 ///
 /// # Errors
 /// The run cannot be read or the file written.
@@ -492,37 +580,67 @@ pub fn export_colloid_table(run_dir: &Path, out: &Path, parquet: bool) -> Result
     let scene = Scene::from_toml_str(&reader.header.scene)
         .map_err(|e| format!("{}: scene in the header: {e}", path.display()))?;
     let params = Params::from_scene(&scene, &run_dir.display().to_string())?;
+    let n_colloids = scene.n_colloids().max(1);
     let fields: Vec<&marble_core::frames::FrameField> =
         marble_core::frames::COLLOID_LAYOUT.iter().collect();
-    let idx: Vec<usize> = fields
-        .iter()
-        .map(|f| {
-            reader
-                .field(f.name)
-                .ok_or_else(|| format!("{}: frames lack field `{}`", path.display(), f.name))
+    let field = |name: &str| {
+        reader
+            .field(name)
+            .ok_or_else(|| format!("{}: frames lack field `{name}`", path.display()))
+    };
+    // idx[k][j]: the frame index of field j of colloid k (`x`, or `x.k` beyond colloid 0; the
+    // solvent's mean velocity is the run's).
+    let idx: Vec<Vec<usize>> = (0..n_colloids)
+        .map(|k| {
+            fields
+                .iter()
+                .map(|f| {
+                    if k == 0 || matches!(f.name, "ux" | "uy" | "uz") {
+                        field(f.name)
+                    } else {
+                        field(&format!("{}.{k}", f.name))
+                    }
+                })
+                .collect::<Result<Vec<_>, _>>()
         })
         .collect::<Result<_, _>>()?;
     let digits = marble_core::export::decimals(scene.dt);
     let mut step: Vec<i64> = Vec::new();
     let mut t: Vec<f64> = Vec::new();
+    let mut colloid: Vec<i64> = Vec::new();
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); fields.len()];
     for fr in reader.frames().map_err(|e| e.0)? {
-        step.push(fr.step as i64);
-        t.push(marble_core::export::round_decimals(
-            fr.step as f64 * scene.dt,
-            digits,
-        ));
-        for (c, &i) in values.iter_mut().zip(&idx) {
-            c.push(fr.values[i]);
+        let time = marble_core::export::round_decimals(fr.step as f64 * scene.dt, digits);
+        for (k, ik) in idx.iter().enumerate() {
+            step.push(fr.step as i64);
+            t.push(time);
+            colloid.push(k as i64);
+            for (c, &i) in values.iter_mut().zip(ik) {
+                c.push(fr.values[i]);
+            }
         }
     }
     let n = t.len();
-    let mut cols: Vec<(&str, table::Values)> = vec![("step", step.into()), ("t", t.into())];
-    let mut units: Vec<(&str, &str)> = vec![("step", "-"), ("t", "τ")];
+    let mut cols: Vec<(&str, table::Values)> = vec![
+        ("step", step.into()),
+        ("t", t.into()),
+        ("colloid", colloid.into()),
+    ];
+    let mut units: Vec<(&str, &str)> = vec![("step", "-"), ("t", "τ"), ("colloid", "-")];
     for (f, v) in fields.iter().zip(values) {
         cols.push((f.name, v.into()));
         units.push((f.name, f.unit));
     }
+    let per_colloid: Vec<serde_json::Value> = scene
+        .colloid_specs()
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "gamma": c.gamma, "radius": c.radius, "mass": c.mass, "inertia": c.inertia,
+                "coupling": c.coupling.name(), "external_force": c.external_force,
+            })
+        })
+        .collect();
     let parameters = serde_json::json!({
         "source": run_dir.display().to_string(),
         "dt": scene.dt,
@@ -537,10 +655,11 @@ pub fn export_colloid_table(run_dir: &Path, out: &Path, parquet: bool) -> Result
         "density": params.density,
         "coupling": params.coupling,
         "external_force": params.external_force,
+        "colloids": per_colloid,
         "scene": reader.header.scene,
     });
     let meta = table::Meta::new(
-        "colloid trajectory of a marble run: one row per frame; x y z the unwrapped centre",
+        "colloid trajectory of a marble run: one row per frame and colloid; x y z the unwrapped centre",
         &units,
         parameters,
     );

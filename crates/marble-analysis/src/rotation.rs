@@ -869,6 +869,7 @@ mod tests {
                 lattice: 1,
                 colloids: 1,
                 colloid: None,
+                listed: false,
             },
             dt,
             t,

@@ -1,9 +1,10 @@
 //! Exports of a run's snapshots to the ecosystem: GSD (HOOMD-blue's "hoomd" schema 1.4, read
 //! by OVITO, freud, MDAnalysis and the `gsd` package) and extended XYZ (OVITO, ASE).
 //!
-//! Particles in export order: the solvent beads by id, then the colloid. Type names are
-//! `solvent` and `colloid` (not element symbols, so no reader assigns a chemical mass), with
-//! their masses (bead m = 1, colloid M) and diameters (bead 1 σ, colloid 2R) written out.
+//! Particles in export order: the solvent beads by id, then the colloids in colloid order.
+//! Type names are `solvent` and `colloid` (not element symbols, so no reader assigns a
+//! chemical mass), with their masses (bead m = 1, colloid k M_k) and diameters (bead 1 σ,
+//! colloid k 2R_k) written out.
 //!
 //! Positions are wrapped into the box and carry the periodic image, so that
 //! unwrapped = position + image · L:
@@ -14,9 +15,11 @@
 //!   between two snapshots; moves beyond 0.4 L are counted in [`ExportReport::far_moves`]).
 //!
 //! GSD boxes are centred on the origin: a GSD position is marble's minus L/2 on each axis.
-//! Velocities are the beads' (snapshots) and the colloid's (the frame at the snapshot's step);
-//! the colloid's orientation quaternion (w, x, y, z), body → lab, is `particles/orientation`
-//! and its principal moments of inertia `particles/moment_inertia`. Each frame has
+//! Velocities are the beads' (snapshots) and the colloids' (the frame at the snapshot's step);
+//! a colloid's orientation quaternion (w, x, y, z), body → lab, is `particles/orientation`
+//! and its principal moments of inertia `particles/moment_inertia`. With several colloids
+//! their centres also come from the frame at the snapshot's step (a snapshot records the first
+//! colloid's only), and a snapshot without a frame at its step is left out. Each frame has
 //! `configuration/step` and the time in `log/marble/time` (τ) with the time step
 //! `log/marble/dt` (τ).
 
@@ -37,7 +40,8 @@ pub struct ExportInfo {
     pub box_length: f64,
     /// Time step of the run (τ).
     pub dt: f64,
-    pub colloid: Option<ColloidInfo>,
+    /// Every colloid's constants, in colloid order (empty: pure solvent).
+    pub colloids: Vec<ColloidInfo>,
 }
 
 /// The colloid's constants.
@@ -54,18 +58,24 @@ impl ExportInfo {
         ExportInfo {
             box_length: s.box_length,
             dt: s.dt,
-            colloid: s.colloid.as_ref().map(|c| ColloidInfo {
-                radius: c.radius,
-                mass: c.mass,
-                inertia: c.inertia,
-            }),
+            colloids: s
+                .colloid_specs()
+                .iter()
+                .map(|c| ColloidInfo {
+                    radius: c.radius,
+                    mass: c.mass,
+                    inertia: c.inertia,
+                })
+                .collect(),
         }
     }
 }
 
-/// The colloid's state at a snapshot's step beyond its centre (from the frames file).
+/// A colloid's state at a snapshot's step (from the frames file).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ColloidMotion {
+    /// Unwrapped centre (σ).
+    pub position: [f64; 3],
     pub velocity: [f64; 3],
     /// Orientation quaternion (w, x, y, z), body → lab.
     pub orientation: [f64; 4],
@@ -80,8 +90,9 @@ pub struct ExportReport {
     /// snapshots make them vanish.
     pub far_moves: u64,
     /// Snapshots whose step has no frame (output.snapshot_every not a multiple of
-    /// output.every): the colloid's velocity is written as 0 and its orientation as the
-    /// identity there.
+    /// output.every, or a run stopped between the two): with one colloid its velocity is
+    /// written as 0 and its orientation as the identity there; with several the snapshot is
+    /// left out (their centres are in the frames only).
     pub without_colloid_motion: u64,
     /// Time between snapshots (τ), for readers that need it (MDAnalysis `dt=`).
     pub snapshot_interval: Option<f64>,
@@ -161,12 +172,12 @@ struct Particles {
 fn particles(
     s: &Snapshot,
     unwrapped: &[[f64; 3]],
-    motion: Option<&ColloidMotion>,
+    motion: Option<&Vec<ColloidMotion>>,
     info: &ExportInfo,
     centred: bool,
 ) -> Particles {
     let l = info.box_length;
-    let n = s.beads.len() + info.colloid.is_some() as usize;
+    let n = s.beads.len() + info.colloids.len();
     let mut p = Particles {
         pos: Vec::with_capacity(3 * n),
         image: Vec::with_capacity(3 * n),
@@ -184,13 +195,22 @@ fn particles(
             p.vel.push(b[3 + a]);
         }
     }
-    if let Some(c) = &info.colloid {
-        let m = motion.copied().unwrap_or(ColloidMotion {
-            velocity: [0.0; 3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-        });
+    if !info.colloids.is_empty() {
+        p.orientation = [1.0f32, 0.0, 0.0, 0.0].repeat(s.beads.len());
+    }
+    for (k, c) in info.colloids.iter().enumerate() {
+        let m = motion
+            .and_then(|m| m.get(k))
+            .copied()
+            .unwrap_or(ColloidMotion {
+                position: s.colloid,
+                velocity: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            });
+        // Colloid 0's centre is the snapshot's own; the others' come from the frame.
+        let centre = if k == 0 { s.colloid } else { m.position };
         for a in 0..3 {
-            let (x, i) = wrap_with_image(s.colloid[a], l, centred);
+            let (x, i) = wrap_with_image(centre[a], l, centred);
             p.pos.push(x);
             p.image.push(i);
             p.vel.push(m.velocity[a] as f32);
@@ -198,7 +218,6 @@ fn particles(
         p.typeid.push(1);
         p.mass.push(c.mass as f32);
         p.diameter.push(2.0 * c.radius as f32);
-        p.orientation = [1.0f32, 0.0, 0.0, 0.0].repeat(s.beads.len());
         p.orientation.extend(m.orientation.map(|q| q as f32));
     }
     p
@@ -241,10 +260,10 @@ pub fn export_snapshots(
     let scene =
         Scene::from_toml_str(&r.header.scene).map_err(|e| format!("{}: {e}", snap.display()))?;
     let info = ExportInfo::from_scene(&scene);
-    let motion = if info.colloid.is_some() {
-        colloid_motion(&run_dir.join(FRAMES_FILE))?
-    } else {
+    let motion = if info.colloids.is_empty() {
         HashMap::new()
+    } else {
+        colloid_motion(&run_dir.join(FRAMES_FILE), info.colloids.len())?
     };
     let mut sink = match format {
         SnapshotFormat::Gsd => Sink::Gsd(gsd::Writer::create(out, "hoomd", (1, 4))?),
@@ -259,8 +278,11 @@ pub fn export_snapshots(
         let s = r.snapshot(k).map_err(|e| e.0)?;
         let unwrapped = images.update(&s.beads, info.box_length);
         let m = motion.get(&s.step);
-        if info.colloid.is_some() && m.is_none() {
+        if !info.colloids.is_empty() && m.is_none() {
             report.without_colloid_motion += 1;
+            if info.colloids.len() > 1 {
+                continue;
+            }
         }
         match &mut sink {
             Sink::Gsd(w) => gsd_frame(w, &s, &unwrapped, m, &info)?,
@@ -282,24 +304,40 @@ pub fn export_snapshots(
     Ok(report)
 }
 
-/// The colloid's velocity and orientation by step, from a frames file.
-fn colloid_motion(path: &Path) -> Result<HashMap<u64, ColloidMotion>, String> {
+/// Each colloid's centre, velocity and orientation by step, from a frames file of
+/// `n_colloids` colloids (fields `x`, … of colloid 0 and `x.k`, … of colloid k).
+fn colloid_motion(
+    path: &Path,
+    n_colloids: usize,
+) -> Result<HashMap<u64, Vec<ColloidMotion>>, String> {
     let r = TrajectoryReader::open(path).map_err(|e| e.0)?;
-    let idx = |k: &str| {
-        r.field(k)
-            .ok_or_else(|| format!("{}: frames lack field `{k}`", path.display()))
+    let idx = |k: usize, name: &str| {
+        let f = if k == 0 {
+            name.to_string()
+        } else {
+            format!("{name}.{k}")
+        };
+        r.field(&f)
+            .ok_or_else(|| format!("{}: frames lack field `{f}`", path.display()))
     };
-    let v = [idx("vx")?, idx("vy")?, idx("vz")?];
-    let q = [idx("qw")?, idx("qx")?, idx("qy")?, idx("qz")?];
+    let mut fields = Vec::with_capacity(n_colloids);
+    for k in 0..n_colloids {
+        let x = [idx(k, "x")?, idx(k, "y")?, idx(k, "z")?];
+        let v = [idx(k, "vx")?, idx(k, "vy")?, idx(k, "vz")?];
+        let q = [idx(k, "qw")?, idx(k, "qx")?, idx(k, "qy")?, idx(k, "qz")?];
+        fields.push((x, v, q));
+    }
     let mut out = HashMap::new();
     for f in r.frames().map_err(|e| e.0)? {
-        out.insert(
-            f.step,
-            ColloidMotion {
+        let per: Vec<ColloidMotion> = fields
+            .iter()
+            .map(|(x, v, q)| ColloidMotion {
+                position: x.map(|i| f.values[i]),
                 velocity: v.map(|i| f.values[i]),
                 orientation: q.map(|i| f.values[i]),
-            },
-        );
+            })
+            .collect();
+        out.insert(f.step, per);
     }
     Ok(out)
 }
@@ -323,14 +361,14 @@ fn gsd_frame(
     w: &mut gsd::Writer,
     s: &Snapshot,
     unwrapped: &[[f64; 3]],
-    motion: Option<&ColloidMotion>,
+    motion: Option<&Vec<ColloidMotion>>,
     info: &ExportInfo,
 ) -> Result<(), String> {
     use gsd::Data;
     let p = particles(s, unwrapped, motion, info, true);
     let n = p.typeid.len() as u64;
     let l = info.box_length as f32;
-    let n_types = if info.colloid.is_some() { 2 } else { 1 };
+    let n_types = if info.colloids.is_empty() { 1 } else { 2 };
     let width = TYPE_NAMES.iter().map(|t| t.len() + 1).max().unwrap_or(1);
     let mut types: Vec<i8> = Vec::new();
     for t in &TYPE_NAMES[..n_types] {
@@ -360,10 +398,12 @@ fn gsd_frame(
     w.chunk("particles/position", n, 3, &Data::F32(p.pos))?;
     w.chunk("particles/image", n, 3, &Data::I32(p.image))?;
     w.chunk("particles/velocity", n, 3, &Data::F32(p.vel))?;
-    if let Some(c) = &info.colloid {
+    if !info.colloids.is_empty() {
         w.chunk("particles/orientation", n, 4, &Data::F32(p.orientation))?;
-        let mut inertia = vec![0.0f32; 3 * (n as usize - 1)];
-        inertia.extend([c.inertia as f32; 3]);
+        let mut inertia = vec![0.0f32; 3 * s.beads.len()];
+        for c in &info.colloids {
+            inertia.extend([c.inertia as f32; 3]);
+        }
         w.chunk("particles/moment_inertia", n, 3, &Data::F32(inertia))?;
     }
     w.chunk("log/marble/time", 1, 1, &Data::F64(vec![t]))?;
@@ -382,7 +422,7 @@ fn xyz_frame(
     f: &mut impl Write,
     s: &Snapshot,
     unwrapped: &[[f64; 3]],
-    motion: Option<&ColloidMotion>,
+    motion: Option<&Vec<ColloidMotion>>,
     info: &ExportInfo,
 ) -> std::io::Result<()> {
     let p = particles(s, unwrapped, motion, info, false);

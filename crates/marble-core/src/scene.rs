@@ -744,11 +744,15 @@ impl Scene {
                 scene.n_colloids()
             ));
         }
-        if scene.snapshot_every > 0 && scene.n_colloids() > 1 {
+        if scene.snapshot_every > 0
+            && scene.n_colloids() > 1
+            && scene.snapshot_every % scene.output_every != 0
+        {
             return err(format!(
-                "scene key `output.snapshot_every` = {}: snapshots record one colloid, and this scene places {} colloids; set output.snapshot_every = 0 (the frames record every colloid)",
+                "scene key `output.snapshot_every` = {}: with {} colloids a snapshot takes their centres from the frame at its step, so it must be a multiple of output.every = {}",
                 scene.snapshot_every,
-                scene.n_colloids()
+                scene.n_colloids(),
+                scene.output_every
             ));
         }
         let n = scene.n_solvent() as u64;
