@@ -444,6 +444,20 @@ fn a_lattice_run_records_every_colloid_and_is_reproducible() {
         assert_eq!(t.params.group_key(), ts[0].params.group_key());
     }
     assert_eq!(ts[3].v[2][0], f.values[vz3]);
+    // The centre of mass of the 8 (equal masses), relative to the solvent, on the first only.
+    let c = ts[0]
+        .collective
+        .as_ref()
+        .expect("a lattice run has a centre of mass");
+    assert_eq!((c.colloids, c.force), (8, [0.0; 3]));
+    assert!(ts[1..].iter().all(|t| t.collective.is_none()));
+    let u = ts[0].u.as_ref().unwrap();
+    for i in [0, 6, 12] {
+        for a in 0..3 {
+            let mean = ts.iter().map(|t| t.v[a][i]).sum::<f64>() / 8.0;
+            assert!((c.velocity[a][i] - (mean - u[a][i])).abs() < 1e-12);
+        }
+    }
     assert!(ts[0].params.group_key().ends_with("colloids=8 lattice=2"));
     // `marble analyze --per-colloid` marks each colloid as its own group.
     let keys: std::collections::BTreeSet<String> = ts
@@ -744,7 +758,10 @@ fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameter
         let g = marble_analysis::foreign::load_gsd(&gsd, &[], &foreign).unwrap();
         // Every other frame of the run (snapshots every 10 steps, frames every 5), to f32.
         for (j, x) in g.r[0].iter().enumerate() {
-            assert!((x - t.r[0][2 * j]).abs() < 1e-4, "colloid {k} frame {j}: {x}");
+            assert!(
+                (x - t.r[0][2 * j]).abs() < 1e-4,
+                "colloid {k} frame {j}: {x}"
+            );
         }
     }
     let xyz = base.join("t.xyz");
@@ -755,7 +772,11 @@ fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameter
     for (k, r) in [3.0, 2.0, 2.5].iter().enumerate() {
         let cells: Vec<&str> = lines[2 + n + k].split_whitespace().collect();
         assert_eq!(cells[0], "colloid");
-        assert_eq!(cells[7].parse::<f64>().unwrap(), *r, "radius of colloid {k}");
+        assert_eq!(
+            cells[7].parse::<f64>().unwrap(),
+            *r,
+            "radius of colloid {k}"
+        );
     }
     let _ = std::fs::remove_dir_all(&base);
 }

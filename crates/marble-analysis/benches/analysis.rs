@@ -53,6 +53,7 @@ fn trajectory(n: usize) -> Trajectory {
         r: [c0.1, c1.1, c2.1],
         v: [c0.0, c1.0, c2.0],
         warnings: Vec::new(),
+        collective: None,
     }
 }
 

@@ -149,6 +149,18 @@ pub struct Trajectory {
     pub u: Option<[Vec<f64>; 3]>,
     /// Notes for the user (e.g. a truncated frames file).
     pub warnings: Vec<String>,
+    /// A run of several colloids, on its first colloid's trajectory only: the velocity of the
+    /// centre of mass of all its colloids, V = Σ M_k v_k / Σ M_k, relative to the solvent's
+    /// mean velocity (σ/τ), and the mean external force per colloid ΣF_k/N (ε/σ).
+    pub collective: Option<Collective>,
+}
+
+/// The centre-of-mass motion of the colloids of one run ([`Trajectory::collective`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Collective {
+    pub velocity: [Vec<f64>; 3],
+    pub force: [f64; 3],
+    pub colloids: usize,
 }
 
 /// The kinds of input `analyze` reads.
@@ -416,7 +428,41 @@ pub fn load_all(
         }
         out.push(t);
     }
+    if n > 1 {
+        out[0].collective = Some(collective(&out, &path.join(FRAMES_FILE))?);
+    }
     Ok(out)
+}
+
+/// The centre-of-mass velocity of a run's colloids relative to the solvent, and their mean
+/// force, from their trajectories (in colloid order).
+fn collective(ts: &[Trajectory], frames: &Path) -> Result<Collective, String> {
+    let reader = TrajectoryReader::open(frames).map_err(|e| e.0)?;
+    let scene = Scene::from_toml_str(&reader.header.scene)
+        .map_err(|e| format!("{}: scene in the header: {e}", frames.display()))?;
+    let specs = scene.colloid_specs();
+    let total: f64 = specs.iter().map(|c| c.mass).sum();
+    let n = ts.iter().map(|t| t.t.len()).min().unwrap_or(0);
+    let mut velocity: [Vec<f64>; 3] = Default::default();
+    for a in 0..3 {
+        velocity[a] = (0..n)
+            .map(|i| {
+                let p: f64 = ts.iter().zip(&specs).map(|(t, c)| c.mass * t.v[a][i]).sum();
+                p / total - ts[0].u.as_ref().map_or(0.0, |u| u[a][i])
+            })
+            .collect();
+    }
+    let mut force = [0.0; 3];
+    for c in &specs {
+        for a in 0..3 {
+            force[a] += c.external_force[a] / specs.len() as f64;
+        }
+    }
+    Ok(Collective {
+        velocity,
+        force,
+        colloids: ts.len(),
+    })
 }
 
 fn load_run(dir: &Path) -> Result<Trajectory, String> {
@@ -562,6 +608,7 @@ pub(crate) fn finish(
         f,
         u,
         warnings,
+        collective: None,
     })
 }
 

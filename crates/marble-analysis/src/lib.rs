@@ -650,6 +650,31 @@ pub fn analyze(
             let within: Vec<Option<f64>> = drags.iter().map(|d| d.stderr).collect();
             Some(combine(&values, &within))
         };
+        // The centre-of-mass drift of the runs with several colloids (one per run).
+        let collectives: Vec<Estimate> = members
+            .iter()
+            .filter_map(|t| {
+                let c = t.collective.as_ref()?;
+                let v = [&c.velocity[0][..], &c.velocity[1][..], &c.velocity[2][..]];
+                drag(
+                    v,
+                    None,
+                    c.force,
+                    t.params.kt,
+                    t.dt,
+                    settings.options.drag_transient,
+                    settings.options.blocks,
+                )
+            })
+            .collect();
+        let collective_drag = if collectives.is_empty() {
+            None
+        } else {
+            let values: Vec<f64> = collectives.iter().map(|d| d.value).collect();
+            let within: Vec<Option<f64>> = collectives.iter().map(|d| d.stderr).collect();
+            let (e, from) = combine(&values, &within);
+            Some(MethodEstimate::new(&e, from))
+        };
         // The windows actually used (the shortest run decides), and a line where they are not
         // the requested ones or an error cannot be estimated.
         let o = &o;
@@ -842,6 +867,7 @@ pub fn analyze(
             green_kubo_window: gk_window,
             green_kubo_tail_added: tail_added,
             window_scan: Some(window_scan),
+            collective_drag,
             warnings,
         });
         summaries.push(GroupSummary {

@@ -310,6 +310,12 @@ pub struct GroupResult {
     /// The estimators against their window.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window_scan: Option<WindowScan>,
+    /// Runs of several driven colloids: kT⟨V·F̂⟩/|F| of the centre of mass of all the run's
+    /// colloids (V = ΣM_k v_k/ΣM_k relative to the solvent, F the mean force per colloid),
+    /// the collective drift (in a suspension, the hindered settling velocity as a D), σ²/τ;
+    /// the runs' values combined as the drag's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collective_drag: Option<MethodEstimate>,
     /// What the analysis changed or could not do for this group, one line each (a window
     /// shortened to fit the run, an error that cannot be estimated, a correction not applied).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -559,6 +565,7 @@ pub(crate) mod tests {
             green_kubo_window: [25.0, 50.0],
             green_kubo_tail_added: 0.0004,
             window_scan: None,
+            collective_drag: None,
             warnings: Vec::new(),
         }
     }

@@ -881,6 +881,7 @@ mod tests {
             f: None,
             u: None,
             warnings: Vec::new(),
+            collective: None,
         }
     }
 

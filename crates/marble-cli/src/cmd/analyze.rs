@@ -191,7 +191,9 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             .enumerate()
         {
             if args.per_colloid && t.params.colloids > 1 {
+                // Each colloid alone: the centre of mass of them all belongs to no one group.
                 t.params.colloid = Some(k as u64);
+                t.collective = None;
             }
             for w in &t.warnings {
                 eprintln!("marble: warning: {w}");
@@ -232,6 +234,12 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             estimate(Some(&d.msd)),
             estimate(d.drag.as_ref()),
         );
+        if let Some(c) = &g.collective_drag {
+            println!(
+                "  centre of mass of each run's colloids: drift as a D (kT V·F̂/|F|) {} σ²/τ",
+                estimate(Some(c))
+            );
+        }
         if let (Some(gk), Some(msd)) = (&d.green_kubo_corrected, &d.msd_corrected) {
             println!(
                 "  with the tail model beyond the window (a correction, not a measurement): Green–Kubo {}, MSD {}",
