@@ -354,6 +354,101 @@ pub fn pair_mobility_far_field(radius: f64, r: f64) -> (f64, f64) {
     (along, across)
 }
 
+/// ∫_X^∞ sin²x/x² dx = sin²X/X + π/2 − Si(2X) (integration by parts), Si by Simpson's rule.
+fn sinc2_tail(x: f64) -> f64 {
+    if x <= 0.0 {
+        return std::f64::consts::FRAC_PI_2;
+    }
+    let b = 2.0 * x;
+    let n = (2.0 * (b * 20.0).ceil() as usize).max(200);
+    let h = b / n as f64;
+    let f = |t: f64| if t == 0.0 { 1.0 } else { t.sin() / t };
+    let mut si = f(0.0) + f(b);
+    for k in 1..n {
+        si += if k % 2 == 1 { 4.0 } else { 2.0 } * f(k as f64 * h);
+    }
+    si *= h / 3.0;
+    x.sin().powi(2) / x + std::f64::consts::FRAC_PI_2 - si
+}
+
+/// Rotne–Prager–Yamakawa mobilities of two equal spheres of radius `radius` at separation
+/// vector `d` (σ) in a periodic cubic box of side `box_length`, with zero mean velocity (the
+/// k = 0 term left out: marble's balance force on the solvent), in units of 1/(6πηR):
+/// (self, pair), μ_11 and μ_12, each a 3×3 tensor.
+///
+/// The Fourier form of the RPY tensor, μ_ij(r) = (1/(ηV)) Σ_{k≠0} (I − k̂k̂) sinc²(kR)
+/// e^{ik·r}/k² (the Fourier form of RPY for spheres that do not overlap; Beenakker, J. Chem.
+/// Phys. 85, 1581 (1986), sums the same lattice sum by Ewald's method), summed
+/// over the reciprocal lattice k = 2πn/L with |n| ≤ `n_max`; the self term's rest beyond is
+/// added as its continuum integral (2R/π)(I) ∫_K^∞ sinc²(kR) dk. Its self term is Hasimoto's
+/// 1 − 2.8373 R/L + (4π/3)(R/L)³ (Hasimoto, J. Fluid Mech. 5, 317 (1959)) to O((R/L)⁶); its
+/// pair term tends to the RPY tensor of an unbounded fluid, (3R/4r)[(1 + 2R²/3r²) I +
+/// (1 − 2R²/r²) r̂r̂], as L → ∞ (both tested). RPY is exact to O(r⁻³) in the pair; for the
+/// two-sphere terms beyond, see [`pair_mobility_periodic_drift`]. The sum has (2n_max + 1)³
+/// terms: n_max = 48 gives the self term to 10⁻⁵ at R/L = 0.1.
+pub fn rpy_periodic(radius: f64, d: [f64; 3], box_length: f64, n_max: i64) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
+    let two_pi_l = 2.0 * std::f64::consts::PI / box_length;
+    let volume = box_length.powi(3);
+    let pref = 6.0 * std::f64::consts::PI * radius / volume;
+    let mut m_self = [[0.0; 3]; 3];
+    let mut m_pair = [[0.0; 3]; 3];
+    let n2max = n_max * n_max;
+    for i in -n_max..=n_max {
+        for j in -n_max..=n_max {
+            for l in -n_max..=n_max {
+                let n2 = i * i + j * j + l * l;
+                if n2 == 0 || n2 > n2max {
+                    continue;
+                }
+                let k = [i as f64 * two_pi_l, j as f64 * two_pi_l, l as f64 * two_pi_l];
+                let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+                let kk = k2.sqrt();
+                let x = kk * radius;
+                let sinc = x.sin() / x;
+                let w = pref * sinc * sinc / k2;
+                let c = (k[0] * d[0] + k[1] * d[1] + k[2] * d[2]).cos();
+                for a in 0..3 {
+                    for b in 0..3 {
+                        let proj = if a == b { 1.0 } else { 0.0 } - k[a] * k[b] / k2;
+                        m_self[a][b] += w * proj;
+                        m_pair[a][b] += w * proj * c;
+                    }
+                }
+            }
+        }
+    }
+    let tail = 2.0 / std::f64::consts::PI * sinc2_tail(two_pi_l * n_max as f64 * radius);
+    for a in 0..3 {
+        m_self[a][a] += tail;
+    }
+    (m_self, m_pair)
+}
+
+/// The drift of two equal no-slip spheres pushed by the same force along the unit vector
+/// `along` while held at separation vector `d`, relative to one sphere's drift in the same
+/// periodic box: [(μ₁₁ + μ₁₂)·F̂]·F̂ / (μ_self·F̂)·F̂ from [`rpy_periodic`], with Batchelor's
+/// two-sphere terms beyond RPY added as in an unbounded fluid (−15/(4ρ⁴) along the line of
+/// centres, −17/(16ρ⁶) across it, ρ = r/R; [`pair_mobility_far_field`]), projected on F̂.
+/// In units where one sphere alone in the same box has 1.
+pub fn pair_mobility_periodic_drift(radius: f64, d: [f64; 3], along: [f64; 3], box_length: f64) -> f64 {
+    let (m_self, m_pair) = rpy_periodic(radius, d, box_length, 48);
+    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let rho = r / radius;
+    let e = d.map(|x| x / r);
+    let cos2 = (e[0] * along[0] + e[1] * along[1] + e[2] * along[2]).powi(2);
+    let beyond = -3.75 * rho.powi(-4) * cos2 - (17.0 / 16.0) * rho.powi(-6) * (1.0 - cos2);
+    let proj = |m: &[[f64; 3]; 3]| {
+        let mut s = 0.0;
+        for a in 0..3 {
+            for b in 0..3 {
+                s += along[a] * m[a][b] * along[b];
+            }
+        }
+        s
+    };
+    (proj(&m_self) + proj(&m_pair) + beyond) / proj(&m_self)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -364,6 +459,48 @@ mod tests {
     /// The slip sphere's [η] has Einstein's 5/2 at no slip, Taylor's bubble value 1 at perfect
     /// slip, falls monotonically between them, and its stresslet solution satisfies both
     /// boundary conditions (recomputed here from A and B for several λ).
+    /// The periodic RPY self mobility is Hasimoto's 1 − 2.837297 R/L + (4π/3)(R/L)³ (J. Fluid
+    /// Mech. 5, 317 (1959); his next term, −1.5593 φ², is O((R/L)⁶) and below 1e-5 here), and
+    /// the sum has converged (n_max 32 against 48).
+    #[test]
+    fn periodic_rpy_self_mobility_is_hasimotos() {
+        for (r, l) in [(3.0, 30.0), (3.0, 60.0), (1.0, 40.0)] {
+            let (m, _) = rpy_periodic(r, [0.0; 3], l, 48);
+            let x: f64 = r / l;
+            let hasimoto = 1.0 - 2.837_297 * x + 4.0 * std::f64::consts::PI / 3.0 * x.powi(3);
+            for a in 0..3 {
+                assert!((m[a][a] - hasimoto).abs() < 2e-4, "R/L = {x}: {} against {hasimoto}", m[a][a]);
+            }
+            assert!(m[0][1].abs() < 1e-9);
+            let (m32, _) = rpy_periodic(r, [0.0; 3], l, 32);
+            assert!((m32[0][0] - m[0][0]).abs() < 2e-4);
+        }
+    }
+
+    /// In a large box the periodic pair term is the unbounded RPY tensor plus the box's
+    /// correction near r = 0, which is the self term's: μ₁₂(L) − [μ₁₁(L) − 1] → (3R/4r)
+    /// (2 − 4R²/3r²) along the line of centres and (3R/4r)(1 + 2R²/3r²) across it (Rotne &
+    /// Prager, J. Chem. Phys. 50, 4831 (1969)), up to O(r²/L³) and the sum's truncation, both
+    /// below 10⁻³ of the value at L = 200 (measured 2–7·10⁻⁴). These are Batchelor's A₁₂ and
+    /// B₁₂ to O(ρ⁻³).
+    #[test]
+    fn periodic_rpy_pair_term_tends_to_the_unbounded_rpy_tensor() {
+        let (r0, l) = (3.0, 200.0);
+        for r in [8.0, 12.0] {
+            let (m_self, m_pair) = rpy_periodic(r0, [r, 0.0, 0.0], l, 64);
+            let shift = m_self[0][0] - 1.0;
+            let along = 0.75 * r0 / r * (2.0 - 4.0 * r0 * r0 / (3.0 * r * r));
+            let across = 0.75 * r0 / r * (1.0 + 2.0 * r0 * r0 / (3.0 * r * r));
+            assert!((m_pair[0][0] - shift - along).abs() < 1.5e-3 * along, "r = {r}: along {} against {along}", m_pair[0][0] - shift);
+            assert!((m_pair[1][1] - shift - across).abs() < 1.5e-3 * across, "r = {r}: across {} against {across}", m_pair[1][1] - shift);
+            // Batchelor's far field along = 1 + A₁₂ with A₁₂ = 3/(2ρ) − 1/ρ³: RPY's pair.
+            let (a, b) = pair_mobility_far_field(r0, r);
+            let rho = r / r0;
+            assert!((a - 1.0 + 3.75 * rho.powi(-4) - along).abs() < 1e-12);
+            assert!((b - 1.0 + (17.0 / 16.0) * rho.powi(-6) - across).abs() < 1e-12);
+        }
+    }
+
     #[test]
     fn intrinsic_viscosity_runs_from_einstein_to_the_bubble() {
         assert_eq!(intrinsic_viscosity(3.0, 0.0), 2.5);
