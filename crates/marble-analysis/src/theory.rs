@@ -360,7 +360,7 @@ fn sinc2_tail(x: f64) -> f64 {
         return std::f64::consts::FRAC_PI_2;
     }
     let b = 2.0 * x;
-    let n = (2.0 * (b * 20.0).ceil() as usize).max(200);
+    let n = (2 * (b * 20.0).ceil() as usize).max(200);
     let h = b / n as f64;
     let f = |t: f64| if t == 0.0 { 1.0 } else { t.sin() / t };
     let mut si = f(0.0) + f(b);
@@ -386,7 +386,12 @@ fn sinc2_tail(x: f64) -> f64 {
 /// (1 − 2R²/r²) r̂r̂], as L → ∞ (both tested). RPY is exact to O(r⁻³) in the pair; for the
 /// two-sphere terms beyond, see [`pair_mobility_periodic_drift`]. The sum has (2n_max + 1)³
 /// terms: n_max = 48 gives the self term to 10⁻⁵ at R/L = 0.1.
-pub fn rpy_periodic(radius: f64, d: [f64; 3], box_length: f64, n_max: i64) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
+pub fn rpy_periodic(
+    radius: f64,
+    d: [f64; 3],
+    box_length: f64,
+    n_max: i64,
+) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
     let two_pi_l = 2.0 * std::f64::consts::PI / box_length;
     let volume = box_length.powi(3);
     let pref = 6.0 * std::f64::consts::PI * radius / volume;
@@ -400,7 +405,11 @@ pub fn rpy_periodic(radius: f64, d: [f64; 3], box_length: f64, n_max: i64) -> ([
                 if n2 == 0 || n2 > n2max {
                     continue;
                 }
-                let k = [i as f64 * two_pi_l, j as f64 * two_pi_l, l as f64 * two_pi_l];
+                let k = [
+                    i as f64 * two_pi_l,
+                    j as f64 * two_pi_l,
+                    l as f64 * two_pi_l,
+                ];
                 let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
                 let kk = k2.sqrt();
                 let x = kk * radius;
@@ -430,7 +439,12 @@ pub fn rpy_periodic(radius: f64, d: [f64; 3], box_length: f64, n_max: i64) -> ([
 /// two-sphere terms beyond RPY added as in an unbounded fluid (−15/(4ρ⁴) along the line of
 /// centres, −17/(16ρ⁶) across it, ρ = r/R; [`pair_mobility_far_field`]), projected on F̂.
 /// In units where one sphere alone in the same box has 1.
-pub fn pair_mobility_periodic_drift(radius: f64, d: [f64; 3], along: [f64; 3], box_length: f64) -> f64 {
+pub fn pair_mobility_periodic_drift(
+    radius: f64,
+    d: [f64; 3],
+    along: [f64; 3],
+    box_length: f64,
+) -> f64 {
     let (m_self, m_pair) = rpy_periodic(radius, d, box_length, 48);
     let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let rho = r / radius;
@@ -469,7 +483,11 @@ mod tests {
             let x: f64 = r / l;
             let hasimoto = 1.0 - 2.837_297 * x + 4.0 * std::f64::consts::PI / 3.0 * x.powi(3);
             for a in 0..3 {
-                assert!((m[a][a] - hasimoto).abs() < 2e-4, "R/L = {x}: {} against {hasimoto}", m[a][a]);
+                assert!(
+                    (m[a][a] - hasimoto).abs() < 2e-4,
+                    "R/L = {x}: {} against {hasimoto}",
+                    m[a][a]
+                );
             }
             assert!(m[0][1].abs() < 1e-9);
             let (m32, _) = rpy_periodic(r, [0.0; 3], l, 32);
@@ -491,14 +509,37 @@ mod tests {
             let shift = m_self[0][0] - 1.0;
             let along = 0.75 * r0 / r * (2.0 - 4.0 * r0 * r0 / (3.0 * r * r));
             let across = 0.75 * r0 / r * (1.0 + 2.0 * r0 * r0 / (3.0 * r * r));
-            assert!((m_pair[0][0] - shift - along).abs() < 1.5e-3 * along, "r = {r}: along {} against {along}", m_pair[0][0] - shift);
-            assert!((m_pair[1][1] - shift - across).abs() < 1.5e-3 * across, "r = {r}: across {} against {across}", m_pair[1][1] - shift);
+            assert!(
+                (m_pair[0][0] - shift - along).abs() < 1.5e-3 * along,
+                "r = {r}: along {} against {along}",
+                m_pair[0][0] - shift
+            );
+            assert!(
+                (m_pair[1][1] - shift - across).abs() < 1.5e-3 * across,
+                "r = {r}: across {} against {across}",
+                m_pair[1][1] - shift
+            );
             // Batchelor's far field along = 1 + A₁₂ with A₁₂ = 3/(2ρ) − 1/ρ³: RPY's pair.
             let (a, b) = pair_mobility_far_field(r0, r);
             let rho = r / r0;
             assert!((a - 1.0 + 3.75 * rho.powi(-4) - along).abs() < 1e-12);
             assert!((b - 1.0 + (17.0 / 16.0) * rho.powi(-6) - across).abs() < 1e-12);
         }
+    }
+
+    /// The held pair of data/acceptance-suspensions.toml (R = 3, L = 20, d = 10 along x): along
+    /// the line of centres it drifts faster than one sphere, across it slower, as the periodic
+    /// box makes it a denser array; the values 1.2524 and 0.8460 were computed independently
+    /// (a NumPy sum of the same Fourier series with n_max = 48) and agree to 10⁻⁴.
+    #[test]
+    fn a_held_pair_in_a_periodic_box_drifts_faster_along_and_slower_across() {
+        let along = pair_mobility_periodic_drift(3.0, [10.0, 0.0, 0.0], [1.0, 0.0, 0.0], 20.0);
+        let across = pair_mobility_periodic_drift(3.0, [10.0, 0.0, 0.0], [0.0, 1.0, 0.0], 20.0);
+        assert!((along - 1.2524).abs() < 1e-4, "{along}");
+        assert!((across - 0.8460).abs() < 1e-4, "{across}");
+        // In an unbounded fluid both are above 1.
+        let (a, b) = pair_mobility_far_field(3.0, 10.0);
+        assert!(a > along && b > 1.0 && b > across);
     }
 
     #[test]
