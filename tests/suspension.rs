@@ -584,9 +584,14 @@ fn a_colloids_list_gives_each_colloid_its_own_parameters_and_refuses_bad_entries
             .fold(f64::INFINITY, f64::min)
     };
     let (d0, d1) = (closest([4.0, 8.0, 8.0]), closest([12.0, 8.0, 8.0]));
-    assert!(d0 >= 3.0 && d0 < 3.1, "closest bead to colloid 0 at {d0}");
-    assert!(d1 >= 2.5 && d1 < 2.6, "closest bead to colloid 1 at {d1}");
-    // The rotational friction of colloid 1 is zero (γ = 0): no torque from the beads.
+    assert!(
+        (3.0..3.1).contains(&d0),
+        "closest bead to colloid 0 at {d0}"
+    );
+    assert!(
+        (2.5..2.6).contains(&d1),
+        "closest bead to colloid 1 at {d1}"
+    );
     // Colloid 1 has γ = 0: its only bead force is the central LJ, with no torque (to
     // rounding); colloid 0's surface friction gives it one.
     let mut sim = sim;

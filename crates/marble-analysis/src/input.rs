@@ -454,8 +454,8 @@ fn collective(ts: &[Trajectory], frames: &Path) -> Result<Collective, String> {
     }
     let mut force = [0.0; 3];
     for c in &specs {
-        for a in 0..3 {
-            force[a] += c.external_force[a] / specs.len() as f64;
+        for (f, x) in force.iter_mut().zip(c.external_force) {
+            *f += x / specs.len() as f64;
         }
     }
     Ok(Collective {

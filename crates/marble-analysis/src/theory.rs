@@ -427,8 +427,8 @@ pub fn rpy_periodic(
         }
     }
     let tail = 2.0 / std::f64::consts::PI * sinc2_tail(two_pi_l * n_max as f64 * radius);
-    for a in 0..3 {
-        m_self[a][a] += tail;
+    for (a, row) in m_self.iter_mut().enumerate() {
+        row[a] += tail;
     }
     (m_self, m_pair)
 }
@@ -482,11 +482,11 @@ mod tests {
             let (m, _) = rpy_periodic(r, [0.0; 3], l, 48);
             let x: f64 = r / l;
             let hasimoto = 1.0 - 2.837_297 * x + 4.0 * std::f64::consts::PI / 3.0 * x.powi(3);
-            for a in 0..3 {
+            for (a, row) in m.iter().enumerate() {
                 assert!(
-                    (m[a][a] - hasimoto).abs() < 2e-4,
+                    (row[a] - hasimoto).abs() < 2e-4,
                     "R/L = {x}: {} against {hasimoto}",
-                    m[a][a]
+                    row[a]
                 );
             }
             assert!(m[0][1].abs() < 1e-9);

@@ -746,7 +746,7 @@ impl Scene {
         }
         if scene.snapshot_every > 0
             && scene.n_colloids() > 1
-            && scene.snapshot_every % scene.output_every != 0
+            && !scene.snapshot_every.is_multiple_of(scene.output_every)
         {
             return err(format!(
                 "scene key `output.snapshot_every` = {}: with {} colloids a snapshot takes their centres from the frame at its step, so it must be a multiple of output.every = {}",
