@@ -654,7 +654,7 @@ fn a_colloids_list_gives_each_colloid_its_own_parameters_and_refuses_bad_entries
 }
 
 /// `colloid.pair_spring` holds two colloids at their initial separation vector d₀ = r₁ − r₀
-/// (here across the periodic boundary): the spring force is −k(d − d₀) on colloid 1 and the
+/// (also at d₀ = L/2): the spring force is −k(d − d₀) on colloid 1 and the
 /// opposite on colloid 0 (so the total force on the pair is the sum of the external forces
 /// alone), and in a run driven by F on both, the separation stays within a few kT/k of d₀
 /// while the pair moves.
@@ -674,6 +674,14 @@ fn the_pair_spring_holds_two_colloids_at_their_separation() {
         assert!((f[1][a] - want).abs() < 1e-9, "{:?}", f);
         assert_eq!(f[0][a], -f[1][a]);
     }
+    // A rest vector of exactly L/2, whose minimum image is ambiguous, is held too: colloid 1
+    // at +L/2 + 0.1 (minimum image −L/2 + 0.1) is pulled back by −0.1k, not by a box length.
+    st[1].position = [1.0 + 8.1, 8.0, 8.0];
+    let (f, _) = marble_core::colloid::pair_spring(&st, [8.0, 0.0, 0.0], 50.0, 16.0);
+    assert!((f[1][0] + 5.0).abs() < 1e-9, "{:?}", f);
+    st[1].position = [1.0 + 7.9, 8.0, 8.0];
+    let (f, _) = marble_core::colloid::pair_spring(&st, [-8.0, 0.0, 0.0], 50.0, 16.0);
+    assert!((f[1][0] - 5.0).abs() < 1e-9, "{:?}", f);
     let start = sim.colloids[0].position[1];
     let mut worst: f64 = 0.0;
     for _ in 0..1500 {
@@ -690,6 +698,24 @@ fn the_pair_spring_holds_two_colloids_at_their_separation() {
     // kT/k = 0.02 σ²: the thermal deviation is √(3 · 2kT/k) ≈ 0.35 σ r.m.s. of d − d₀ (the
     // relative coordinate feels k from both ends); a bound of 1.2 σ is 3.5 of those.
     assert!(worst < 1.2, "separation left d₀ by {worst} σ");
+    // Held at exactly L/2 along x (as in the pair-mobility check): the spring acts on the
+    // departure from d₀, so the ambiguous minimum image of the separation does not matter (a
+    // spring on the separation's own minimum image kicked the pair by kL and blew the run up).
+    let half = text.replace("[8.5, 8.0, 8.0]", "[9.0, 8.0, 8.0]");
+    let mut sim = Simulation::new(&Scene::from_toml_str(&half).unwrap()).unwrap();
+    let mut worst: f64 = 0.0;
+    for _ in 0..400 {
+        sim.step(false).unwrap();
+        let dev2: f64 = (0..3)
+            .map(|a| {
+                let d0 = if a == 0 { 8.0 } else { 0.0 };
+                let dd = sim.colloids[1].position[a] - sim.colloids[0].position[a] - d0;
+                (dd - 16.0 * (dd / 16.0).round()).powi(2)
+            })
+            .sum();
+        worst = worst.max(dev2.sqrt());
+    }
+    assert!(worst < 1.2, "at L/2 the separation left d₀ by {worst} σ");
     // The spring does not pin the pair: it moved along +y under F. Expected: 30 τ at a drift
     // of order F/(6πηR) × (1 − 2.84R/L) ≈ 0.09 × 0.47 σ/τ, less the start from rest (M/ζ ≈
     // 5 τ), against a Brownian spread of the pair's centre √(Dt) ≈ 0.5 σ; the bound 0.2 σ

@@ -722,18 +722,25 @@ pub fn contact_forces(
     Ok((f, vir))
 }
 
-/// The spring of `colloid.pair_spring` on two colloids: U = ½k|d − d₀|² with d = r₁ − r₀
-/// (minimum image in the box of side `length`) and rest vector `d0`. Returns the forces on
-/// colloids 0 and 1 (−k(d − d₀) on colloid 1, the opposite on colloid 0) and the virial
-/// d ⊗ F₁.
+/// The spring of `colloid.pair_spring` on two colloids: U = ½k|Δ|² with Δ = r₁ − r₀ − d₀, the
+/// separation's departure from the rest vector `d0`, taken as its minimum image in the box of
+/// side `length` (so a rest vector of L/2, where the separation's own minimum image is
+/// ambiguous, is held as well as any other). Returns the forces on colloids 0 and 1 (−kΔ on
+/// colloid 1, the opposite on colloid 0) and the virial d ⊗ F₁ with d = d₀ + Δ.
 pub fn pair_spring(
     states: &[ColloidState],
     d0: [f64; 3],
     k: f64,
     length: f64,
 ) -> (Vec<[f64; 3]>, [f64; 6]) {
-    let d = [0, 1, 2].map(|a| min_image(states[1].position[a] - states[0].position[a], length));
-    let f1 = [0, 1, 2].map(|a| -k * (d[a] - d0[a]));
+    let delta = [0, 1, 2].map(|a| {
+        min_image(
+            states[1].position[a] - states[0].position[a] - d0[a],
+            length,
+        )
+    });
+    let f1 = delta.map(|x| -k * x);
+    let d = [0, 1, 2].map(|a| d0[a] + delta[a]);
     let mut vir = [0.0; 6];
     add_virial(&mut vir, d, f1);
     (vec![f1.map(|x| -x), f1], vir)
