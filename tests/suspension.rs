@@ -470,7 +470,8 @@ fn a_lattice_run_records_every_colloid_and_is_reproducible() {
         })
         .collect();
     assert_eq!(keys.len(), 8);
-    assert_eq!(ts[0].warnings.len(), 1);
+    assert_eq!(ts[0].warnings.len(), 2);
+    assert!(ts[0].warnings[1].contains("share one box"));
     let _ = std::fs::remove_dir_all(&base);
 }
 

@@ -425,6 +425,12 @@ pub fn load_all(
                     t.params.box_length
                 ));
             }
+            if k == 0 {
+                t.warnings.push(format!(
+                    "{}: the {n} colloids share one box and one solvent, so the group's errors, which treat them as independent runs, may be too small; the centre-of-mass drift (collective_drag) carries their correlation in its error, and independent seeds give errors that do not depend on it",
+                    path.display()
+                ));
+            }
         }
         out.push(t);
     }
