@@ -397,8 +397,11 @@ pub fn load_all(
     if format != Format::Run {
         return Ok(vec![load_with(path, overrides, foreign)?]);
     }
-    let reader = TrajectoryReader::open(&path.join(FRAMES_FILE)).map_err(|e| e.0)?;
+    let frames = path.join(FRAMES_FILE);
+    let reader = TrajectoryReader::open(&frames).map_err(|e| e.0)?;
     let n = reader.header.n_colloids.max(1) as usize;
+    let scene = Scene::from_toml_str(&reader.header.scene)
+        .map_err(|e| format!("{}: scene in the header: {e}", frames.display()))?;
     drop(reader);
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
@@ -435,17 +438,14 @@ pub fn load_all(
         out.push(t);
     }
     if n > 1 {
-        out[0].collective = Some(collective(&out, &path.join(FRAMES_FILE))?);
+        out[0].collective = Some(collective(&out, &scene));
     }
     Ok(out)
 }
 
 /// The centre-of-mass velocity of a run's colloids relative to the solvent, and their mean
-/// force, from their trajectories (in colloid order).
-fn collective(ts: &[Trajectory], frames: &Path) -> Result<Collective, String> {
-    let reader = TrajectoryReader::open(frames).map_err(|e| e.0)?;
-    let scene = Scene::from_toml_str(&reader.header.scene)
-        .map_err(|e| format!("{}: scene in the header: {e}", frames.display()))?;
+/// force, from their trajectories (in colloid order) and the run's scene.
+fn collective(ts: &[Trajectory], scene: &Scene) -> Collective {
     let specs = scene.colloid_specs();
     let total: f64 = specs.iter().map(|c| c.mass).sum();
     let n = ts.iter().map(|t| t.t.len()).min().unwrap_or(0);
@@ -464,11 +464,11 @@ fn collective(ts: &[Trajectory], frames: &Path) -> Result<Collective, String> {
             *f += x / specs.len() as f64;
         }
     }
-    Ok(Collective {
+    Collective {
         velocity,
         force,
         colloids: ts.len(),
-    })
+    }
 }
 
 fn load_run(dir: &Path) -> Result<Trajectory, String> {

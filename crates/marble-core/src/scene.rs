@@ -1129,7 +1129,8 @@ fn merge(base: &mut Table, user: &Table, prefix: &str) -> Result<(), SceneError>
             format!("{prefix}.{k}")
         };
         if path == "colloids" {
-            base.insert(path, check_colloids(v)?);
+            check_colloids(v)?;
+            base.insert(path, v.clone());
         } else if is_leaf(&path) {
             set_path_unchecked(base, &path, normalise(&path, v.clone()));
         } else if known_children(&path).is_empty() {
@@ -1149,7 +1150,7 @@ fn merge(base: &mut Table, user: &Table, prefix: &str) -> Result<(), SceneError>
 
 /// Checks a `[[colloids]]` array: a non-empty array of tables, each with `position` and only
 /// [`COLLOIDS_KEYS`], each key of the kind of its `colloid.*` namesake.
-fn check_colloids(v: &Value) -> Result<Value, SceneError> {
+fn check_colloids(v: &Value) -> Result<(), SceneError> {
     let Some(list) = v.as_array().filter(|a| !a.is_empty()) else {
         return err(format!(
             "scene key `colloids` = {}: must be a non-empty array of tables ([[colloids]] with position = [x, y, z] and any of {})",
@@ -1157,7 +1158,6 @@ fn check_colloids(v: &Value) -> Result<Value, SceneError> {
             COLLOIDS_KEYS[1..].join(", ")
         ));
     };
-    let mut out = Vec::with_capacity(list.len());
     for (k, e) in list.iter().enumerate() {
         let Some(t) = e.as_table() else {
             return err(format!(
@@ -1165,7 +1165,6 @@ fn check_colloids(v: &Value) -> Result<Value, SceneError> {
                 show(e)
             ));
         };
-        let mut entry = Table::new();
         for (key, val) in t {
             if !COLLOIDS_KEYS.contains(&key.as_str()) {
                 return err(format!(
@@ -1183,16 +1182,14 @@ fn check_colloids(v: &Value) -> Result<Value, SceneError> {
                     .kind
             };
             check_kind_at(&path, kind, val)?;
-            entry.insert(key.clone(), val.clone());
         }
-        if !entry.contains_key("position") {
+        if !t.contains_key("position") {
             return err(format!(
                 "scene key `colloids[{k}].position` is missing: every [[colloids]] entry needs position = [x, y, z] (σ)"
             ));
         }
-        out.push(Value::Table(entry));
     }
-    Ok(Value::Array(out))
+    Ok(())
 }
 
 fn get_path<'a>(t: &'a Table, path: &str) -> Option<&'a Value> {

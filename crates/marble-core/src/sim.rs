@@ -229,18 +229,16 @@ impl Simulation {
             vy.iter().sum::<f64>(),
             vz.iter().sum::<f64>(),
         ];
-        {
-            for (k, c) in colloids.iter_mut().enumerate() {
-                let spec = scene.colloid_spec(k);
-                let sv = (scene.kt / spec.mass).sqrt();
-                let sw = (scene.kt / spec.inertia).sqrt();
-                let cid = colloid_id(k);
-                c.velocity = initial_gaussians(&key, cid, INITIAL_VELOCITY).map(|g| sv * g);
-                c.omega = initial_gaussians(&key, cid, INITIAL_OMEGA).map(|g| sw * g);
-                total_mass += spec.mass;
-                for a in 0..3 {
-                    p[a] += spec.mass * c.velocity[a];
-                }
+        for (k, c) in colloids.iter_mut().enumerate() {
+            let spec = scene.colloid_spec(k);
+            let sv = (scene.kt / spec.mass).sqrt();
+            let sw = (scene.kt / spec.inertia).sqrt();
+            let cid = colloid_id(k);
+            c.velocity = initial_gaussians(&key, cid, INITIAL_VELOCITY).map(|g| sv * g);
+            c.omega = initial_gaussians(&key, cid, INITIAL_OMEGA).map(|g| sw * g);
+            total_mass += spec.mass;
+            for a in 0..3 {
+                p[a] += spec.mass * c.velocity[a];
             }
         }
         let v_com = p.map(|q| q / total_mass);
@@ -253,21 +251,22 @@ impl Simulation {
             }
         }
         let n_c = colloids.len() as f64;
-        let balance = match &scene.colloid {
-            _ if !scene.colloid_list.is_empty() => {
-                let mut total = [0.0; 3];
-                for e in &scene.colloid_list {
-                    for a in 0..3 {
-                        total[a] += e.spec.external_force[a];
-                    }
+        // A shared [colloid] force F is balanced as −N_c F/N_s; a list's forces by their sum.
+        let total = if scene.colloid_list.is_empty() {
+            scene
+                .colloid
+                .as_ref()
+                .map_or([0.0; 3], |c| c.external_force.map(|f| n_c * f))
+        } else {
+            let mut t = [0.0; 3];
+            for e in &scene.colloid_list {
+                for a in 0..3 {
+                    t[a] += e.spec.external_force[a];
                 }
-                total.map(|f| -f / n as f64)
             }
-            Some(c) if c.external_force != [0.0; 3] => {
-                c.external_force.map(|f| -(n_c * f) / n as f64)
-            }
-            _ => [0.0; 3],
+            t
         };
+        let balance = total.map(|f| -f / n as f64);
         let mut sim = Simulation {
             scene: scene.clone(),
             step: 0,
