@@ -291,6 +291,48 @@ pub fn temperature_about_drift(
     (lab - mass * (v2 - mean_variance) / 3.0) * (mass + solvent_mass) / solvent_mass
 }
 
+/// The translational temperature of a run's colloids about their drift, relative to the
+/// solvent, from their frames: for colloid k (velocity series v_k, mass M_k) the series
+/// M_k|v_k − V̄_k|²/3 · M_sys/(M_sys − M_k), averaged over the colloids frame by frame, with
+/// M_k Σ_a Var(V̄_k,a)/3 added back (|v − V̄|² of one run misses the variance of its own mean;
+/// Var from 20 blocks of each component). `system_mass` is M_sys = M_s + Σ M_k, the mass of
+/// everything that shares the zero total momentum: with it, M_k⟨δv_k²⟩/3 = kT(1 − M_k/M_sys) in
+/// the lab frame (the canonical ensemble at fixed total momentum), so the factor makes the value
+/// kT at equipartition. For one colloid it is [`temperature_about_drift`] with the drift and its
+/// variance taken from the frames. Returns (mean, stderr from 20 blocks of the averaged series),
+/// or None with fewer than 40 frames.
+pub fn frames_temperature_about_drift(
+    colloids: &[([&[f64]; 3], f64)],
+    system_mass: f64,
+) -> Option<(f64, f64)> {
+    const BLOCKS: usize = 20;
+    let n = colloids.iter().map(|(v, _)| v[0].len()).min()?;
+    if n < 2 * BLOCKS {
+        return None;
+    }
+    let mut series = vec![0.0; n];
+    let mut added = 0.0;
+    let count = colloids.len() as f64;
+    for (v, mass) in colloids {
+        let factor = system_mass / (system_mass - mass);
+        let mut mean = [0.0; 3];
+        for a in 0..3 {
+            mean[a] = marble_core::stats::mean(&v[a][..n]);
+            let var = marble_core::stats::block_mean(&v[a][..n], BLOCKS)
+                .stderr
+                .unwrap_or(0.0)
+                .powi(2);
+            added += mass * var / 3.0 * factor / count;
+        }
+        for (t, s) in series.iter_mut().enumerate() {
+            let d2: f64 = (0..3).map(|a| (v[a][t] - mean[a]).powi(2)).sum();
+            *s += mass * d2 / 3.0 * factor / count;
+        }
+    }
+    let e = marble_core::stats::block_mean(&series, BLOCKS);
+    Some((e.value + added, e.stderr.unwrap_or(f64::NAN)))
+}
+
 /// The runs of the checks beyond the drag study.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Further {
@@ -1320,6 +1362,59 @@ pub(crate) mod tests {
         let sd = (est.iter().map(|t| (t - avg).powi(2)).sum::<f64>() / est.len() as f64).sqrt();
         let err = sd / (est.len() as f64).sqrt();
         assert!((avg - 1.0).abs() < 4.0 * err, "{avg} ± {err}");
+    }
+
+    /// Equipartition at fixed total momentum: each colloid's lab-frame ⟨M_k δv_k²⟩/3 is
+    /// kT(1 − M_k/M_sys). Two colloids of masses 339 and 100 in a system of mass 5000, each
+    /// velocity an AR(1) series (correlation 0.9 per frame, so the blocks matter) about its
+    /// own drift with that variance: over 100 runs of 4000 frames the estimates average to kT
+    /// within 4 errors of their mean, and the errors the function gives agree with the runs'
+    /// scatter within 30 %.
+    #[test]
+    fn frames_temperature_about_drift_is_equipartition_at_fixed_momentum() {
+        use marble_core::philox::PhiloxRng;
+        let (ms, drift): (f64, [[f64; 3]; 2]) = (5000.0, [[0.03, 0.0, -0.01], [0.0, 0.05, 0.0]]);
+        let masses: [f64; 2] = [339.0, 100.0];
+        let (n, rho) = (4000usize, 0.9f64);
+        let mut g = PhiloxRng::seeded(11);
+        let (mut est, mut errs) = (Vec::new(), Vec::new());
+        for _ in 0..100 {
+            let mut series: Vec<[Vec<f64>; 3]> = Vec::new();
+            for (k, &m) in masses.iter().enumerate() {
+                let sd = ((1.0 - m / ms) / m).sqrt();
+                let mut v: [Vec<f64>; 3] = Default::default();
+                for a in 0..3 {
+                    let mut x = sd * g.gaussian();
+                    for _ in 0..n {
+                        v[a].push(drift[k][a] + x);
+                        x = rho * x + sd * (1.0 - rho * rho).sqrt() * g.gaussian();
+                    }
+                }
+                series.push(v);
+            }
+            let input: Vec<([&[f64]; 3], f64)> = series
+                .iter()
+                .zip(masses)
+                .map(|(v, m)| ([&v[0][..], &v[1][..], &v[2][..]], m))
+                .collect();
+            let (t, e) = frames_temperature_about_drift(&input, ms).unwrap();
+            est.push(t);
+            errs.push(e);
+        }
+        let k = est.len() as f64;
+        let avg = est.iter().sum::<f64>() / k;
+        let sd = (est.iter().map(|t| (t - avg).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+        assert!(
+            (avg - 1.0).abs() < 4.0 * sd / k.sqrt(),
+            "{avg} ± {}",
+            sd / k.sqrt()
+        );
+        let typical = errs.iter().sum::<f64>() / k;
+        assert!(
+            (typical / sd - 1.0).abs() < 0.3,
+            "error {typical} against scatter {sd}"
+        );
+        assert!(frames_temperature_about_drift(&[([&[0.0; 10][..]; 3], 1.0)], 10.0).is_none());
     }
 
     fn temperatures(t: f64, e: f64) -> GroupTemperatures {

@@ -152,6 +152,7 @@ fn simulate_writes_the_run_directory() {
     ]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("solvent temperature"));
+    assert!(stdout.contains("(lab frame, M⟨V²⟩/3)"), "{stdout}");
     let scene = std::fs::read_to_string(out.join("scene.toml")).unwrap();
     let resolved = marble_core::scene::Scene::from_toml_str(&scene).unwrap();
     assert_eq!(resolved.steps, 200);

@@ -86,10 +86,10 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             "marble: L = {} σ, {} solvent beads{}, {} + {} steps of {} τ, {} threads → {}",
             scene.box_length,
             scene.n_solvent(),
-            if scene.colloid.is_some() {
-                " + 1 colloid"
-            } else {
-                ""
+            match scene.n_colloids() {
+                0 => String::new(),
+                1 => " + 1 colloid".to_string(),
+                n => format!(" + {n} colloids"),
             },
             scene.equilibration,
             scene.steps,
@@ -129,9 +129,14 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     );
     if let (Some(a), Some(b)) = (t.colloid_translational, t.colloid_rotational) {
         println!(
-            "colloid temperature: translational {:.4} ± {:.4}, rotational {:.4} ± {:.4} ε",
+            "colloid temperature: translational {:.4} ± {:.4} (lab frame, M⟨V²⟩/3), rotational {:.4} ± {:.4} ε",
             a.mean, a.stderr, b.mean, b.stderr
         );
+        if let Some((t, e)) = temperature_about_drift(out, s.n_solvent) {
+            println!(
+                "colloid translational temperature about its drift, relative to the solvent: {t:.4} ± {e:.4} ε (from the frames)"
+            );
+        }
     }
     println!(
         "largest |total momentum| component: {:.3e}",
@@ -163,4 +168,20 @@ fn longer_run_hint(scene: &marble_core::scene::Scene, wall_seconds: f64) -> Stri
         scene.steps,
         super::common::duration_text(estimate)
     )
+}
+
+/// The colloids' translational temperature about their drift relative to the solvent, from
+/// the run's frames ([`marble_analysis::acceptance::frames_temperature_about_drift`]); None
+/// without enough frames. The lab-frame M⟨V²⟩/3 of summary.json is kT M_s/(M + M_s) at rest
+/// and holds the drift's M|V̄|²/3 under a force (0.1–0.3 ε at the paper's forces).
+fn temperature_about_drift(out: &std::path::Path, n_solvent: u64) -> Option<(f64, f64)> {
+    let trajs =
+        marble_analysis::input::load_all(out, &[], &marble_analysis::input::Foreign::default())
+            .ok()?;
+    let colloids: Vec<([&[f64]; 3], f64)> = trajs
+        .iter()
+        .map(|t| ([&t.v[0][..], &t.v[1][..], &t.v[2][..]], t.params.mass))
+        .collect();
+    let system = n_solvent as f64 + colloids.iter().map(|c| c.1).sum::<f64>();
+    marble_analysis::acceptance::frames_temperature_about_drift(&colloids, system)
 }
