@@ -20,6 +20,7 @@ pub mod report;
 pub mod result;
 pub mod rotation;
 pub mod study;
+pub mod suspension;
 pub mod table;
 pub mod theory;
 pub mod viscosity;

@@ -58,6 +58,9 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "--resume", "/nonexistent", "--set", "run.steps=10"], "/nonexistent/scene.toml: cannot read"),
         (vec!["bench", "--vs-lammps", "--lammps-dir", "/nonexistent"], "--vs-lammps: /nonexistent/bench.sh not found"),
         (vec!["bench", "--accuracy", "--tau-diffusion", "10"], "--tau-diffusion 10: must be at least 100 τ"),
+        (vec!["validate", "--suspensions", "--checks", "nope"], "--checks nope: not a check of data/acceptance-suspensions.toml; allowed: lattice_periodicity, pair_mobility_reduced, hindered_settling, pair_mobility"),
+        (vec!["validate", "--suspensions", "--checks", "dilute_viscosity"], "--checks dilute_viscosity: planned but not runnable yet"),
+        (vec!["validate", "--suspensions", "--jobs", "0"], "--jobs 0: must be a whole number ≥ 1"),
         (vec!["bench", "--accuracy", "--tau-temperature=-1"], "--tau-temperature -1: must be a finite number > 0"),
         (vec!["simulate", "--set", "run.integrator=leapfrog"], "scene key `run.integrator` = \"leapfrog\": must be one of"),
         (vec!["validate", "--seeds", "1"], "--seeds 1: must be at least 2"),
@@ -176,6 +179,61 @@ fn simulate_writes_the_run_directory() {
         assert!(s["temperature"][t]["stderr"].as_f64().unwrap().is_finite());
     }
     assert!(out.join("frames.mtrj").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A sweep of a run with several colloids is analysed colloid by colloid, with their centre
+/// of mass's drift (`collective_drag`), as `marble analyze` reads such a run; and
+/// `marble validate --suspensions --report-only` with no runs finished lists every part as
+/// pending, writes its report files and exits 0.
+#[test]
+fn sweep_of_a_lattice_reports_the_collective_drift_and_suspensions_report_pending() {
+    let d = tmp("sweep-lattice");
+    let out = d.join("sweep");
+    let (code, _, stderr) = marble(&[
+        "sweep",
+        "--quiet",
+        "--set",
+        "box.length=14.0",
+        "--set",
+        "colloid.lattice=2",
+        "--set",
+        "colloid.external_force=[3.0,0.0,0.0]",
+        "--set",
+        "run.equilibration=0",
+        "--set",
+        "run.steps=400",
+        "--grid",
+        "run.seed=1,2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis/analysis.json")).unwrap())
+            .unwrap();
+    let g = &a["groups"][0];
+    assert_eq!(g["inputs"].as_array().unwrap().len(), 16, "{g}");
+    assert!(g["collective_drag"]["value"].as_f64().unwrap().is_finite());
+    let v = d.join("validate");
+    let (code, stdout, stderr) = marble(&[
+        "validate",
+        "--suspensions",
+        "--report-only",
+        "--out",
+        v.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("pending lattice_periodicity: part lattice has 0 of 4 runs finished"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("not evaluated dilute_viscosity"),
+        "{stdout}"
+    );
+    assert!(v.join("SUSPENSIONS.md").exists() && v.join("suspensions.json").exists());
+    assert!(v.join("hindered_settling/random-57/plan.json").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -1220,6 +1220,11 @@ fn set_path_unchecked(t: &mut Table, path: &str, v: Value) {
 }
 
 fn set_path(t: &mut Table, path: &str, v: Value) -> Result<(), SceneError> {
+    // The `[[colloids]]` list as one value (an array of inline tables), checked as the file's.
+    if path == "colloids" {
+        set_path_unchecked(t, path, v);
+        return Ok(());
+    }
     if !is_leaf(path) {
         let prefix = path.rsplit_once('.').map(|p| p.0).unwrap_or("");
         let prefix = if known_children(prefix).is_empty() {
@@ -1534,5 +1539,24 @@ mod tests {
             ),
             "{e}"
         );
+    }
+
+    /// `--set colloids=[...]` gives the list a scene file's `[[colloids]]` gives, and its
+    /// entries are checked the same way (an overlap is refused naming the entry).
+    #[test]
+    fn colloids_set_as_one_value_are_the_files_list() {
+        let set = "colloids=[{position=[5.0,10.0,10.0]},{position=[15.0,10.0,10.0],gamma=2.0}]";
+        let a = Scene::builtin().with_overrides(&[set.into()]).unwrap();
+        let file = "[[colloids]]\nposition = [5.0, 10.0, 10.0]\n[[colloids]]\nposition = [15.0, 10.0, 10.0]\ngamma = 2.0\n";
+        let b = Scene::from_toml_str(file).unwrap();
+        assert_eq!(a.colloid_list.len(), 2);
+        assert_eq!(a.to_resolved_toml(), b.to_resolved_toml());
+        let e = Scene::builtin()
+            .with_overrides(&[
+                "colloids=[{position=[5.0,10.0,10.0]},{position=[9.0,10.0,10.0]}]".into(),
+            ])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("scene key `colloids[1].position`"), "{e}");
     }
 }

@@ -7,6 +7,7 @@ pub mod export;
 pub mod reproduce;
 pub mod scene;
 pub mod simulate;
+pub mod suspensions;
 pub mod sweep;
 pub mod validate;
 pub mod viscosity;

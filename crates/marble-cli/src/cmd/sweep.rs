@@ -176,7 +176,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     }
 }
 
-fn sweep_failure(e: crate::sweep::SweepError) -> Failure {
+pub fn sweep_failure(e: crate::sweep::SweepError) -> Failure {
     if e.is_input() {
         bad_input(e.to_string())
     } else {
@@ -237,10 +237,14 @@ fn print_status(dir: &Path) -> Result<ExitCode, Failure> {
     let left = if costs.is_empty() {
         "unknown until a run has written its summary".to_string()
     } else {
+        // Core-seconds per bead-step of the runs so far: their mean (what the study has cost
+        // on this machine as it was loaded) and the fastest run's (an unloaded machine).
         let mean = costs.iter().sum::<f64>() / costs.len() as f64;
+        let best = costs.iter().copied().fold(f64::INFINITY, f64::min);
         format!(
-            "about {:.2} core-hours left",
-            left_bead_steps * mean / 3600.0
+            "about {:.2} core-hours left at the runs' mean rate so far ({:.2} at the fastest run's)",
+            left_bead_steps * mean / 3600.0,
+            left_bead_steps * best / 3600.0
         )
     };
     println!(
@@ -318,11 +322,13 @@ pub fn analyze_dirs(
         settings.eta_source = src;
         settings.eta_stated = true;
     }
-    let trs: Vec<_> = dirs
-        .iter()
-        .map(|d| marble_analysis::input::load(d, &[]))
-        .collect::<Result<_, _>>()
-        .map_err(|e| Failure(1, e))?;
+    // One trajectory per colloid (a run of several gives several, with the centre of mass
+    // of them all on the first), as `marble analyze` reads them.
+    let mut trs = Vec::new();
+    for d in dirs {
+        let foreign = marble_analysis::input::Foreign::default();
+        trs.extend(marble_analysis::input::load_all(d, &[], &foreign).map_err(|e| Failure(1, e))?);
+    }
     let adir = out.join("analysis");
     let result = marble_analysis::analyze(&trs, &settings, &adir).map_err(|e| Failure(1, e))?;
     println!(

@@ -61,6 +61,22 @@ pub struct Args {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// The acceptance of several colloids (data/acceptance-suspensions.toml) instead: each
+    /// check's runs as resumable sweeps under OUT/<check>/<part>/, then PASS/FAIL lines,
+    /// OUT/SUSPENSIONS.md and OUT/suspensions.json (the study options above do not apply).
+    #[arg(long)]
+    pub suspensions: bool,
+    /// With --suspensions: the checks whose runs to run, comma separated (default all
+    /// runnable ones: lattice_periodicity, pair_mobility_reduced, hindered_settling,
+    /// pair_mobility); the report judges every check whose runs are finished.
+    #[arg(long, value_delimiter = ',', requires = "suspensions")]
+    pub checks: Vec<String>,
+    /// With --suspensions: judge the runs finished so far, run nothing.
+    #[arg(long, requires = "suspensions")]
+    pub report_only: bool,
+    /// With --suspensions: runs in parallel (default one per core, the cores shared out).
+    #[arg(long, requires = "suspensions")]
+    pub jobs: Option<usize>,
 }
 
 impl Args {
@@ -130,6 +146,18 @@ impl Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    if args.suspensions {
+        if let Some(0) = args.jobs {
+            return Err(bad_input("--jobs 0: must be a whole number ≥ 1"));
+        }
+        return super::suspensions::run(
+            &args.out,
+            &args.checks,
+            args.report_only,
+            args.jobs,
+            args.quiet,
+        );
+    }
     let plan = validate_plan(&args.options()?);
     let eta = match (&args.viscosity, args.eta) {
         (_, Some(e)) => {
