@@ -1369,7 +1369,8 @@ pub(crate) mod tests {
     /// velocity an AR(1) series (correlation 0.9 per frame, so the blocks matter) about its
     /// own drift with that variance: over 100 runs of 4000 frames the estimates average to kT
     /// within 4 errors of their mean, and the errors the function gives agree with the runs'
-    /// scatter within 30 %.
+    /// scatter within 30 %. It resolves the momentum factor (without it the mean is 4 % low,
+    /// about 15 of the band's errors) but not the added-back variance of the mean (0.5 % here).
     #[test]
     fn frames_temperature_about_drift_is_equipartition_at_fixed_momentum() {
         use marble_core::philox::PhiloxRng;

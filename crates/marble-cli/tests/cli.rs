@@ -185,7 +185,7 @@ fn simulate_writes_the_run_directory() {
 /// A sweep of a run with several colloids is analysed colloid by colloid, with their centre
 /// of mass's drift (`collective_drag`), as `marble analyze` reads such a run; and
 /// `marble validate --suspensions --report-only` with no runs finished lists every part as
-/// pending, writes its report files and exits 0.
+/// pending, writes only its report files and exits 3 (nothing judged).
 #[test]
 fn sweep_of_a_lattice_reports_the_collective_drift_and_suspensions_report_pending() {
     let d = tmp("sweep-lattice");
@@ -223,7 +223,7 @@ fn sweep_of_a_lattice_reports_the_collective_drift_and_suspensions_report_pendin
         "--out",
         v.to_str().unwrap(),
     ]);
-    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(code, 3, "nothing judged is not a pass: {stderr}");
     assert!(
         stdout.contains("pending lattice_periodicity: part lattice has 0 of 4 runs finished"),
         "{stdout}"
@@ -233,7 +233,8 @@ fn sweep_of_a_lattice_reports_the_collective_drift_and_suspensions_report_pendin
         "{stdout}"
     );
     assert!(v.join("SUSPENSIONS.md").exists() && v.join("suspensions.json").exists());
-    assert!(v.join("hindered_settling/random-57/plan.json").exists());
+    // --report-only runs nothing and plans nothing.
+    assert!(!v.join("hindered_settling").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

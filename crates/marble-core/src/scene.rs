@@ -1222,6 +1222,7 @@ fn set_path_unchecked(t: &mut Table, path: &str, v: Value) {
 fn set_path(t: &mut Table, path: &str, v: Value) -> Result<(), SceneError> {
     // The `[[colloids]]` list as one value (an array of inline tables), checked as the file's.
     if path == "colloids" {
+        check_colloids(&v)?;
         set_path_unchecked(t, path, v);
         return Ok(());
     }
@@ -1558,5 +1559,16 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("scene key `colloids[1].position`"), "{e}");
+        for bad in [
+            "colloids=[]",
+            "colloids=3",
+            "colloids=[{position=[5.0,10.0,10.0],external_force=[nan,0.0,0.0]}]",
+        ] {
+            let e = Scene::builtin()
+                .with_overrides(&[bad.into()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("scene key `colloids"), "{bad}: {e}");
+        }
     }
 }

@@ -76,13 +76,13 @@ pub fn run(
 ) -> Result<ExitCode, Failure> {
     let checks = select(names)?;
     let part_dir = |c: &Check, p: &str| out.join(c.id).join(p);
-    for c in &checks {
-        for p in &c.parts {
-            write_plan(std::slice::from_ref(&p.plan), &part_dir(c, p.name), None)
-                .map_err(sweep_failure)?;
-        }
-    }
     if !report_only {
+        for c in &checks {
+            for p in &c.parts {
+                write_plan(std::slice::from_ref(&p.plan), &part_dir(c, p.name), None)
+                    .map_err(sweep_failure)?;
+            }
+        }
         let dirs: Vec<PathBuf> = checks
             .iter()
             .flat_map(|c| c.parts.iter().map(move |p| part_dir(c, p.name)))
@@ -109,9 +109,9 @@ pub fn run(
             .collect(),
     };
     // Every check is judged from the runs finished so far, the selected ones and the others.
-    for c in &suspension::checks() {
-        let mut values = Vec::new();
-        let mut complete = true;
+    'checks: for c in &suspension::checks() {
+        // Judged only when every part has finished: the parts are analysed after that.
+        let mut parts = Vec::new();
         for p in &c.parts {
             let dir = part_dir(c, p.name);
             let (runs, done) = part_runs(&p.plan, &dir)?;
@@ -119,25 +119,39 @@ pub fn run(
                 report
                     .pending
                     .push((c.id.into(), p.name.into(), done, runs.len()));
-                complete = false;
-                continue;
             }
-            let a = analyze_dirs(&runs, &dir, None, Default::default())?;
-            let v = suspension::part_value(&a, p.quantity)
-                .map_err(|e| Failure(1, format!("{}: {e}", dir.display())))?;
-            values.push((p.name, v));
+            parts.push((p, dir, runs));
         }
-        if !complete {
+        if report.pending.iter().any(|(id, ..)| id == c.id) {
             continue;
+        }
+        let mut values = Vec::new();
+        for (p, dir, runs) in &parts {
+            let value = analyze_dirs(runs, dir, None, Default::default())
+                .map_err(|Failure(_, e)| e)
+                .and_then(|a| suspension::part_value(&a, p.quantity));
+            match value {
+                Ok(v) => values.push((p.name, v)),
+                Err(e) => {
+                    report.not_evaluated.push(format!(
+                        "{}: part {} ({}): {e}",
+                        c.id,
+                        p.name,
+                        dir.display()
+                    ));
+                    continue 'checks;
+                }
+            }
         }
         let get = |name: &str| values.iter().find(|(n, _)| *n == name).map(|x| x.1);
         for cmp in &c.comparisons {
             let (Some(a), Some(b)) = (get(cmp.part), get(cmp.reference)) else {
                 continue;
             };
-            report
-                .verdicts
-                .push(suspension::judge(c.id, cmp, a, b).map_err(|e| Failure(1, e))?);
+            match suspension::judge(c.id, cmp, a, b) {
+                Ok(v) => report.verdicts.push(v),
+                Err(e) => report.not_evaluated.push(format!("{}: {e}", cmp.name)),
+            }
         }
     }
     for v in &report.verdicts {
@@ -165,10 +179,14 @@ pub fn run(
     std::fs::write(&md, markdown(&report))
         .map_err(|e| Failure(1, format!("{}: {e}", md.display())))?;
     println!("report: {} and {}", md.display(), json.display());
-    Ok(if report.verdicts.iter().all(|v| v.pass) {
-        ExitCode::SUCCESS
-    } else {
+    // 1: a check failed; 3: nothing could be judged yet (so that "no verdict" never reads as
+    // a pass).
+    Ok(if report.verdicts.iter().any(|v| !v.pass) {
         ExitCode::from(1)
+    } else if report.verdicts.is_empty() {
+        ExitCode::from(3)
+    } else {
+        ExitCode::SUCCESS
     })
 }
 
@@ -191,10 +209,10 @@ fn markdown(r: &Report) -> String {
     }
     if !r.verdicts.is_empty() {
         s += "\nExpected values:\n";
-        let mut seen: Vec<&str> = Vec::new();
+        let mut seen: Vec<(&str, &str)> = Vec::new();
         for v in &r.verdicts {
-            if !seen.contains(&v.source.as_str()) {
-                seen.push(&v.source);
+            if !seen.contains(&(v.check.as_str(), v.source.as_str())) {
+                seen.push((&v.check, &v.source));
                 s += &format!("- {}: {}\n", v.check, v.source);
             }
         }
