@@ -654,6 +654,101 @@ fn a_colloids_list_gives_each_colloid_its_own_parameters_and_refuses_bad_entries
     ));
 }
 
+/// `colloid.tether` holds a lattice at its sites relative to the colloids' mean: a colloid
+/// displaced by δ feels −kδ(1 − 1/N) and the others +kδ/N each (the forces sum to zero), a
+/// lattice shifted as a whole by L/2 in every direction feels nothing (no flip of the minimum
+/// image), and in a run of 8 driven colloids with noise the colloids' distances from their
+/// sites follow equipartition of the tether's energy (3(1 − 1/N) kT/k per colloid). Refused
+/// with one colloid and beside `colloid.pair_spring`.
+#[test]
+fn the_tether_holds_a_lattice_while_it_drifts() {
+    let sets = [
+        "box.length=14.0",
+        "colloid.lattice=2",
+        "colloid.tether=50.0",
+        "colloid.external_force=[6.0,0.0,0.0]",
+        "run.integrator=\"shardlow\"",
+        "run.dt=0.03",
+    ];
+    let scene = Scene::builtin()
+        .with_overrides(&sets.map(String::from))
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let sites: Vec<[f64; 3]> = sim.colloids.iter().map(|c| c.position).collect();
+    let tether = |st: &[ColloidState]| marble_core::colloid::tether(st, &sites, 50.0, 14.0).0;
+    let mut st = sim.colloids.clone();
+    st[3].position[1] += 0.2;
+    let f = tether(&st);
+    for (k, fk) in f.iter().enumerate() {
+        let want = if k == 3 {
+            -10.0 * 7.0 / 8.0
+        } else {
+            10.0 / 8.0
+        };
+        assert!(
+            (fk[1] - want).abs() < 1e-9 && fk[0].abs() < 1e-12,
+            "{k}: {fk:?}"
+        );
+    }
+    let total: f64 = f.iter().map(|x| x[1]).sum();
+    assert!(total.abs() < 1e-12);
+    for c in st.iter_mut().zip(&sites) {
+        c.0.position = [0, 1, 2].map(|a| (c.1[a] + 7.0) % 14.0);
+    }
+    assert!(tether(&st).iter().flatten().all(|x| x.abs() < 1e-9));
+    // Equipartition of U = ½k Σ_k |e_k − ē|² (3(N − 1) quadratic degrees of freedom):
+    // ⟨|e_k − ē|²⟩ = 3(1 − 1/N) kT/k = 0.0525 σ² per colloid at k = 50, N = 8. Sampled over
+    // 1200 steps after 300 (the tether relaxes in ζ/k ≈ 3 τ = 100 steps): about 300 independent
+    // values, so ±8 %; the bound is ±30 %. Free colloids wander ≈ √(6 D_rel t) ≈ 1 σ in the time.
+    let (mut sum, mut count, mut worst) = (0.0, 0usize, 0.0f64);
+    for step in 0..1500 {
+        sim.step(false).unwrap();
+        if step < 300 {
+            continue;
+        }
+        let e: Vec<[f64; 3]> = (0..8)
+            .map(|k| {
+                [0, 1, 2].map(|a| {
+                    let d = sim.colloids[k].position[a]
+                        - sim.colloids[0].position[a]
+                        - (sites[k][a] - sites[0][a]);
+                    d - 14.0 * (d / 14.0).round()
+                })
+            })
+            .collect();
+        let mean = [0, 1, 2].map(|a| e.iter().map(|x| x[a]).sum::<f64>() / 8.0);
+        for x in &e {
+            let r2 = (0..3).map(|a| (x[a] - mean[a]).powi(2)).sum::<f64>();
+            sum += r2;
+            count += 1;
+            worst = worst.max(r2.sqrt());
+        }
+    }
+    let msd = sum / count as f64;
+    eprintln!("tether: ⟨|e − ē|²⟩ = {msd:.4} σ² (equipartition 0.0525), largest {worst:.2} σ");
+    assert!(
+        (msd / 0.0525 - 1.0).abs() < 0.3,
+        "⟨|e − ē|²⟩ = {msd} σ², expected 0.0525"
+    );
+    assert!(worst < 1.2, "largest distance from the site {worst}");
+    let one = refusal(&["colloid.tether=5.0"]);
+    assert!(
+        one.starts_with("scene key `colloid.tether` = 5: holds colloids at their sites"),
+        "{one}"
+    );
+    let both = refusal(&[
+        "colloid.tether=5.0",
+        "colloid.pair_spring=5.0",
+        "colloids=[{position=[4.0,10.0,10.0]},{position=[12.0,10.0,10.0]}]",
+    ]);
+    assert!(
+        both.starts_with(
+            "scene keys `colloid.tether` = 5 and `colloid.pair_spring` = 5: choose one"
+        ),
+        "{both}"
+    );
+}
+
 /// `colloid.pair_spring` holds two colloids at their initial separation vector d₀ = r₁ − r₀
 /// (also at d₀ = L/2): the spring force is −k(d − d₀) on colloid 1 and the
 /// opposite on colloid 0 (so the total force on the pair is the sum of the external forces

@@ -52,12 +52,14 @@ pub enum Quantity {
     Collective,
 }
 
-/// One part of a check: a sweep in `DIR/<check id>/<name>`.
+/// One part of a check: a sweep in `DIR/<check id>/<name>`, or in `DIR/<shared>/<name>` when
+/// it is the same part of another check (`shared`: that check's id).
 #[derive(Clone, Debug)]
 pub struct Part {
     pub name: &'static str,
     pub plan: Plan,
     pub quantity: Quantity,
+    pub shared: Option<&'static str>,
 }
 
 /// One comparison of a check: the ratio of part `part`'s D to part `reference`'s, against
@@ -82,10 +84,11 @@ pub struct Check {
     pub comparisons: Vec<Comparison>,
 }
 
-/// The ids of the checks [`checks`] builds, in order; `dilute_viscosity` is not among them
-/// ([`NOT_RUNNABLE`]).
-pub const RUNNABLE: [&str; 4] = [
+/// The ids of the checks [`checks`] builds, in order; the planned ones marble cannot run yet
+/// are not among them ([`NOT_RUNNABLE`]).
+pub const RUNNABLE: [&str; 5] = [
     "lattice_periodicity",
+    "lattice_periodicity_tethered",
     "pair_mobility_reduced",
     "hindered_settling",
     "pair_mobility",
@@ -101,18 +104,24 @@ fn sets(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
 
-fn seeds(n: u64) -> (String, Vec<String>) {
-    ("run.seed".into(), (1..=n).map(|s| s.to_string()).collect())
+fn part(name: &'static str, base: Vec<String>, n_seeds: u64, quantity: Quantity) -> Part {
+    seeded_part(name, base, 1..=n_seeds, quantity)
 }
 
-fn part(name: &'static str, base: Vec<String>, n_seeds: u64, quantity: Quantity) -> Part {
+fn seeded_part(
+    name: &'static str,
+    base: Vec<String>,
+    seeds: std::ops::RangeInclusive<u64>,
+    quantity: Quantity,
+) -> Part {
     Part {
         name,
         plan: Plan {
             base,
-            grid: vec![seeds(n_seeds)],
+            grid: vec![("run.seed".into(), seeds.map(|s| s.to_string()).collect())],
         },
         quantity,
+        shared: None,
     }
 }
 
@@ -209,6 +218,25 @@ pub fn checks() -> Vec<Check> {
                 "periodicity: the lattice of a box of 2L is the periodic image of one colloid in L"
                     .into(),
             difference: true,
+        }],
+    };
+    // lattice_periodicity_tethered: the lattice held by colloid.tether = 50 on seeds 5–8;
+    // the single colloid's runs are lattice_periodicity's.
+    let lattice_base = lattice.parts[0].plan.base.clone();
+    let mut tethered_base = lattice_base;
+    tethered_base.push("colloid.tether=50.0".into());
+    let tethered = Check {
+        id: "lattice_periodicity_tethered",
+        parts: vec![
+            seeded_part("lattice", tethered_base, 5..=8, Quantity::Collective),
+            Part {
+                shared: Some("lattice_periodicity"),
+                ..lattice.parts[1].clone()
+            },
+        ],
+        comparisons: vec![Comparison {
+            name: "lattice_periodicity_tethered(L=11, 2L=22)".into(),
+            ..lattice.comparisons[0].clone()
         }],
     };
     // pair_mobility_reduced: L = 20, d = 10, γ = 20, F = 5, seed 1, 1000 τ.
@@ -336,7 +364,7 @@ pub fn checks() -> Vec<Check> {
         parts: full_parts,
         comparisons: full_comparisons,
     };
-    vec![lattice, reduced, settling, full]
+    vec![lattice, tethered, reduced, settling, full]
 }
 
 /// One comparison judged.
@@ -436,8 +464,8 @@ mod tests {
     use super::*;
 
     /// Every runnable check has a committed criterion with a finite tolerance, every
-    /// comparison names parts of its check, each part's base makes a valid scene, and the
-    /// criterion not built is in the file too.
+    /// comparison names parts of its check, each part's base makes a valid scene, and every
+    /// criterion of the file is either runnable or listed as not runnable with its reason.
     #[test]
     fn every_check_has_its_committed_criterion_and_valid_scenes() {
         let (written, criteria) = committed();
@@ -463,6 +491,13 @@ mod tests {
         for (id, _) in NOT_RUNNABLE {
             assert!(criteria.iter().any(|k| k.id == id));
         }
+        for k in &criteria {
+            assert!(
+                RUNNABLE.contains(&k.id.as_str()) || NOT_RUNNABLE.iter().any(|(id, _)| *id == k.id),
+                "criterion {} is neither run nor listed as not runnable",
+                k.id
+            );
+        }
     }
 
     /// The predictions are those the criteria state: 1.252 along and 0.846 across at L = 20,
@@ -470,10 +505,10 @@ mod tests {
     /// 1 − 6.55 φ at the suspensions' φ = 28 and 57 spheres of R = 3 σ in 40³ σ³.
     #[test]
     fn the_predictions_are_those_the_criteria_state() {
-        let c = &checks()[1];
+        let c = &checks()[2];
         assert!((c.comparisons[0].expected - 1.252).abs() < 5e-4);
         assert!((c.comparisons[1].expected - 0.846).abs() < 5e-4);
-        let s = &checks()[2];
+        let s = &checks()[3];
         assert!((volume_fraction(57, 3.0, 40.0) - 0.10073).abs() < 1e-4);
         assert!((s.comparisons[0].expected - (1.0 - 6.55 * 0.100727)).abs() < 1e-4);
     }

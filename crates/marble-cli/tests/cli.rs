@@ -58,7 +58,7 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "--resume", "/nonexistent", "--set", "run.steps=10"], "/nonexistent/scene.toml: cannot read"),
         (vec!["bench", "--vs-lammps", "--lammps-dir", "/nonexistent"], "--vs-lammps: /nonexistent/bench.sh not found"),
         (vec!["bench", "--accuracy", "--tau-diffusion", "10"], "--tau-diffusion 10: must be at least 100 τ"),
-        (vec!["validate", "--suspensions", "--checks", "nope"], "--checks nope: not a check of data/acceptance-suspensions.toml; allowed: lattice_periodicity, pair_mobility_reduced, hindered_settling, pair_mobility"),
+        (vec!["validate", "--suspensions", "--checks", "nope"], "--checks nope: not a check of data/acceptance-suspensions.toml; allowed: lattice_periodicity, lattice_periodicity_tethered, pair_mobility_reduced, hindered_settling, pair_mobility"),
         (vec!["validate", "--suspensions", "--checks", "dilute_viscosity"], "--checks dilute_viscosity: planned but not runnable yet"),
         (vec!["validate", "--suspensions", "--jobs", "0"], "--jobs 0: must be a whole number ≥ 1"),
         (vec!["bench", "--accuracy", "--tau-temperature=-1"], "--tau-temperature -1: must be a finite number > 0"),

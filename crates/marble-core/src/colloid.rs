@@ -746,6 +746,41 @@ pub fn pair_spring(
     (vec![f1.map(|x| -x), f1], vir)
 }
 
+/// The forces of `colloid.tether` on every colloid and their virial Σ r ⊗ f: with sites s_k
+/// (the initial centres) and e_k = r_k − r₀ − (s_k − s₀) (minimum image, small while the
+/// arrangement holds, so it never flips at ±L/2 when the colloids drift together), colloid k
+/// feels −k(e_k − ē), ē the mean of the e_k. The forces sum to zero (internal), and so does
+/// their effect on the colloids' mean; U = ½k Σ_k |e_k − ē|². The virial uses each colloid's
+/// position relative to colloid 0, s_k − s₀ + e_k, which the zero sum makes independent of
+/// the origin.
+pub fn tether(
+    states: &[ColloidState],
+    sites: &[[f64; 3]],
+    k: f64,
+    length: f64,
+) -> (Vec<[f64; 3]>, [f64; 6]) {
+    let n = states.len();
+    let rel = |i: usize| [0, 1, 2].map(|a| min_image(sites[i][a] - sites[0][a], length));
+    let e: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let s = rel(i);
+            [0, 1, 2]
+                .map(|a| min_image(states[i].position[a] - states[0].position[a] - s[a], length))
+        })
+        .collect();
+    let mean = [0, 1, 2].map(|a| e.iter().map(|x| x[a]).sum::<f64>() / n as f64);
+    let mut vir = [0.0; 6];
+    let f: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let f = [0, 1, 2].map(|a| -k * (e[i][a] - mean[a]));
+            let s = rel(i);
+            add_virial(&mut vir, [0, 1, 2].map(|a| s[a] + e[i][a]), f);
+            f
+        })
+        .collect();
+    (f, vir)
+}
+
 /// Advances the orientation by a rotation ω Δt (exact for constant ω).
 pub fn rotate(q: &UnitQuaternion<f64>, omega: [f64; 3], dt: f64) -> UnitQuaternion<f64> {
     let rv = Vector3::new(omega[0] * dt, omega[1] * dt, omega[2] * dt);

@@ -90,6 +90,7 @@ pub const KEYS: &[KeySpec] = &[
     key("colloid.external_force", "[0.0, 0.0, 0.0]", "ε/σ", Kind::Vec3, "constant force on each colloid; -N_c F/N_s on every bead balances it (N_c colloids, N_s beads)"),
     key("colloid.lattice", "1", "-", Kind::Count, "n: n³ identical colloids on a simple-cubic lattice, centres at ((i + ½)L/n, (j + ½)L/n, (k + ½)L/n); 1 = one colloid at the box centre"),
     key("colloid.random", "0", "-", Kind::Count, "N > 0: N identical colloids at random positions (drawn from run.seed, surfaces at least colloid.contact.sigma apart), instead of the lattice; 0 = the lattice"),
+    key("colloid.tether", "0.0", "ε/σ²", Kind::Float, "k > 0 with two or more colloids: holds each colloid at its initial site relative to the others, the force −k(e_k − ⟨e⟩) on colloid k with e_k = r_k − r₀ − (s_k − s₀) (minimum image) and s the initial sites; the forces sum to zero, so the colloids' mean drifts freely while their arrangement (a lattice) stays; 0 = none"),
     key("colloid.pair_spring", "0.0", "ε/σ²", Kind::Float, "k > 0 with exactly two colloids: a spring U = ½k|r₁ - r₀ - d₀|² on their separation vector (minimum image), d₀ the initial one, holds the pair at its separation and orientation; internal, so the pair's mean drift under equal forces is its mobility (b₁₁ + b₁₂)F; 0 = none"),
     key("colloid.lj.epsilon", "1.0", "ε", Kind::Float, "ε of the shifted LJ repulsion (Eq. 5)"),
     key("colloid.lj.sigma", "1.0", "σ", Kind::Float, "σ of the shifted LJ repulsion (Eq. 5)"),
@@ -325,6 +326,7 @@ struct ColloidTable {
     lattice: u64,
     random: u64,
     pair_spring: f64,
+    tether: f64,
     contact: ContactTable,
 }
 
@@ -447,6 +449,8 @@ pub struct Scene {
     pub contact_sigma: f64,
     /// Stiffness of the spring on two colloids' separation vector (ε/σ²); 0 = none.
     pub pair_spring: f64,
+    /// Stiffness of `colloid.tether` (ε/σ²); 0 = none.
+    pub tether: f64,
     pub output_every: u64,
     pub snapshot_every: u64,
     pub checkpoint_every: u64,
@@ -728,6 +732,7 @@ impl Scene {
             contact_epsilon: c.contact.epsilon,
             contact_sigma: c.contact.sigma,
             pair_spring: c.pair_spring,
+            tether: c.tether,
             output_every: output.every,
             snapshot_every: output.snapshot_every,
             checkpoint_every: output.checkpoint_every,
@@ -742,6 +747,20 @@ impl Scene {
                 "scene key `colloid.pair_spring` = {}: holds a pair, and this scene places {} colloid(s); list exactly two in [[colloids]] or set it to 0",
                 scene.pair_spring,
                 scene.n_colloids()
+            ));
+        }
+        non_negative("colloid.tether", scene.tether)?;
+        if scene.tether > 0.0 && scene.n_colloids() < 2 {
+            return err(format!(
+                "scene key `colloid.tether` = {}: holds colloids at their sites relative to each other, and this scene places {} colloid(s); place two or more (colloid.lattice, colloid.random, [[colloids]]) or set it to 0",
+                scene.tether,
+                scene.n_colloids()
+            ));
+        }
+        if scene.tether > 0.0 && scene.pair_spring > 0.0 {
+            return err(format!(
+                "scene keys `colloid.tether` = {} and `colloid.pair_spring` = {}: choose one (both hold the colloids' arrangement)",
+                scene.tether, scene.pair_spring
             ));
         }
         if scene.snapshot_every > 0
@@ -1350,7 +1369,7 @@ mod tests {
         );
         assert_eq!(
             set("colloid.gama=1"),
-            "unknown scene key `colloid.gama`: allowed keys here are enabled, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force, lattice, random, pair_spring, lj, contact"
+            "unknown scene key `colloid.gama`: allowed keys here are enabled, radius, mass, inertia, gamma, coupling, weight, coupling_cutoff, torque_arm, external_force, lattice, random, tether, pair_spring, lj, contact"
         );
         assert_eq!(
             set("colloid.gamma"),

@@ -161,6 +161,8 @@ pub struct Simulation {
     radii: Vec<f64>,
     /// The rest separation r₁ − r₀ (minimum image) of `colloid.pair_spring`, if there is one.
     hold: Option<[f64; 3]>,
+    /// The initial centres of the colloids, for `colloid.tether` (None without a tether).
+    tether_sites: Option<Vec<[f64; 3]>>,
     /// Pair + colloid virial of the last force evaluation that asked for it.
     pub virial: Virial,
     /// Moments of the last full-step velocity pass.
@@ -294,6 +296,7 @@ impl Simulation {
             radii: scene.colloid_specs().iter().map(|c| c.radius).collect(),
             hold: (scene.pair_spring > 0.0)
                 .then(|| [0, 1, 2].map(|a| colloid::min_image(sites[1][a] - sites[0][a], l))),
+            tether_sites: (scene.tether > 0.0).then(|| sites.clone()),
             virial: [0.0; 6],
             moments: Moments::default(),
             perm: Vec::new(),
@@ -450,6 +453,25 @@ impl Simulation {
                     &self.colloids,
                     d0,
                     self.scene.pair_spring,
+                    self.scene.box_length,
+                );
+                for a in 0..6 {
+                    vir[a] += v[a];
+                }
+                contact
+                    .iter()
+                    .zip(&f)
+                    .map(|(c, s)| [0, 1, 2].map(|a| c[a] + s[a]))
+                    .collect()
+            }
+            None => contact,
+        };
+        let contact = match &self.tether_sites {
+            Some(sites) => {
+                let (f, v) = colloid::tether(
+                    &self.colloids,
+                    sites,
+                    self.scene.tether,
                     self.scene.box_length,
                 );
                 for a in 0..6 {

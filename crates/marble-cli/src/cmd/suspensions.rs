@@ -75,26 +75,26 @@ pub fn run(
     quiet: bool,
 ) -> Result<ExitCode, Failure> {
     let checks = select(names)?;
-    let part_dir = |c: &Check, p: &str| out.join(c.id).join(p);
+    let part_dir =
+        |c: &Check, p: &suspension::Part| out.join(p.shared.unwrap_or(c.id)).join(p.name);
     if !report_only {
         for c in &checks {
             for p in &c.parts {
-                write_plan(std::slice::from_ref(&p.plan), &part_dir(c, p.name), None)
+                write_plan(std::slice::from_ref(&p.plan), &part_dir(c, p), None)
                     .map_err(sweep_failure)?;
             }
         }
-        let dirs: Vec<PathBuf> = checks
-            .iter()
-            .flat_map(|c| c.parts.iter().map(move |p| part_dir(c, p.name)))
-            .collect();
-        let plans: Vec<&Plan> = checks
-            .iter()
-            .flat_map(|c| c.parts.iter().map(|p| &p.plan))
-            .collect();
-        let queue: Vec<(&Plan, &Path)> = plans
-            .into_iter()
-            .zip(dirs.iter().map(PathBuf::as_path))
-            .collect();
+        // A part shared by two checks is queued once.
+        let mut parts: Vec<(&Plan, PathBuf)> = Vec::new();
+        for c in &checks {
+            for p in &c.parts {
+                let d = part_dir(c, p);
+                if !parts.iter().any(|(_, q)| *q == d) {
+                    parts.push((&p.plan, d));
+                }
+            }
+        }
+        let queue: Vec<(&Plan, &Path)> = parts.iter().map(|(p, d)| (*p, d.as_path())).collect();
         let signals = Signals::register();
         run_queue(&queue, jobs, quiet, &signals, out)?;
     }
@@ -113,7 +113,7 @@ pub fn run(
         // Judged only when every part has finished: the parts are analysed after that.
         let mut parts = Vec::new();
         for p in &c.parts {
-            let dir = part_dir(c, p.name);
+            let dir = part_dir(c, p);
             let (runs, done) = part_runs(&p.plan, &dir)?;
             if done < runs.len() {
                 report

@@ -67,8 +67,9 @@ pub struct Args {
     #[arg(long)]
     pub suspensions: bool,
     /// With --suspensions: the checks whose runs to run, comma separated (default all
-    /// runnable ones: lattice_periodicity, pair_mobility_reduced, hindered_settling,
-    /// pair_mobility); the report judges every check whose runs are finished.
+    /// runnable ones: lattice_periodicity, lattice_periodicity_tethered,
+    /// pair_mobility_reduced, hindered_settling, pair_mobility); the report judges every check
+    /// whose runs are finished.
     #[arg(long, value_delimiter = ',', requires = "suspensions")]
     pub checks: Vec<String>,
     /// With --suspensions: judge the runs finished so far, run nothing.
