@@ -447,33 +447,25 @@ impl Simulation {
         } else {
             Vec::new()
         };
-        let contact = match self.hold {
-            Some(d0) => {
-                let (f, v) = colloid::pair_spring(
-                    &self.colloids,
-                    d0,
-                    self.scene.pair_spring,
-                    self.scene.box_length,
-                );
-                for a in 0..6 {
-                    vir[a] += v[a];
-                }
-                contact
-                    .iter()
-                    .zip(&f)
-                    .map(|(c, s)| [0, 1, 2].map(|a| c[a] + s[a]))
-                    .collect()
-            }
-            None => contact,
+        // The internal springs that hold an arrangement (at most one of them; the scene
+        // refuses both), added to the contact forces in the same order as before.
+        let held = match (self.hold, &self.tether_sites) {
+            (Some(d0), _) => Some(colloid::pair_spring(
+                &self.colloids,
+                d0,
+                self.scene.pair_spring,
+                self.scene.box_length,
+            )),
+            (None, Some(sites)) => Some(colloid::tether(
+                &self.colloids,
+                sites,
+                self.scene.tether,
+                self.scene.box_length,
+            )),
+            (None, None) => None,
         };
-        let contact = match &self.tether_sites {
-            Some(sites) => {
-                let (f, v) = colloid::tether(
-                    &self.colloids,
-                    sites,
-                    self.scene.tether,
-                    self.scene.box_length,
-                );
+        let contact = match held {
+            Some((f, v)) => {
                 for a in 0..6 {
                     vir[a] += v[a];
                 }
