@@ -14,6 +14,9 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// A part's D (value, stderr), or why it has none.
+type PartValue = Result<(f64, f64), String>;
+
 /// What `suspensions.json` holds.
 #[derive(Serialize)]
 struct Report {
@@ -78,18 +81,13 @@ pub fn run(
     let part_dir =
         |c: &Check, p: &suspension::Part| out.join(p.shared.unwrap_or(c.id)).join(p.name);
     if !report_only {
-        for c in &checks {
-            for p in &c.parts {
-                write_plan(std::slice::from_ref(&p.plan), &part_dir(c, p), None)
-                    .map_err(sweep_failure)?;
-            }
-        }
-        // A part shared by two checks is queued once.
+        // A part shared by two checks is planned and queued once.
         let mut parts: Vec<(&Plan, PathBuf)> = Vec::new();
         for c in &checks {
             for p in &c.parts {
                 let d = part_dir(c, p);
                 if !parts.iter().any(|(_, q)| *q == d) {
+                    write_plan(std::slice::from_ref(&p.plan), &d, None).map_err(sweep_failure)?;
                     parts.push((&p.plan, d));
                 }
             }
@@ -108,7 +106,9 @@ pub fn run(
             .map(|(id, why)| format!("{id}: {why}"))
             .collect(),
     };
-    // Every check is judged from the runs finished so far, the selected ones and the others.
+    // Every check is judged from the runs finished so far, the selected ones and the others;
+    // a part shared by two checks is analysed once.
+    let mut analysed: Vec<(PathBuf, PartValue)> = Vec::new();
     'checks: for c in &suspension::checks() {
         // Judged only when every part has finished: the parts are analysed after that.
         let mut parts = Vec::new();
@@ -127,9 +127,16 @@ pub fn run(
         }
         let mut values = Vec::new();
         for (p, dir, runs) in &parts {
-            let value = analyze_dirs(runs, dir, None, Default::default())
-                .map_err(|Failure(_, e)| e)
-                .and_then(|a| suspension::part_value(&a, p.quantity));
+            let value = match analysed.iter().find(|(d, _)| d == dir) {
+                Some((_, v)) => v.clone(),
+                None => {
+                    let v = analyze_dirs(runs, dir, None, Default::default())
+                        .map_err(|Failure(_, e)| e)
+                        .and_then(|a| suspension::part_value(&a, p.quantity));
+                    analysed.push((dir.clone(), v.clone()));
+                    v
+                }
+            };
             match value {
                 Ok(v) => values.push((p.name, v)),
                 Err(e) => {
