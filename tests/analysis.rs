@@ -76,6 +76,7 @@ fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory 
         params: Params {
             gamma,
             box_length: l,
+            box_sides: [l; 3],
             radius: 3.0,
             kt: 1.0,
             mass: 100.0,

@@ -43,7 +43,7 @@ fn colloid_forces_match_all_beads_reference() {
             spec,
             kt: sc.kt,
             dt: sc.dt,
-            length: sc.box_length,
+            length: sc.box_lengths,
             explicit_surface: true,
             id: COLLOID_ID,
         };
@@ -103,7 +103,7 @@ fn surface_coupling_forces_follow_their_equations() {
                 "run.dt=0.02",
             ]);
             let spec = sc.colloid.clone().unwrap();
-            let mut c = colloid::ColloidState::at_centre(20.0);
+            let mut c = colloid::ColloidState::at_centre([20.0; 3]);
             c.velocity = [0.05, 0.02, -0.03];
             c.omega = [0.01, -0.04, 0.02];
             let key = marble_core::philox::NoiseKey::new(99);
@@ -111,7 +111,7 @@ fn surface_coupling_forces_follow_their_equations() {
                 spec: &spec,
                 kt: 1.5,
                 dt: 0.02,
-                length: 20.0,
+                length: [20.0; 3],
                 explicit_surface: true,
                 id: COLLOID_ID,
             };
@@ -444,7 +444,7 @@ fn shardlow_surface_sweep_conserves_momentum_and_bead_arm_angular_momentum() {
                 spec: &spec,
                 kt: sc.kt,
                 dt: sc.dt,
-                length: sc.box_length,
+                length: sc.box_lengths,
                 explicit_surface: false,
                 id: COLLOID_ID,
             };
@@ -459,7 +459,7 @@ fn shardlow_surface_sweep_conserves_momentum_and_bead_arm_angular_momentum() {
                 sim.step,
                 false,
             );
-            let l = sc.box_length;
+            let l = sc.cubic_length().unwrap();
             let (mut dp, mut scale_p, mut dl, mut scale_l, mut touched) =
                 ([0.0; 3], 0.0, [0.0; 3], 0.0, 0);
             for i in 0..sim.x.len() {
@@ -605,7 +605,7 @@ fn is_correctly_rounded(r: f64, position: f64, image: i64, length: f64) -> bool 
 /// the same cases, which shows that the check can fail).
 #[test]
 fn unwrapped_colloid_position_is_correctly_rounded_for_large_image_counts() {
-    let mut c = colloid::ColloidState::at_centre(11.3);
+    let mut c = colloid::ColloidState::at_centre([11.3; 3]);
     let (mut fused_misses, mut plain_misses) = (0, 0);
     for k in 0..2000u32 {
         let w = marble_core::philox::philox4x32_10([k, 0, 0, 0], [5, 6]);
@@ -619,7 +619,7 @@ fn unwrapped_colloid_position_is_correctly_rounded_for_large_image_counts() {
                 m
             }
         });
-        let u = c.unwrapped(length);
+        let u = c.unwrapped([length; 3]);
         for a in 0..3 {
             fused_misses += !is_correctly_rounded(u[a], c.position[a], c.image[a], length) as u32;
             let plain = c.position[a] + c.image[a] as f64 * length;

@@ -14,7 +14,7 @@ const SOLVENT: &[&str] = &["colloid.enabled=false", "box.length=10.0", "run.seed
 /// Both cell-list kernels (the half-stencil loop in coloured blocks used by the step, here with
 /// the references' per-pair keyed noise, and the full stencil) equal the plain all-pairs
 /// reference (forces and virial), noise included, on the same state and step; for 10, 5 and 3
-/// cells per side (many blocks, an odd count, one block). The step's own noise (one Philox
+/// cells per side (many blocks, an odd count, one block) and boxes elongated along each axis. The step's own noise (one Philox
 /// block per four pairs) is checked by `pair_noise_has_the_fluctuation_dissipation_covariance`
 /// and, without noise, the step's kernel equals the keyed one bit for bit.
 #[test]
@@ -24,6 +24,9 @@ fn cell_list_forces_match_all_pairs_reference() {
         &["solvent.conservative=25.0"][..],
         &["box.length=5.5"][..],
         &["box.length=3.3"][..],
+        &["box.length=[3.3, 4.6, 9.5]"][..],
+        &["box.length=[8.2, 3.4, 4.1]"][..],
+        &["box.length=[4.5, 10.0, 3.2]"][..],
     ] {
         let mut sets = SOLVENT.to_vec();
         sets.extend_from_slice(extra);
@@ -45,7 +48,7 @@ fn cell_list_forces_match_all_pairs_reference() {
                 &sim.cells, &view, &sim.pair, &sim.key, sim.step, &mut fx, &mut fy, &mut fz,
             );
             let (f_ref, vir_ref) =
-                forces_all_pairs(sc.box_length, &view, &sim.pair, &sim.key, sim.step);
+                forces_all_pairs(sc.box_lengths, &view, &sim.pair, &sim.key, sim.step);
             let scale = f_ref
                 .iter()
                 .flat_map(|f| f.iter())
@@ -130,7 +133,8 @@ fn pair_noise_has_the_fluctuation_dissipation_covariance() {
         id: &sim.id,
     };
     let pair = PairParams::new(sc.cutoff, sc.solvent_gamma, 0.0, sc.kt, sc.dt);
-    let l = sc.box_length;
+    let l = sc.box_lengths[0];
+    assert_eq!(sc.cubic_length(), Some(l));
     let image = |d: f64| d - l * (d / l).round();
     let mut pairs = Vec::new();
     let mut s = 0.0;
@@ -333,12 +337,16 @@ fn velocities_follow_maxwell_boltzmann() {
 /// visited exactly once, with the right sign and weight.
 #[test]
 fn shardlow_sweep_is_the_dissipative_force_at_small_dt() {
-    for box_length in ["box.length=10.0", "box.length=3.3"] {
+    for box_length in [
+        "box.length=10.0",
+        "box.length=3.3",
+        "box.length=[3.3, 4.4, 12.0]",
+    ] {
         let sc = scene(&[SOLVENT, &[box_length][..]].concat());
         let sim = run_steps(&sc, 20, 2);
         let dt = 1e-7;
         let pair = PairParams::new(sc.cutoff, sc.solvent_gamma, 0.0, 0.0, dt);
-        let (f_ref, _) = forces_all_pairs(sc.box_length, &sim.beads(), &pair, &sim.key, 0);
+        let (f_ref, _) = forces_all_pairs(sc.box_lengths, &sim.beads(), &pair, &sim.key, 0);
         let p = SweepParams {
             cutoff: sc.cutoff,
             gamma: sc.solvent_gamma,

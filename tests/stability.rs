@@ -15,7 +15,7 @@ fn case(label: &str, sets: &[&str], straddle: bool) -> String {
     if straddle {
         // Translate everything so that the colloid sits on a box corner (a pure relabelling of
         // the periodic images; physics unchanged).
-        let l = sc.box_length;
+        let l = sc.cubic_length().unwrap();
         let shift = 0.5 * l - 0.5;
         let wrap = |x: f64| x - l * (x / l).floor();
         for v in [&mut sim.x, &mut sim.y, &mut sim.z] {

@@ -106,8 +106,8 @@ fn a_lattice_of_colloids_evolves_as_the_periodic_images_of_one() {
         );
         let sites = eight.colloid_sites();
         for (k, cb) in b.colloids.iter().enumerate() {
-            let ua = ca.unwrapped(l);
-            let ub = cb.unwrapped(2.0 * l);
+            let ua = ca.unwrapped([l; 3]);
+            let ub = cb.unwrapped([2.0 * l; 3]);
             for x in 0..3 {
                 let shift = sites[k][x] - 0.5 * l;
                 assert!(
@@ -140,16 +140,18 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
     let (radius, eps, sigma, l) = (3.0, 1.5, 0.8, 20.0);
     let at = |x: f64, y: f64| ColloidState {
         position: [x, y, 5.0],
-        ..ColloidState::at_centre(l)
+        ..ColloidState::at_centre([l; 3])
     };
     // Apart: no force.
     let r2 = [radius; 2];
     let p2 = all_pairs(2);
-    let (f, vir) = contact_forces(&[at(2.0, 5.0), at(8.0, 5.0)], &r2, &p2, eps, sigma, l).unwrap();
+    let (f, vir) =
+        contact_forces(&[at(2.0, 5.0), at(8.0, 5.0)], &r2, &p2, eps, sigma, [l; 3]).unwrap();
     assert_eq!(f, vec![[0.0; 3]; 2]);
     assert_eq!(vir, [0.0; 6]);
     // Overlapping by 0.3 σ across the boundary at x = 0: centre distance 5.7 σ.
-    let (f, _) = contact_forces(&[at(1.0, 5.0), at(15.3, 5.0)], &r2, &p2, eps, sigma, l).unwrap();
+    let (f, _) =
+        contact_forces(&[at(1.0, 5.0), at(15.3, 5.0)], &r2, &p2, eps, sigma, [l; 3]).unwrap();
     let cutoff = WCA_CUTOFF * sigma;
     let expected = lj_force(5.7, eps, sigma, 2.0 * radius - cutoff, cutoff);
     let s = 5.7 - 2.0 * radius + cutoff;
@@ -167,7 +169,7 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
         &all_pairs(3),
         eps,
         sigma,
-        l,
+        [l; 3],
     )
     .unwrap_err();
     assert_eq!(e.pair, (0, 1));
@@ -175,9 +177,18 @@ fn colloid_contact_force_is_the_wca_of_the_surface_gap() {
     // Unequal radii 2 and 3: the gap is measured from R_a + R_b = 5 σ. Apart at 5.0 σ,
     // overlapping by 0.2 σ at 4.8 σ.
     let r23 = [2.0, 3.0];
-    let (f, _) = contact_forces(&[at(5.0, 5.0), at(10.0, 5.0)], &r23, &p2, eps, sigma, l).unwrap();
+    let (f, _) = contact_forces(
+        &[at(5.0, 5.0), at(10.0, 5.0)],
+        &r23,
+        &p2,
+        eps,
+        sigma,
+        [l; 3],
+    )
+    .unwrap();
     assert_eq!(f, vec![[0.0; 3]; 2]);
-    let (f, _) = contact_forces(&[at(5.0, 5.0), at(9.8, 5.0)], &r23, &p2, eps, sigma, l).unwrap();
+    let (f, _) =
+        contact_forces(&[at(5.0, 5.0), at(9.8, 5.0)], &r23, &p2, eps, sigma, [l; 3]).unwrap();
     let s = 4.8 - 5.0 + cutoff;
     let by_hand = 24.0 * eps / s * (2.0 * (sigma / s).powi(12) - (sigma / s).powi(6));
     assert!(
@@ -224,7 +235,7 @@ fn colloid_cell_list_gives_the_all_pairs_forces_bit_for_bit() {
             if clear {
                 states.push(ColloidState {
                     position: p,
-                    ..ColloidState::at_centre(l)
+                    ..ColloidState::at_centre([l; 3])
                 });
                 kept.push(r);
             }
@@ -235,10 +246,10 @@ fn colloid_cell_list_gives_the_all_pairs_forces_bit_for_bit() {
             states.len()
         );
         let positions: Vec<[f64; 3]> = states.iter().map(|c| c.position).collect();
-        let cells = contact_pairs(&positions, reach, l);
+        let cells = contact_pairs(&positions, reach, [l; 3]);
         let all = all_pairs(states.len());
-        let a = contact_forces(&states, &kept, &cells, 1.0, 1.0, l).unwrap();
-        let b = contact_forces(&states, &kept, &all, 1.0, 1.0, l).unwrap();
+        let a = contact_forces(&states, &kept, &cells, 1.0, 1.0, [l; 3]).unwrap();
+        let b = contact_forces(&states, &kept, &all, 1.0, 1.0, [l; 3]).unwrap();
         assert_eq!(a, b, "L = {l}");
         let touching = b.0.iter().filter(|f| f.iter().any(|&x| x != 0.0)).count();
         assert!(touching > 0 || l > 100.0, "L = {l}: no contacts exercised");
@@ -675,7 +686,7 @@ fn the_tether_holds_a_lattice_while_it_drifts() {
         .unwrap();
     let mut sim = Simulation::new(&scene).unwrap();
     let sites: Vec<[f64; 3]> = sim.colloids.iter().map(|c| c.position).collect();
-    let tether = |st: &[ColloidState]| marble_core::colloid::tether(st, &sites, 50.0, 14.0).0;
+    let tether = |st: &[ColloidState]| marble_core::colloid::tether(st, &sites, 50.0, [14.0; 3]).0;
     let mut st = sim.colloids.clone();
     st[3].position[1] += 0.2;
     let f = tether(&st);
@@ -765,7 +776,7 @@ fn the_pair_spring_holds_two_colloids_at_their_separation() {
     // d₀ = 7.5 σ along x. Displace colloid 1 by (0.2, −0.1, 0.05): spring −k Δ on it.
     let mut st = sim.colloids.clone();
     st[1].position = [8.7, 7.9, 8.05];
-    let (f, _) = marble_core::colloid::pair_spring(&st, [7.5, 0.0, 0.0], 50.0, 16.0);
+    let (f, _) = marble_core::colloid::pair_spring(&st, [7.5, 0.0, 0.0], 50.0, [16.0; 3]);
     for (a, want) in [-10.0, 5.0, -2.5].iter().enumerate() {
         assert!((f[1][a] - want).abs() < 1e-9, "{:?}", f);
         assert_eq!(f[0][a], -f[1][a]);
@@ -773,10 +784,10 @@ fn the_pair_spring_holds_two_colloids_at_their_separation() {
     // A rest vector of exactly L/2, whose minimum image is ambiguous, is held too: colloid 1
     // at +L/2 + 0.1 (minimum image −L/2 + 0.1) is pulled back by −0.1k, not by a box length.
     st[1].position = [1.0 + 8.1, 8.0, 8.0];
-    let (f, _) = marble_core::colloid::pair_spring(&st, [8.0, 0.0, 0.0], 50.0, 16.0);
+    let (f, _) = marble_core::colloid::pair_spring(&st, [8.0, 0.0, 0.0], 50.0, [16.0; 3]);
     assert!((f[1][0] + 5.0).abs() < 1e-9, "{:?}", f);
     st[1].position = [1.0 + 7.9, 8.0, 8.0];
-    let (f, _) = marble_core::colloid::pair_spring(&st, [-8.0, 0.0, 0.0], 50.0, 16.0);
+    let (f, _) = marble_core::colloid::pair_spring(&st, [-8.0, 0.0, 0.0], 50.0, [16.0; 3]);
     assert!((f[1][0] - 5.0).abs() < 1e-9, "{:?}", f);
     let start = sim.colloids[0].position[1];
     let mut worst: f64 = 0.0;

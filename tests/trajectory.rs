@@ -279,3 +279,39 @@ fn state_is_bit_identical_on_one_to_four_threads() {
         }
     }
 }
+
+/// A box elongated along z (11 × 11 × 24 σ) with a colloid off its centre: the cell grid of
+/// 11 × 11 × 24 cells has other block counts per axis, and the state after 40 Shardlow steps
+/// is bit-identical on 1 to 4 threads (determinism contract, ARCHITECTURE.md).
+#[test]
+fn elongated_box_state_is_bit_identical_on_one_to_four_threads() {
+    let sc = scene(&[
+        "box.length=[11.0, 11.0, 24.0]",
+        "run.integrator=\"shardlow\"",
+        "run.dt=0.03",
+        "colloid.gamma=20.0",
+        "colloid.external_force=[0,0,5.0]",
+        "colloids=[{position=[5.5, 5.5, 3.0]}]",
+    ]);
+    assert_eq!(
+        sc.n_solvent(),
+        (3.0 * (11.0 * 11.0 * 24.0 - 36.0 * std::f64::consts::PI)).round() as usize
+    );
+    let reference = run_steps(&sc, 40, 1);
+    assert_eq!(reference.cells.n, [11, 11, 24]);
+    for t in 2..=4 {
+        let sim = run_steps(&sc, 40, t);
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+        assert!(
+            same(&sim.x, &reference.x) && same(&sim.vz, &reference.vz) && sim.id == reference.id,
+            "solvent state on {t} threads differs from 1 thread"
+        );
+        let (c, r) = (&sim.colloids[0], &reference.colloids[0]);
+        assert!(
+            same(&c.position, &r.position)
+                && same(&c.velocity, &r.velocity)
+                && same(&c.omega, &r.omega),
+            "colloid state on {t} threads differs from 1 thread"
+        );
+    }
+}

@@ -30,6 +30,7 @@ fn trajectory(n: usize) -> Trajectory {
         params: Params {
             gamma: 5.0,
             box_length: 20.0,
+            box_sides: [20.0; 3],
             radius: 3.0,
             kt: 1.0,
             mass: 339.29,

@@ -13,6 +13,9 @@ pub struct Params {
     /// Side L of the periodic box (σ); NaN when a table does not state it (no `--set
     /// box.length`): then no finite-size theory is compared and no tail model applied.
     pub box_length: f64,
+    /// The box's sides L_x, L_y, L_z (σ; NaN when not stated). A box that is not a cube has no
+    /// single L (`box_length` is NaN) and gets no finite-size theory.
+    pub box_sides: [f64; 3],
     pub radius: f64,
     pub kt: f64,
     pub mass: f64,
@@ -66,7 +69,9 @@ impl Params {
         let c = s.colloid_spec(k);
         Ok(Params {
             gamma: c.gamma,
-            box_length: s.box_length,
+            // An elongated box has no single L: the Hasimoto comparisons are left out.
+            box_length: s.cubic_length().unwrap_or(f64::NAN),
+            box_sides: s.box_lengths,
             radius: c.radius,
             kt: s.kt,
             mass: c.mass,
@@ -112,6 +117,10 @@ impl Params {
         };
         if let Some(k) = self.colloid {
             lattice.push_str(&format!(" colloid={k}"));
+        }
+        if self.box_length.is_nan() && self.box_sides.iter().all(|l| l.is_finite()) {
+            let [x, y, z] = self.box_sides;
+            lattice.push_str(&format!(" box={x}x{y}x{z}"));
         }
         format!(
             "gamma={} L={} R={} kT={} M={} coupling={}{lattice}",
@@ -347,6 +356,7 @@ pub(crate) fn stated_params(name: &str, overrides: &[String]) -> Result<Params, 
     let mut params = Params::from_scene(&scene, name)?;
     if !is_set(overrides, "box.length") {
         params.box_length = f64::NAN;
+        params.box_sides = [f64::NAN; 3];
     }
     params.paper_solvent = false;
     Ok(params)
@@ -700,6 +710,7 @@ pub fn export_colloid_table(run_dir: &Path, out: &Path, parquet: bool) -> Result
         "output_every": scene.output_every,
         "frame_spacing": marble_core::export::round_decimals(scene.output_every as f64 * scene.dt, digits),
         "box_length": params.box_length,
+        "box_lengths": scene.box_lengths,
         "kT": params.kt,
         "gamma": params.gamma,
         "radius": params.radius,

@@ -482,7 +482,13 @@ pub fn analyze(
         let dt = members[0].dt;
         let l_known = p.box_length.is_finite();
         let eta_known = settings.eta_stated || members.iter().all(|t| t.params.paper_solvent);
-        let theory_omitted = if !l_known {
+        let elongated = p.box_sides.iter().all(|l| l.is_finite());
+        let theory_omitted = if !l_known && elongated {
+            let [x, y, z] = p.box_sides;
+            Some(format!(
+                "no theory comparison: the box is {x} × {y} × {z} σ, not a cube; the finite-size theory (Hasimoto) is for a cubic box"
+            ))
+        } else if !l_known {
             Some(
                 "no theory comparison: the input states no box size (give --set box.length=L)"
                     .to_string(),
@@ -814,6 +820,8 @@ pub fn analyze(
             params: GroupParams {
                 gamma: p.gamma,
                 box_length: p.box_length,
+                box_lengths: (p.box_length.is_nan() && p.box_sides.iter().all(|l| l.is_finite()))
+                    .then_some(p.box_sides),
                 radius: p.radius,
                 kt: p.kt,
                 mass: p.mass,

@@ -110,9 +110,13 @@ impl Diffusion {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GroupParams {
     pub gamma: f64,
-    /// `null` when the input did not state it (a table without `--set box.length`).
+    /// `null` when the input did not state it (a table without `--set box.length`) or the box
+    /// is not a cube.
     #[serde(deserialize_with = "nan_if_null")]
     pub box_length: f64,
+    /// [L_x, L_y, L_z] (σ) of a box that is not a cube; absent for a cube.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub box_lengths: Option<[f64; 3]>,
     pub radius: f64,
     #[serde(rename = "kT")]
     pub kt: f64,
@@ -510,6 +514,7 @@ pub(crate) mod tests {
             params: GroupParams {
                 gamma,
                 box_length,
+                box_lengths: None,
                 radius: r,
                 kt,
                 mass: 339.292,

@@ -858,6 +858,7 @@ mod tests {
             params: Params {
                 gamma: 1.0,
                 box_length: 1e6,
+                box_sides: [1e6; 3],
                 radius: 1.0,
                 kt: 1.0,
                 mass: 1.0,

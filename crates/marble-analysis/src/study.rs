@@ -466,25 +466,13 @@ pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
     // k σ = 0.31, 0.45, 0.63 and 1.26 and 18 000 τ of Green–Kubo (the measurement in
     // docs/viscosity-shardlow-0.03).
     let small = [
-        Wave {
-            length: 14.0,
-            mode: 1,
-        },
-        Wave {
-            length: 10.0,
-            mode: 1,
-        },
-        Wave {
-            length: 10.0,
-            mode: 2,
-        },
+        Wave::cube(14.0, 1),
+        Wave::cube(10.0, 1),
+        Wave::cube(10.0, 2),
     ];
     let (viscosity_waves, viscosity_gk_steps) = match profile {
         Profile::Paper => {
-            let mut w = vec![Wave {
-                length: 20.0,
-                mode: 1,
-            }];
+            let mut w = vec![Wave::cube(20.0, 1)];
             w.extend(small);
             (w, 600_000)
         }

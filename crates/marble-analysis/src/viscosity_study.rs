@@ -35,60 +35,100 @@ pub const DEFAULT_OVERRIDES: [&str; 3] = [
     "run.steps=6000",
     "run.equilibration=500",
 ];
-/// One flow wavelength: box length L (σ) and mode n, k = 2πn/L.
+/// One flow wavelength: the box's side L_z (σ) along the shear axis and mode n, k = 2πn/L_z;
+/// the box is a cube of side L_z, or has the sides `transverse` = [L_x, L_y] across the flow's
+/// gradient (an elongated box reaches small k at a fraction of a cube's beads).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wave {
     pub length: f64,
     pub mode: u64,
+    pub transverse: Option<[f64; 2]>,
 }
 
 impl Wave {
-    /// k = 2πn/L (σ⁻¹).
+    /// A cubic box of side `length`, mode `mode`.
+    pub const fn cube(length: f64, mode: u64) -> Wave {
+        Wave {
+            length,
+            mode,
+            transverse: None,
+        }
+    }
+
+    /// k = 2πn/L_z (σ⁻¹).
     pub fn k(&self) -> f64 {
         2.0 * std::f64::consts::PI * self.mode as f64 / self.length
+    }
+
+    /// The box's sides [L_x, L_y, L_z] (σ).
+    pub fn sides(&self) -> [f64; 3] {
+        match self.transverse {
+            Some([x, y]) => [x, y, self.length],
+            None => [self.length; 3],
+        }
+    }
+
+    /// The `box.length` value of its scene: `20.0` or `[8.0, 8.0, 40.0]`.
+    fn box_value(&self) -> String {
+        match self.transverse {
+            Some([x, y]) => format!("[{x:?}, {y:?}, {:?}]", self.length),
+            None => format!("{:?}", self.length),
+        }
+    }
+
+    /// The box as `L` (a cube) or `LxxLyxLz`.
+    fn box_label(&self) -> String {
+        match self.transverse {
+            Some([x, y]) => format!("{x}x{y}x{}", self.length),
+            None => format!("{}", self.length),
+        }
     }
 }
 
 impl std::str::FromStr for Wave {
     type Err = String;
-    /// `L:n`, e.g. `20:1`.
+    /// `L:n` (a cube, e.g. `20:1`) or `LxxLyxLz:n` (e.g. `8x8x40:1`, the shear along z).
     fn from_str(s: &str) -> Result<Wave, String> {
-        let bad = || format!("--waves {s}: expected L:n (box length and mode ≥ 1), e.g. 20:1");
+        let bad = || {
+            format!(
+                "--waves {s}: expected L:n (cubic box side and mode ≥ 1, e.g. 20:1) or LxxLyxLz:n (box sides and mode, the flow's wavenumber along z, e.g. 8x8x40:1)"
+            )
+        };
         let (l, n) = s.split_once(':').ok_or_else(bad)?;
-        let length: f64 = l.trim().parse().map_err(|_| bad())?;
+        let sides: Vec<f64> = l
+            .split('x')
+            .map(|v| v.trim().parse::<f64>().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
         let mode: u64 = n.trim().parse().map_err(|_| bad())?;
-        if !(length.is_finite() && length > 0.0) || mode == 0 {
+        if !sides.iter().all(|v| v.is_finite() && *v > 0.0) || mode == 0 {
             return Err(bad());
         }
-        Ok(Wave { length, mode })
+        match sides[..] {
+            [l] => Ok(Wave::cube(l, mode)),
+            [x, y, z] if x == z && y == z => Ok(Wave::cube(z, mode)),
+            [x, y, z] => Ok(Wave {
+                length: z,
+                mode,
+                transverse: Some([x, y]),
+            }),
+            _ => Err(bad()),
+        }
     }
 }
 
 impl std::fmt::Display for Wave {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}:{}", self.length, self.mode)
+        write!(f, "{}:{}", self.box_label(), self.mode)
     }
 }
 
 /// The wavelengths of the k → 0 fit: k σ = 0.31, 0.63, 0.94 (L = 20) and 0.63 again at
 /// L = 10 (the same k in a box of an eighth of the volume: a finite-size check).
 pub const DEFAULT_WAVES: [Wave; 4] = [
-    Wave {
-        length: 20.0,
-        mode: 1,
-    },
-    Wave {
-        length: 20.0,
-        mode: 2,
-    },
-    Wave {
-        length: 20.0,
-        mode: 3,
-    },
-    Wave {
-        length: 10.0,
-        mode: 1,
-    },
+    Wave::cube(20.0, 1),
+    Wave::cube(20.0, 2),
+    Wave::cube(20.0, 3),
+    Wave::cube(10.0, 1),
 ];
 /// Peak shear rates γ̇ = k u₀ (τ⁻¹) of the two runs at each wavelength. The relative error of
 /// η at a fixed γ̇ does not depend on k (u₀ = γ̇/k, thermal error ∝ √τ_k ∝ 1/k), and a
@@ -195,7 +235,7 @@ pub fn plan(
             let amplitude = ETA_GUESS * k * rate / base.density;
             let scene = base
                 .with_overrides(&[
-                    format!("box.length={:?}", wave.length),
+                    format!("box.length={}", wave.box_value()),
                     format!("solvent.shear_mode={}", wave.mode),
                     format!("solvent.shear_force={amplitude:?}"),
                     format!("run.equilibration={transient}"),
@@ -212,10 +252,16 @@ pub fn plan(
             });
         }
     }
-    let gk_length = waves.iter().map(|w| w.length).fold(f64::INFINITY, f64::min);
+    // The smallest box (its volume; the first of equal ones).
+    let volume = |w: &Wave| w.sides().iter().product::<f64>();
+    let gk_wave = waves
+        .iter()
+        .copied()
+        .reduce(|a, b| if volume(&b) < volume(&a) { b } else { a })
+        .expect("at least one wave");
     let scene = base
         .with_overrides(&[
-            format!("box.length={gk_length:?}"),
+            format!("box.length={}", gk_wave.box_value()),
             format!("run.steps={gk_steps}"),
         ])
         .map_err(|e| format!("Green–Kubo run: {e}"))?;
@@ -346,7 +392,7 @@ impl ViscosityPlan {
             viscosity::green_kubo(
                 [&s.pressure[0], &s.pressure[1], &s.pressure[2]],
                 sc.dt,
-                sc.box_length.powi(3),
+                sc.volume(),
                 sc.kt,
                 self.gk_cutoff,
                 BLOCKS,
@@ -363,7 +409,8 @@ impl ViscosityPlan {
             let mean = block_mean(u, blocks);
             ModeCheck {
                 k,
-                length: sc.box_length,
+                length: sc.box_lengths[2],
+                transverse: transverse_of(sc),
                 n_beads: sc.n_solvent(),
                 variance: Value::from(&block_mean(&sq, blocks)),
                 expected_variance: expected,
@@ -378,7 +425,12 @@ impl ViscosityPlan {
             .zip(&runs)
             .map(|(r, a)| {
                 (
-                    format!("L={},n={},A={}", r.wave.length, r.wave.mode, a.amplitude),
+                    format!(
+                        "L={},n={},A={}",
+                        r.wave.box_label(),
+                        r.wave.mode,
+                        a.amplitude
+                    ),
                     AmplitudeEstimate {
                         value: a.eta.value,
                         stderr: a.eta.stderr,
@@ -405,7 +457,8 @@ impl ViscosityPlan {
             k_fit,
             equilibrium_mode: mode_check,
             scene: SceneRecord {
-                box_length: sc.box_length,
+                box_length: sc.box_lengths[2],
+                transverse: transverse_of(sc),
                 density: sc.density,
                 gamma: sc.solvent_gamma,
                 cutoff: sc.cutoff,
@@ -422,6 +475,12 @@ impl ViscosityPlan {
                 .collect(),
         }
     }
+}
+
+/// [L_x, L_y] of a scene's box unless it is a cube.
+fn transverse_of(s: &Scene) -> Option<[f64; 2]> {
+    let [x, y, _] = s.box_lengths;
+    s.cubic_length().is_none().then_some([x, y])
 }
 
 /// One wavelength's result from its runs: η(k) combined by inverse variance (each run with
@@ -451,6 +510,7 @@ fn wave_result(wave: Wave, runs: Vec<AmplitudeRun>, density: f64) -> WaveResult 
     WaveResult {
         k,
         length: wave.length,
+        transverse: wave.transverse,
         mode: wave.mode,
         tau_k: viscosity::momentum_diffusion_time(density, combined.value, k),
         eta: Value::from(&combined),
@@ -532,6 +592,7 @@ pub fn merge(parts: &[ViscosityResult]) -> Result<ViscosityResult, String> {
             let wave = Wave {
                 length: w.length,
                 mode: w.mode,
+                transverse: w.transverse,
             };
             match by_wave.iter_mut().find(|(x, _)| *x == wave) {
                 Some((_, runs)) => runs.extend(w.amplitudes.iter().cloned()),
@@ -606,9 +667,13 @@ pub struct AmplitudeRun {
 /// One wavelength (`wavelengths[]`): η(k) of its runs combined by inverse variance.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WaveResult {
-    /// k = 2πn/L (σ⁻¹).
+    /// k = 2πn/L_z (σ⁻¹).
     pub k: f64,
+    /// L_z (σ): the box's side along the shear axis (all sides for a cube).
     pub length: f64,
+    /// [L_x, L_y] (σ) of an elongated box; absent for a cube.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transverse: Option<[f64; 2]>,
     pub mode: u64,
     /// ρ/(η(k) k²) (τ).
     pub tau_k: f64,
@@ -634,7 +699,11 @@ pub struct KFitRecord {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModeCheck {
     pub k: f64,
+    /// L_z (σ).
     pub length: f64,
+    /// [L_x, L_y] (σ) of an elongated box; absent for a cube.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transverse: Option<[f64; 2]>,
     pub n_beads: usize,
     /// ⟨u₀²⟩ measured, block error ((σ/τ)²).
     pub variance: Value,
@@ -701,7 +770,11 @@ pub struct Methods {
 /// The solvent the viscosity belongs to.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneRecord {
+    /// The Green–Kubo run's L_z (σ; every side for a cube).
     pub box_length: f64,
+    /// [L_x, L_y] (σ) of an elongated Green–Kubo box; absent for a cube.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transverse: Option<[f64; 2]>,
     pub density: f64,
     pub gamma: f64,
     pub cutoff: f64,
@@ -804,16 +877,13 @@ mod tests {
         plan(&sets, waves, rates, 0.5, gk_steps).unwrap()
     }
 
-    const W6: Wave = Wave {
-        length: 6.0,
-        mode: 1,
-    };
+    const W6: Wave = Wave::cube(6.0, 1);
 
     #[test]
     fn the_plan_runs_each_wave_at_each_shear_rate_with_a_transient_of_three_diffusion_times() {
         let p = plan(&[], &DEFAULT_WAVES, &DEFAULT_SHEAR_RATES, 2.0, 1000).unwrap();
         assert!(p.scene.colloid.is_none());
-        assert_eq!(p.scene.box_length, 10.0);
+        assert_eq!(p.scene.cubic_length(), Some(10.0));
         assert_eq!(p.scene.steps, 1000);
         assert_eq!(p.shear.len(), 8);
         let r = &p.shear[1];
@@ -832,7 +902,7 @@ mod tests {
         assert_eq!(r.scene.shear_mode, 3);
         assert_eq!(r.scene.steps, 6000);
         assert!(r.scene.equilibration >= 500);
-        assert_eq!(p.shear[6].scene.box_length, 10.0);
+        assert_eq!(p.shear[6].scene.cubic_length(), Some(10.0));
         assert_eq!(
             p.total_steps(),
             p.shear
@@ -863,48 +933,79 @@ mod tests {
         }
         assert!(plan(&[], &[], &[0.1], 1.0, 100).is_err());
         assert_eq!("20:3".parse::<Wave>().unwrap().mode, 3);
-        for bad in ["20", "20:0", "x:1", "-5:1"] {
+        for bad in [
+            "20",
+            "20:0",
+            "x:1",
+            "-5:1",
+            "8x40:1",
+            "8x8x0:1",
+            "8x8x40x2:1",
+        ] {
             assert!(bad.parse::<Wave>().unwrap_err().contains("L:n"), "{bad}");
         }
     }
 
+    /// `LxxLyxLz:n` plans an elongated box with the flow's wavenumber along z, and the
+    /// Green–Kubo run takes the smallest box by volume.
+    #[test]
+    fn an_elongated_wave_runs_in_its_box_with_k_along_z() {
+        let long: Wave = "6x6x24:1".parse().unwrap();
+        assert_eq!(long.transverse, Some([6.0, 6.0]));
+        assert_eq!(long.to_string(), "6x6x24:1");
+        assert_eq!("7x7x7:2".parse::<Wave>().unwrap(), Wave::cube(7.0, 2));
+        let p = small(&[], &[Wave::cube(10.0, 1), long], &[0.1], 100);
+        let r = &p.shear[1];
+        assert_eq!(r.scene.box_lengths, [6.0, 6.0, 24.0]);
+        assert_eq!(r.scene.cubic_length(), None);
+        let k = 2.0 * std::f64::consts::PI / 24.0;
+        assert!((r.scene.shear_wavenumber() - k).abs() < 1e-15);
+        assert_eq!(r.scene.n_solvent(), 3 * 6 * 6 * 24);
+        // 864 σ³ against the cube's 1000.
+        assert_eq!(p.scene.box_lengths, [6.0, 6.0, 24.0]);
+    }
+
     /// The thermal error of the flow amplitude: in equilibrium (A = 0, L = 5, N = 375,
-    /// 20000 steps = 200 τ, fixed seed) u₀ = (2/N) Σ v_x cos(kz) fluctuates with
+    /// 20000 steps = 200 τ, and a box of 4 × 4 × 8 σ, N = 384, 400 τ; fixed seed) u₀ = (2/N) Σ v_x cos(kz) fluctuates with
     /// ⟨δu₀²⟩ = 2kT/(Nm) within 3 block errors, and the block error of its mean agrees with
     /// √(2 τ_k ⟨δu₀²⟩/T), τ_k = ρ/(ηk²) (η = 1.23), within 3 times the relative uncertainty
     /// 1/√(2(B − 1)) of a B-block error.
     #[test]
     fn mode_amplitude_fluctuates_by_2kt_over_nm_and_averages_with_time_1_over_nu_k2() {
-        let w5 = Wave {
-            length: 5.0,
-            mode: 1,
-        };
-        let p = small(&["run.seed=11"], &[w5], &[0.1], 20000);
-        let (_, u) = marble_core::viscosity::equilibrium_series(&p.scene, &mut |_| {}).unwrap();
-        let sc = &p.scene;
-        let n = sc.n_solvent();
-        assert_eq!(n, 375);
-        let expected = viscosity::mode_variance(n, sc.kt, MASS);
-        let blocks = 10;
-        let sq: Vec<f64> = u.iter().map(|x| x * x).collect();
-        let var = block_mean(&sq, blocks);
-        let vs = var.stderr.unwrap();
-        assert!(
-            (var.value - expected).abs() < 3.0 * vs,
-            "⟨u₀²⟩ = {} ± {vs}, 2kT/(Nm) = {expected}",
-            var.value
-        );
-        let k = sc.shear_wavenumber();
-        let tau = viscosity::momentum_diffusion_time(sc.density, ETA_GUESS, k);
-        let duration = u.len() as f64 * sc.dt;
-        assert!(duration / blocks as f64 > 10.0 * tau, "blocks ≫ τ_k");
-        let thermal = viscosity::thermal_stderr(expected, tau, duration);
-        let block = block_mean(&u, blocks).stderr.unwrap();
-        let tol = 3.0 / (2.0 * (blocks as f64 - 1.0)).sqrt();
-        assert!(
-            (block / thermal - 1.0).abs() < tol,
-            "block error {block}, thermal {thermal}"
-        );
+        // The cube, and a box elongated along the shear axis (momentum diffusion across
+        // the short sides of its cell list).
+        for (wave, steps, beads) in [("5:1", 20000, 375), ("4x4x8:1", 40000, 384)] {
+            let w: Wave = wave.parse().unwrap();
+            let p = small(&["run.seed=11"], &[w], &[0.1], steps);
+            let (_, u) = marble_core::viscosity::equilibrium_series(&p.scene, &mut |_| {}).unwrap();
+            let sc = &p.scene;
+            let n = sc.n_solvent();
+            assert_eq!(n, beads);
+            let expected = viscosity::mode_variance(n, sc.kt, MASS);
+            let blocks = 10;
+            let sq: Vec<f64> = u.iter().map(|x| x * x).collect();
+            let var = block_mean(&sq, blocks);
+            let vs = var.stderr.unwrap();
+            assert!(
+                (var.value - expected).abs() < 3.0 * vs,
+                "{wave}: ⟨u₀²⟩ = {} ± {vs}, 2kT/(Nm) = {expected}",
+                var.value
+            );
+            let k = sc.shear_wavenumber();
+            let tau = viscosity::momentum_diffusion_time(sc.density, ETA_GUESS, k);
+            let duration = u.len() as f64 * sc.dt;
+            assert!(
+                duration / blocks as f64 > 10.0 * tau,
+                "{wave}: blocks ≫ τ_k"
+            );
+            let thermal = viscosity::thermal_stderr(expected, tau, duration);
+            let block = block_mean(&u, blocks).stderr.unwrap();
+            let tol = 3.0 / (2.0 * (blocks as f64 - 1.0)).sqrt();
+            assert!(
+                (block / thermal - 1.0).abs() < tol,
+                "{wave}: block error {block}, thermal {thermal}"
+            );
+        }
     }
 
     /// Linear response: a shear run at L = 6 (n = 1, 10000 steps each, fixed seed) at peak
@@ -975,17 +1076,7 @@ mod tests {
     /// wavelength gives its η(k) back within its error, and the fit gives η₀ and c.
     #[test]
     fn profiles_of_a_known_eta_of_k_give_eta0_back() {
-        let waves = [
-            W6,
-            Wave {
-                length: 6.0,
-                mode: 2,
-            },
-            Wave {
-                length: 8.0,
-                mode: 1,
-            },
-        ];
+        let waves = [W6, Wave::cube(6.0, 2), Wave::cube(8.0, 1)];
         let p = small(&["run.steps=4000"], &waves, &DEFAULT_SHEAR_RATES, 1000);
         let r = p.evaluate(&synthetic(&p, 1.3, 0.1));
         assert_eq!(r.wavelengths.len(), 3);
@@ -1027,13 +1118,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = small(
             &["run.steps=2000"],
-            &[
-                W6,
-                Wave {
-                    length: 8.0,
-                    mode: 1,
-                },
-            ],
+            &[W6, Wave::cube(8.0, 1)],
             &DEFAULT_SHEAR_RATES,
             400,
         );

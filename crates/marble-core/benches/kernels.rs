@@ -73,7 +73,7 @@ fn kernels(c: &mut Criterion) {
             spec: &spec,
             kt: 1.0,
             dt: 0.01,
-            length: 20.0,
+            length: [20.0; 3],
             explicit_surface: true,
             id: COLLOID_ID,
         };

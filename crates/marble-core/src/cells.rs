@@ -1,6 +1,6 @@
 //! Cell list with spatial sorting.
 //!
-//! The box of side L is cut into n³ cubic cells of side L/n ≥ r_c. After every drift the beads
+//! The box of sides L_x, L_y, L_z is cut into n_x n_y n_z cells of sides L_a/n_a ≥ r_c. After every drift the beads
 //! are counting-sorted by cell (stable, so the order is a pure function of the state), which
 //! keeps neighbours close in memory and makes each cell a contiguous index range
 //! `start[c]..start[c + 1]`. The pair loop then streams over the 27 neighbouring ranges.
@@ -11,13 +11,13 @@ use crate::team::{self, Shared};
 /// Cell geometry and the contiguous ranges of the current sort.
 #[derive(Clone, Debug)]
 pub struct CellList {
-    /// Cells per side.
-    pub n: usize,
-    /// Cell side L/n (σ).
-    pub side: f64,
-    /// Box side L (σ).
-    pub length: f64,
-    /// `start[c]..start[c+1]` are the beads of cell c; length n³ + 1.
+    /// Cells along x, y and z.
+    pub n: [usize; 3],
+    /// Cell sides L_a/n_a (σ).
+    pub side: [f64; 3],
+    /// Box sides L_a (σ).
+    pub length: [f64; 3],
+    /// `start[c]..start[c+1]` are the beads of cell c; length n_x n_y n_z + 1.
     pub start: Vec<u32>,
     /// Cell of each (sorted) bead.
     pub cell_of: Vec<u32>,
@@ -51,17 +51,27 @@ pub struct Stencil {
 }
 
 impl CellList {
-    /// Cells of side at least `min_side` in a box of side `length` (needs length/min_side ≥ 3),
+    /// Cells of sides at least `min_side` in a box of sides `length` (needs L_a/min_side ≥ 3),
     /// at most about 2 cells per bead (a tiny cutoff must not allocate a huge empty grid;
     /// larger cells are always correct, only slower).
-    pub fn new(length: f64, min_side: f64, n_beads: usize) -> CellList {
-        let cap = ((2.0 * n_beads.max(14) as f64).cbrt().floor() as usize).max(3);
-        let n = ((length / min_side).floor().min(1e6) as usize).clamp(3, cap.max(3));
+    pub fn new(length: [f64; 3], min_side: f64, n_beads: usize) -> CellList {
+        let cells = 2.0 * n_beads.max(14) as f64;
+        let cubic = length[0] == length[1] && length[1] == length[2];
+        let n = [0, 1, 2].map(|a| {
+            // The cap keeps the grid's shape: cap_a³ ≈ 2 N L_a³/V (for a cube, ∛(2N)).
+            let share = if cubic {
+                cells
+            } else {
+                cells * length[a].powi(3) / length.iter().product::<f64>()
+            };
+            let cap = (share.cbrt().floor() as usize).max(3);
+            ((length[a] / min_side).floor().min(1e6) as usize).clamp(3, cap)
+        });
         CellList {
             n,
-            side: length / n as f64,
+            side: [0, 1, 2].map(|a| length[a] / n[a] as f64),
             length,
-            start: vec![0; n * n * n + 1],
+            start: vec![0; n[0] * n[1] * n[2] + 1],
             cell_of: Vec::new(),
             colouring: Colouring::new(n),
             scratch_cell: Vec::new(),
@@ -69,16 +79,22 @@ impl CellList {
         }
     }
 
-    /// Panics unless this cell list indexes exactly `n_beads` beads: n³ + 1 cell starts,
-    /// non-decreasing (every cell a contiguous index range, disjoint from the others) and
-    /// ending at `n_beads`, with the colouring of this n. O(n³) once per call of a pair kernel:
-    /// their unchecked indexing and their concurrent writes by the blocks of one colour are
-    /// sound only for such a list, and the fields are public.
+    /// Number of cells n_x n_y n_z.
+    #[inline(always)]
+    pub fn n_cells(&self) -> usize {
+        self.n[0] * self.n[1] * self.n[2]
+    }
+
+    /// Panics unless this cell list indexes exactly `n_beads` beads: n_x n_y n_z + 1 cell
+    /// starts, non-decreasing (every cell a contiguous index range, disjoint from the others)
+    /// and ending at `n_beads`, with the colouring of this grid. O(cells) once per call of a
+    /// pair kernel: their unchecked indexing and their concurrent writes by the blocks of one
+    /// colour are sound only for such a list, and the fields are public.
     pub fn assert_indexes(&self, n_beads: usize) {
-        let n_cells = self.n * self.n * self.n;
+        let n_cells = self.n_cells();
         assert!(
             self.start.len() == n_cells + 1 && self.colouring.n() == self.n,
-            "cell list of {} cells per side with {} cell starts and a colouring for {}",
+            "cell list of {:?} cells with {} cell starts and a colouring for {:?}",
             self.n,
             self.start.len(),
             self.colouring.n()
@@ -94,16 +110,31 @@ impl CellList {
         );
     }
 
-    /// Cell coordinate of a wrapped coordinate in [0, L).
+    /// Cell coordinate along axis `a` of a wrapped coordinate in [0, L_a).
     #[inline(always)]
-    pub fn coord(&self, x: f64) -> usize {
-        ((x / self.side) as usize).min(self.n - 1)
+    pub fn coord(&self, a: usize, x: f64) -> usize {
+        ((x / self.side[a]) as usize).min(self.n[a] - 1)
     }
 
     /// Linear index of cell (cx, cy, cz).
     #[inline(always)]
     pub fn index(&self, cx: usize, cy: usize, cz: usize) -> usize {
-        (cx * self.n + cy) * self.n + cz
+        (cx * self.n[1] + cy) * self.n[2] + cz
+    }
+
+    /// The coordinates (cx, cy, cz) of cell `c`.
+    #[inline(always)]
+    fn coords(&self, c: usize) -> [isize; 3] {
+        let cz = c % self.n[2];
+        let cy = (c / self.n[2]) % self.n[1];
+        let cx = c / (self.n[1] * self.n[2]);
+        [cx as isize, cy as isize, cz as isize]
+    }
+
+    /// The cell of a wrapped position.
+    #[inline(always)]
+    pub fn cell_of_position(&self, x: f64, y: f64, z: f64) -> usize {
+        self.index(self.coord(0, x), self.coord(1, y), self.coord(2, z))
     }
 
     /// Computes the stable counting-sort permutation of beads by cell: `perm[k]` is the old index
@@ -116,8 +147,8 @@ impl CellList {
     /// `perm` does not depend on the number of chunks (tested against the serial sort).
     pub fn sort(&mut self, x: &[f64], y: &[f64], z: &[f64], perm: &mut Vec<u32>) {
         let n_beads = x.len();
-        let n_cells = self.n * self.n * self.n;
-        // At most 8 chunks: the histograms take chunks × n³ words (n³ ≤ 2 N).
+        let n_cells = self.n_cells();
+        // At most 8 chunks: the histograms take chunks × cells words (cells ≤ 2 N).
         let chunks = rayon::current_num_threads()
             .clamp(1, n_beads / 2048 + 1)
             .min(8);
@@ -142,7 +173,7 @@ impl CellList {
                 h.fill(0);
                 for (o, c) in out.iter_mut().enumerate() {
                     let i = base + o;
-                    let k = me.index(me.coord(x[i]), me.coord(y[i]), me.coord(z[i]));
+                    let k = me.cell_of_position(x[i], y[i], z[i]);
                     *c = k as u32;
                     h[k] += 1;
                 }
@@ -188,9 +219,9 @@ impl CellList {
 
     /// The serial stable counting sort (reference for [`CellList::sort`]).
     pub fn sort_serial(&self, x: &[f64], y: &[f64], z: &[f64]) -> (Vec<u32>, Vec<u32>) {
-        let n_cells = self.n * self.n * self.n;
+        let n_cells = self.n_cells();
         let cell: Vec<usize> = (0..x.len())
-            .map(|i| self.index(self.coord(x[i]), self.coord(y[i]), self.coord(z[i])))
+            .map(|i| self.cell_of_position(x[i], y[i], z[i]))
             .collect();
         let mut start = vec![0u32; n_cells + 1];
         for &c in &cell {
@@ -208,15 +239,15 @@ impl CellList {
         (perm, start)
     }
 
-    /// A cell coordinate one step outside [0, n) wrapped back, with the periodic shift (σ) of
-    /// the image it stands for.
+    /// A cell coordinate along axis `a` one step outside [0, n_a) wrapped back, with the
+    /// periodic shift (σ) of the image it stands for.
     #[inline(always)]
-    fn wrap(&self, v: isize) -> (usize, f64) {
-        let n = self.n as isize;
+    fn wrap(&self, a: usize, v: isize) -> (usize, f64) {
+        let n = self.n[a] as isize;
         if v < 0 {
-            ((v + n) as usize, -self.length)
+            ((v + n) as usize, -self.length[a])
         } else if v >= n {
-            ((v - n) as usize, self.length)
+            ((v - n) as usize, self.length[a])
         } else {
             (v as usize, 0.0)
         }
@@ -226,14 +257,11 @@ impl CellList {
     /// shift): one segment inside, two at a z face.
     #[inline(always)]
     fn z_segments(&self, cz: isize) -> ([(usize, usize, f64); 2], usize) {
-        let n = self.n as isize;
+        let (nz, lz) = (self.n[2], self.length[2]);
         if cz == 0 {
-            ([(self.n - 1, self.n - 1, -self.length), (0, 1, 0.0)], 2)
-        } else if cz == n - 1 {
-            (
-                [((cz - 1) as usize, cz as usize, 0.0), (0, 0, self.length)],
-                2,
-            )
+            ([(nz - 1, nz - 1, -lz), (0, 1, 0.0)], 2)
+        } else if cz == nz as isize - 1 {
+            ([((cz - 1) as usize, cz as usize, 0.0), (0, 0, lz)], 2)
         } else {
             (
                 [((cz - 1) as usize, (cz + 1) as usize, 0.0), (0, 0, 0.0)],
@@ -245,15 +273,13 @@ impl CellList {
     /// The neighbour ranges of cell `c` (itself included) and the shift to subtract from the
     /// bead's position so that each neighbour is the nearest periodic image.
     pub fn stencil(&self, c: usize) -> Stencil {
-        let cz = (c % self.n) as isize;
-        let cy = ((c / self.n) % self.n) as isize;
-        let cx = (c / (self.n * self.n)) as isize;
+        let [cx, cy, cz] = self.coords(c);
         let (zseg, nz) = self.z_segments(cz);
         let mut s = Stencil::default();
         for dx in -1..=1 {
-            let (nx, sx) = self.wrap(cx + dx);
+            let (nx, sx) = self.wrap(0, cx + dx);
             for dy in -1..=1 {
-                let (ny, sy) = self.wrap(cy + dy);
+                let (ny, sy) = self.wrap(1, cy + dy);
                 for &(z0, z1, sz) in &zseg[..nz] {
                     let lo = self.start[self.index(nx, ny, z0)];
                     let hi = self.start[self.index(nx, ny, z1) + 1];
@@ -285,8 +311,8 @@ impl CellList {
         let mut base = [0; 4];
         let mut shift = [[0.0; 2]; 4];
         for (k, (dx, dy)) in [(1, -1), (1, 0), (1, 1), (0, 1)].into_iter().enumerate() {
-            let (nx, sx) = self.wrap(cx as isize + dx);
-            let (ny, sy) = self.wrap(cy as isize + dy);
+            let (nx, sx) = self.wrap(0, cx as isize + dx);
+            let (ny, sy) = self.wrap(1, cy as isize + dy);
             base[k] = self.index(nx, ny, 0);
             shift[k] = [sx, sy];
         }
@@ -301,7 +327,7 @@ impl CellList {
     /// shifts as [`CellList::half_stencil`] (tested), by a short path away from the z faces.
     #[inline(always)]
     pub fn half_stencil_into(&self, col: &HalfColumns, cz: usize, s: &mut HalfStencil) {
-        if cz == 0 || cz + 1 >= self.n {
+        if cz == 0 || cz + 1 >= self.n[2] {
             *s = self.half_stencil(col.own + cz);
             return;
         }
@@ -318,10 +344,8 @@ impl CellList {
 
     /// The half stencil of cell `c` (see [`HalfStencil`]).
     pub fn half_stencil(&self, c: usize) -> HalfStencil {
-        let n = self.n as isize;
-        let cz = (c % self.n) as isize;
-        let cy = ((c / self.n) % self.n) as isize;
-        let cx = (c / (self.n * self.n)) as isize;
+        let nz = self.n[2] as isize;
+        let [cx, cy, cz] = self.coords(c);
         let mut s = HalfStencil::default();
         let mut push = |lo: u32, hi: u32, shift: [f64; 3]| {
             s.ranges[s.len] = (lo, hi);
@@ -329,7 +353,7 @@ impl CellList {
             s.len += 1;
         };
         // Own column: this cell and the one above it.
-        if cz < n - 1 {
+        if cz < nz - 1 {
             push(self.start[c], self.start[c + 2], [0.0; 3]);
         } else {
             push(self.start[c], self.start[c + 1], [0.0; 3]);
@@ -337,13 +361,13 @@ impl CellList {
             push(
                 self.start[top],
                 self.start[top + 1],
-                [0.0, 0.0, self.length],
+                [0.0, 0.0, self.length[2]],
             );
         }
         let (zseg, nz) = self.z_segments(cz);
         for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
-            let (nx, sx) = self.wrap(cx + dx);
-            let (ny, sy) = self.wrap(cy + dy);
+            let (nx, sx) = self.wrap(0, cx + dx);
+            let (ny, sy) = self.wrap(1, cy + dy);
             for &(z0, z1, sz) in &zseg[..nz] {
                 let lo = self.start[self.index(nx, ny, z0)];
                 let hi = self.start[self.index(nx, ny, z1) + 1];
@@ -413,28 +437,32 @@ mod tests {
     /// The per-column short path gives every cell the same half stencil as the general one.
     #[test]
     fn column_half_stencil_equals_the_general_one() {
-        for n in 3..9 {
-            let l = n as f64 * 1.1;
-            let mut cells = CellList::new(l, 1.0, 10 * n * n * n);
+        let grids = (3..9)
+            .map(|n| [n; 3])
+            .chain([[3, 3, 8], [4, 3, 12], [8, 5, 3], [3, 7, 4]]);
+        for n in grids {
+            let l = n.map(|n| n as f64 * 1.05);
+            let total = n[0] * n[1] * n[2];
+            let mut cells = CellList::new(l, 1.0, 10 * total);
             assert_eq!(cells.n, n);
-            let m = 3 * n * n * n;
+            let m = 3 * total;
             // A deterministic scatter of beads over the box.
-            let coord = |s: usize| -> Vec<f64> {
+            let coord = |s: usize, a: usize| -> Vec<f64> {
                 (0..m)
-                    .map(|k| ((k * s) % 9973) as f64 / 9973.0 * l)
+                    .map(|k| ((k * s) % 9973) as f64 / 9973.0 * l[a])
                     .collect()
             };
-            let (x, y, z) = (coord(7), coord(31), coord(101));
+            let (x, y, z) = (coord(7, 0), coord(31, 1), coord(101, 2));
             let mut perm = Vec::new();
             cells.sort(&x, &y, &z, &mut perm);
             let mut fast = HalfStencil::default();
-            for cx in 0..n {
-                for cy in 0..n {
+            for cx in 0..n[0] {
+                for cy in 0..n[1] {
                     let col = cells.half_columns(cx, cy);
-                    for cz in 0..n {
+                    for cz in 0..n[2] {
                         let slow = cells.half_stencil(cells.index(cx, cy, cz));
                         cells.half_stencil_into(&col, cz, &mut fast);
-                        assert_eq!(slow.len, fast.len, "n = {n} ({cx}, {cy}, {cz})");
+                        assert_eq!(slow.len, fast.len, "n = {n:?} ({cx}, {cy}, {cz})");
                         assert_eq!(slow.ranges[..slow.len], fast.ranges[..fast.len]);
                         assert_eq!(slow.shifts[..slow.len], fast.shifts[..fast.len]);
                     }
@@ -443,21 +471,79 @@ mod tests {
         }
     }
 
+    /// Every unordered pair of neighbouring cells (periodic) is in exactly one half stencil,
+    /// with the shift of the nearest image, and each full stencil holds the 27 neighbours, in
+    /// cubic and elongated grids.
+    #[test]
+    fn half_stencils_cover_each_neighbouring_pair_of_cells_once() {
+        for n in [[3, 3, 3], [4, 4, 4], [3, 3, 9], [5, 3, 4], [4, 6, 3]] {
+            let l = n.map(|n| n as f64 * 1.05);
+            let total = n[0] * n[1] * n[2];
+            let mut cells = CellList::new(l, 1.0, 10 * total);
+            assert_eq!(cells.n, n);
+            // One bead per cell, at its centre, so that a range names its cells.
+            let mut pos: [Vec<f64>; 3] = Default::default();
+            for cx in 0..n[0] {
+                for cy in 0..n[1] {
+                    for cz in 0..n[2] {
+                        for (a, c) in [cx, cy, cz].into_iter().enumerate() {
+                            pos[a].push((c as f64 + 0.5) * cells.side[a]);
+                        }
+                    }
+                }
+            }
+            let mut perm = Vec::new();
+            cells.sort(&pos[0], &pos[1], &pos[2], &mut perm);
+            assert!(perm.iter().enumerate().all(|(k, &p)| k == p as usize));
+            let mut seen = std::collections::BTreeMap::new();
+            for c in 0..total {
+                let s = cells.half_stencil(c);
+                for r in 0..s.len {
+                    let (lo, hi) = s.ranges[r];
+                    for j in lo..hi {
+                        let j = j as usize;
+                        if j == c && r == 0 {
+                            continue;
+                        }
+                        // The shifted image of j is a neighbour of c.
+                        for a in 0..3 {
+                            let d = pos[a][c] - (pos[a][j] + s.shifts[r][a]);
+                            assert!(d.abs() < 1.5 * cells.side[a] + 1e-9, "{n:?} {c} {j}");
+                        }
+                        *seen.entry((c.min(j), c.max(j))).or_insert(0) += 1;
+                    }
+                }
+            }
+            for c in 0..total {
+                let full = cells.stencil(c);
+                let count: u32 = (0..full.len)
+                    .map(|r| full.ranges[r].1 - full.ranges[r].0)
+                    .sum();
+                assert_eq!(count, 27, "{n:?} cell {c}");
+            }
+            assert_eq!(seen.len(), total * 13, "{n:?}");
+            assert!(seen.values().all(|&v| v == 1), "{n:?}");
+        }
+    }
+
     #[test]
     fn parallel_sort_equals_the_serial_stable_sort() {
-        let (length, n_beads) = (7.5, 9001);
+        let (length, n_beads) = ([7.5, 5.25, 12.0], 9001);
         let mut state = 12345u64;
         let mut next = || {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 * length
+            (state >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut pos: Vec<Vec<f64>> = (0..3)
-            .map(|_| (0..n_beads).map(|_| next()).collect())
+            .map(|a| (0..n_beads).map(|_| next() * length[a]).collect())
             .collect();
-        for (k, v) in [0.0, 1.5, 3.0, length - 1e-12].into_iter().enumerate() {
-            pos[k % 3][k] = v;
+        for (k, v) in [0.0, 1.5, 3.0, 5.25 - 1e-12, 12.0 - 1e-12]
+            .into_iter()
+            .enumerate()
+        {
+            pos[[0, 1, 2, 1, 2][k]][k] = v;
         }
         let reference = CellList::new(length, 1.0, n_beads);
         let (perm_ref, start_ref) = reference.sort_serial(&pos[0], &pos[1], &pos[2]);
@@ -473,11 +559,7 @@ mod tests {
             assert_eq!(cells.start, start_ref, "{threads} threads");
             for (k, &old) in perm.iter().enumerate() {
                 let o = old as usize;
-                let c = cells.index(
-                    cells.coord(pos[0][o]),
-                    cells.coord(pos[1][o]),
-                    cells.coord(pos[2][o]),
-                );
+                let c = cells.cell_of_position(pos[0][o], pos[1][o], pos[2][o]);
                 assert_eq!(cells.cell_of[k] as usize, c);
             }
         }

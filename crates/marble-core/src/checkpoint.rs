@@ -459,7 +459,7 @@ mod tests {
     /// A colloid section of the wrong length is refused with a line naming the fields.
     #[test]
     fn a_short_colloid_section_is_refused() {
-        let mut c = ColloidState::at_centre(10.0);
+        let mut c = ColloidState::at_centre([10.0; 3]);
         let e = unpack(COLLOID_LAYOUT, &mut c, &[0.0; 24]).unwrap_err();
         assert_eq!(
             e,

@@ -83,9 +83,9 @@ pub struct ColloidState {
 
 impl ColloidState {
     /// At rest at the box centre.
-    pub fn at_centre(length: f64) -> ColloidState {
+    pub fn at_centre(length: [f64; 3]) -> ColloidState {
         ColloidState {
-            position: [0.5 * length; 3],
+            position: length.map(|l| 0.5 * l),
             image: [0; 3],
             velocity: [0.0; 3],
             omega: [0.0; 3],
@@ -101,8 +101,8 @@ impl ColloidState {
     /// state itself stays exact at any image count (the wrapped position and the integer
     /// counts are what is integrated); only this f64 loses the digits an f64 of its size
     /// cannot hold (about 2 × 10⁻³ σ at 10¹² images of L = 11).
-    pub fn unwrapped(&self, length: f64) -> [f64; 3] {
-        [0, 1, 2].map(|a| (self.image[a] as f64).mul_add(length, self.position[a]))
+    pub fn unwrapped(&self, length: [f64; 3]) -> [f64; 3] {
+        [0, 1, 2].map(|a| (self.image[a] as f64).mul_add(length[a], self.position[a]))
     }
 }
 
@@ -208,7 +208,8 @@ pub struct ColloidParams<'a> {
     pub spec: &'a ColloidSpec,
     pub kt: f64,
     pub dt: f64,
-    pub length: f64,
+    /// The box's sides (σ).
+    pub length: [f64; 3],
     /// Whether the surface friction and noise are explicit forces (velocity Verlet). False for
     /// the Shardlow integrator, whose sweep ([`shardlow_sweep`]) solves them; the forces are
     /// then the repulsion alone.
@@ -289,16 +290,16 @@ fn for_each_in_shell<E>(
     cells: &CellList,
     pos: [&[f64]; 3],
     range: f64,
-    length: f64,
+    length: [f64; 3],
     mut visit: impl FnMut(usize, [f64; 3], f64) -> Result<(), E>,
 ) -> Result<(), E> {
     let [x, y, z] = pos;
     let l = length;
-    let reach = (range / cells.side).ceil() as isize;
-    let n = cells.n as isize;
     // Unique wrapped cell coordinates per axis around the centre.
-    let axis = |x0: f64| -> Vec<usize> {
-        let c0 = cells.coord(x0) as isize;
+    let axis = |a: usize| -> Vec<usize> {
+        let reach = (range / cells.side[a]).ceil() as isize;
+        let n = cells.n[a] as isize;
+        let c0 = cells.coord(a, centre[a]) as isize;
         let mut out: Vec<usize> = Vec::new();
         for dc in -reach..=reach {
             let w = (c0 + dc).rem_euclid(n) as usize;
@@ -308,10 +309,10 @@ fn for_each_in_shell<E>(
         }
         out
     };
-    let (ax, ay, az) = (axis(centre[0]), axis(centre[1]), axis(centre[2]));
+    let (ax, ay, az) = (axis(0), axis(1), axis(2));
     // Minimum image without `round` (its libm call was most of the colloid's cost). Only
-    // beads within the range (< L/2) are used.
-    let image = |dd: f64| min_image(dd, l);
+    // beads within the range (< L_a/2) are used.
+    let image = |dd: f64, a: usize| min_image(dd, l[a]);
     let range2 = range * range;
     for &cx in &ax {
         for &cy in &ay {
@@ -319,9 +320,9 @@ fn for_each_in_shell<E>(
                 let cell = cells.index(cx, cy, cz);
                 for i in cells.start[cell] as usize..cells.start[cell + 1] as usize {
                     let d = [
-                        image(x[i] - centre[0]),
-                        image(y[i] - centre[1]),
-                        image(z[i] - centre[2]),
+                        image(x[i] - centre[0], 0),
+                        image(y[i] - centre[1], 1),
+                        image(z[i] - centre[2], 2),
                     ];
                     let r2 = dot(d, d);
                     if r2 >= range2 {
@@ -402,7 +403,7 @@ pub fn forces_all_beads(
     for i in 0..id.len() {
         let d = [0, 1, 2].map(|k| {
             let dd = pos[k][i] - c.position[k];
-            dd - l * (dd / l).round()
+            dd - l[k] * (dd / l[k]).round()
         });
         let r = dot(d, d).sqrt();
         if r <= p.spec.lj_offset {
@@ -618,28 +619,31 @@ pub struct ContactOverlap {
 }
 
 /// Every pair a < b of colloids whose centres may lie within `reach` of each other (minimum
-/// image in the box of side `length`), in ascending (a, b) order: the candidates of
+/// image in the box of sides `length`), in ascending (a, b) order: the candidates of
 /// [`contact_forces`].
 ///
 /// The colloids are binned into cells of side ≥ `reach` (at least three per side; a box with
-/// fewer gets all pairs), and each colloid looks at its own and the 26 neighbouring cells. The
-/// list is sorted, so it, and the forces summed over it, are a function of the state alone;
-/// the pairs it leaves out are beyond `reach` and contribute nothing.
-/// [`all_pairs`] is the plain reference.
-pub fn contact_pairs(positions: &[[f64; 3]], reach: f64, length: f64) -> Vec<(usize, usize)> {
+/// fewer along an axis gets all pairs), and each colloid looks at its own and the 26
+/// neighbouring cells. The list is sorted, so it, and the forces summed over it, are a
+/// function of the state alone; the pairs it leaves out are beyond `reach` and contribute
+/// nothing. [`all_pairs`] is the plain reference.
+pub fn contact_pairs(positions: &[[f64; 3]], reach: f64, length: [f64; 3]) -> Vec<(usize, usize)> {
     let n = positions.len();
-    let m = if reach > 0.0 {
-        (length / reach).floor().min(1024.0) as usize
-    } else {
-        0
-    };
-    if m < 3 {
+    let m = length.map(|l| {
+        if reach > 0.0 {
+            (l / reach).floor().min(1024.0) as usize
+        } else {
+            0
+        }
+    });
+    if m.iter().any(|&m| m < 3) {
         return all_pairs(n);
     }
-    let side = length / m as f64;
-    let mi = m as isize;
-    let cell_of = |p: &[f64; 3]| p.map(|x| ((x / side).floor() as isize).rem_euclid(mi));
-    let index = |c: [isize; 3]| ((c[0] * mi + c[1]) * mi + c[2]) as usize;
+    let side = [0, 1, 2].map(|a| length[a] / m[a] as f64);
+    let mi = m.map(|m| m as isize);
+    let cell_of =
+        |p: &[f64; 3]| [0, 1, 2].map(|a| ((p[a] / side[a]).floor() as isize).rem_euclid(mi[a]));
+    let index = |c: [isize; 3]| ((c[0] * mi[1] + c[1]) * mi[2] + c[2]) as usize;
     let mut binned: Vec<(usize, usize)> = positions
         .iter()
         .enumerate()
@@ -652,7 +656,8 @@ pub fn contact_pairs(positions: &[[f64; 3]], reach: f64, length: f64) -> Vec<(us
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    let q = [c[0] + dx, c[1] + dy, c[2] + dz].map(|v| v.rem_euclid(mi));
+                    let q = [c[0] + dx, c[1] + dy, c[2] + dz];
+                    let q = [0, 1, 2].map(|a| q[a].rem_euclid(mi[a]));
                     let i = index(q);
                     let lo = binned.partition_point(|e| e.0 < i);
                     let hi = binned.partition_point(|e| e.0 <= i);
@@ -677,7 +682,7 @@ pub fn all_pairs(n: usize) -> Vec<(usize, usize)> {
 /// U(r) = 4ε[(σ/s)¹² − (σ/s)⁶ + ¼] for s = r − R_a − R_b + 2^(1/6)σ < 2^(1/6)σ, zero for
 /// r ≥ R_a + R_b (surfaces apart); the same shifted LJ as the bead–surface repulsion
 /// ([`lj_force`]) with offset R_a + R_b − 2^(1/6)σ and cutoff 2^(1/6)σ. The pairs are summed
-/// in the order given (minimum image in the box of side `length`), so the sums are a function
+/// in the order given (minimum image in the box of sides `length`), so the sums are a function
 /// of the state alone. Returns the force on each colloid and the virial Σ r_ab ⊗ F_ab.
 ///
 /// # Errors
@@ -688,7 +693,7 @@ pub fn contact_forces(
     pairs: &[(usize, usize)],
     epsilon: f64,
     sigma: f64,
-    length: f64,
+    length: [f64; 3],
 ) -> Result<(Vec<[f64; 3]>, [f64; 6]), ContactOverlap> {
     let mut f = vec![[0.0; 3]; states.len()];
     let mut vir = [0.0; 6];
@@ -698,7 +703,7 @@ pub fn contact_forces(
         let offset = contact - cutoff;
         let d = [0, 1, 2].map(|k| {
             let dd = states[a].position[k] - states[b].position[k];
-            dd - length * (dd / length).round()
+            dd - length[k] * (dd / length[k]).round()
         });
         let r2 = dot(d, d);
         if r2 >= contact * contact {
@@ -724,19 +729,19 @@ pub fn contact_forces(
 
 /// The spring of `colloid.pair_spring` on two colloids: U = ½k|Δ|² with Δ = r₁ − r₀ − d₀, the
 /// separation's departure from the rest vector `d0`, taken as its minimum image in the box of
-/// side `length` (so a rest vector of L/2, where the separation's own minimum image is
+/// sides `length` (so a rest vector of L/2, where the separation's own minimum image is
 /// ambiguous, is held as well as any other). Returns the forces on colloids 0 and 1 (−kΔ on
 /// colloid 1, the opposite on colloid 0) and the virial d ⊗ F₁ with d = d₀ + Δ.
 pub fn pair_spring(
     states: &[ColloidState],
     d0: [f64; 3],
     k: f64,
-    length: f64,
+    length: [f64; 3],
 ) -> (Vec<[f64; 3]>, [f64; 6]) {
     let delta = [0, 1, 2].map(|a| {
         min_image(
             states[1].position[a] - states[0].position[a] - d0[a],
-            length,
+            length[a],
         )
     });
     let f1 = delta.map(|x| -k * x);
@@ -757,15 +762,19 @@ pub fn tether(
     states: &[ColloidState],
     sites: &[[f64; 3]],
     k: f64,
-    length: f64,
+    length: [f64; 3],
 ) -> (Vec<[f64; 3]>, [f64; 6]) {
     let n = states.len();
-    let rel = |i: usize| [0, 1, 2].map(|a| min_image(sites[i][a] - sites[0][a], length));
+    let rel = |i: usize| [0, 1, 2].map(|a| min_image(sites[i][a] - sites[0][a], length[a]));
     let e: Vec<[f64; 3]> = (0..n)
         .map(|i| {
             let s = rel(i);
-            [0, 1, 2]
-                .map(|a| min_image(states[i].position[a] - states[0].position[a] - s[a], length))
+            [0, 1, 2].map(|a| {
+                min_image(
+                    states[i].position[a] - states[0].position[a] - s[a],
+                    length[a],
+                )
+            })
         })
         .collect();
     let mean = [0, 1, 2].map(|a| e.iter().map(|x| x[a]).sum::<f64>() / n as f64);

@@ -28,7 +28,7 @@ pub struct Block {
 /// writes rely on).
 #[derive(Clone, Debug)]
 pub struct Colouring {
-    n: usize,
+    n: [usize; 3],
     colours: Vec<Vec<Block>>,
 }
 
@@ -53,13 +53,13 @@ pub fn partition(n: usize) -> Vec<Range<usize>> {
 }
 
 impl Colouring {
-    /// The colouring of an n × n × n grid of cells.
-    pub fn new(n: usize) -> Colouring {
-        let parts = partition(n);
+    /// The colouring of an n_x × n_y × n_z grid of cells.
+    pub fn new(n: [usize; 3]) -> Colouring {
+        let parts = n.map(partition);
         let mut colours = vec![Vec::new(); 8];
-        for (bx, xr) in parts.iter().enumerate() {
-            for (by, yr) in parts.iter().enumerate() {
-                for (bz, zr) in parts.iter().enumerate() {
+        for (bx, xr) in parts[0].iter().enumerate() {
+            for (by, yr) in parts[1].iter().enumerate() {
+                for (bz, zr) in parts[2].iter().enumerate() {
                     colours[(bx % 2) * 4 + (by % 2) * 2 + bz % 2].push(Block {
                         x: xr.clone(),
                         y: yr.clone(),
@@ -72,8 +72,8 @@ impl Colouring {
         Colouring { n, colours }
     }
 
-    /// Cells per side of the grid it colours.
-    pub fn n(&self) -> usize {
+    /// Cells along x, y and z of the grid it colours.
+    pub fn n(&self) -> [usize; 3] {
         self.n
     }
 
@@ -132,23 +132,28 @@ mod tests {
     /// one block.
     #[test]
     fn blocks_of_one_colour_have_disjoint_write_sets() {
-        for n in 3..24 {
+        let grids = (3..24)
+            .map(|n| [n; 3])
+            .chain([[3, 3, 40], [8, 8, 30], [5, 4, 11], [12, 3, 7]]);
+        for n in grids {
             let c = Colouring::new(n);
-            let mut covered = vec![0; n * n * n];
+            let [nx, ny, nz] = n;
+            let cells = nx * ny * nz;
+            let mut covered = vec![0; cells];
             for colour in &c.colours {
-                let mut owner = vec![usize::MAX; n * n * n];
+                let mut owner = vec![usize::MAX; cells];
                 for (k, b) in colour.iter().enumerate() {
                     let mut mine = std::collections::BTreeSet::new();
                     for x in b.x.clone() {
                         for y in b.y.clone() {
                             for z in b.z.clone() {
-                                covered[(x * n + y) * n + z] += 1;
+                                covered[(x * ny + y) * nz + z] += 1;
                                 for dx in 0..=1 {
-                                    for dy in [n - 1, 0, 1] {
-                                        for dz in [n - 1, 0, 1] {
+                                    for dy in [ny - 1, 0, 1] {
+                                        for dz in [nz - 1, 0, 1] {
                                             mine.insert(
-                                                (((x + dx) % n) * n + (y + dy) % n) * n
-                                                    + (z + dz) % n,
+                                                (((x + dx) % nx) * ny + (y + dy) % ny) * nz
+                                                    + (z + dz) % nz,
                                             );
                                         }
                                     }
@@ -159,13 +164,13 @@ mod tests {
                     for cell in mine {
                         assert!(
                             owner[cell] == usize::MAX,
-                            "n = {n}: cell {cell} written twice"
+                            "n = {n:?}: cell {cell} written twice"
                         );
                         owner[cell] = k;
                     }
                 }
             }
-            assert!(covered.iter().all(|&c| c == 1), "n = {n}");
+            assert!(covered.iter().all(|&c| c == 1), "n = {n:?}");
         }
     }
 }

@@ -36,8 +36,8 @@ pub const TYPE_NAMES: [&str; 2] = ["solvent", "colloid"];
 /// What a snapshot export needs besides the snapshots.
 #[derive(Clone, Debug)]
 pub struct ExportInfo {
-    /// Side L of the periodic box (σ).
-    pub box_length: f64,
+    /// Sides L_x, L_y, L_z of the periodic box (σ).
+    pub box_lengths: [f64; 3],
     /// Time step of the run (τ).
     pub dt: f64,
     /// Every colloid's constants, in colloid order (empty: pure solvent).
@@ -56,7 +56,7 @@ impl ExportInfo {
     /// From a (resolved) scene.
     pub fn from_scene(s: &Scene) -> ExportInfo {
         ExportInfo {
-            box_length: s.box_length,
+            box_lengths: s.box_lengths,
             dt: s.dt,
             colloids: s
                 .colloid_specs()
@@ -133,8 +133,8 @@ pub struct BeadImages {
 
 impl BeadImages {
     /// Takes the next snapshot's wrapped bead positions; returns the unwrapped positions
-    /// (wrapped position + counted image · L).
-    pub fn update(&mut self, beads: &[[f32; 6]], l: f64) -> Vec<[f64; 3]> {
+    /// (wrapped position + counted image · L_a).
+    pub fn update(&mut self, beads: &[[f32; 6]], box_lengths: [f64; 3]) -> Vec<[f64; 3]> {
         if self.prev.len() != beads.len() {
             self.prev = beads.iter().map(|b| [b[0], b[1], b[2]]).collect();
             self.image = vec![[0; 3]; beads.len()];
@@ -143,6 +143,7 @@ impl BeadImages {
         for (k, b) in beads.iter().enumerate() {
             let mut u = [0.0; 3];
             for a in 0..3 {
+                let l = box_lengths[a];
                 let d = b[a] as f64 - self.prev[k][a] as f64;
                 let shift = (d / l).round();
                 if (d - shift * l).abs() > 0.4 * l {
@@ -176,7 +177,7 @@ fn particles(
     info: &ExportInfo,
     centred: bool,
 ) -> Particles {
-    let l = info.box_length;
+    let l = info.box_lengths;
     let n = s.beads.len() + info.colloids.len();
     let mut p = Particles {
         pos: Vec::with_capacity(3 * n),
@@ -189,7 +190,7 @@ fn particles(
     };
     for (b, u) in s.beads.iter().zip(unwrapped) {
         for a in 0..3 {
-            let (x, i) = wrap_with_image(u[a], l, centred);
+            let (x, i) = wrap_with_image(u[a], l[a], centred);
             p.pos.push(x);
             p.image.push(i);
             p.vel.push(b[3 + a]);
@@ -210,7 +211,7 @@ fn particles(
         // Colloid 0's centre is the snapshot's own; the others' come from the frame.
         let centre = if k == 0 { s.colloid } else { m.position };
         for a in 0..3 {
-            let (x, i) = wrap_with_image(centre[a], l, centred);
+            let (x, i) = wrap_with_image(centre[a], l[a], centred);
             p.pos.push(x);
             p.image.push(i);
             p.vel.push(m.velocity[a] as f32);
@@ -276,7 +277,7 @@ pub fn export_snapshots(
     let mut times = Vec::new();
     for k in 0..r.n_records {
         let s = r.snapshot(k).map_err(|e| e.0)?;
-        let unwrapped = images.update(&s.beads, info.box_length);
+        let unwrapped = images.update(&s.beads, info.box_lengths);
         let m = motion.get(&s.step);
         if !info.colloids.is_empty() && m.is_none() {
             report.without_colloid_motion += 1;
@@ -367,7 +368,7 @@ fn gsd_frame(
     use gsd::Data;
     let p = particles(s, unwrapped, motion, info, true);
     let n = p.typeid.len() as u64;
-    let l = info.box_length as f32;
+    let l = info.box_lengths.map(|l| l as f32);
     let n_types = if info.colloids.is_empty() { 1 } else { 2 };
     let width = TYPE_NAMES.iter().map(|t| t.len() + 1).max().unwrap_or(1);
     let mut types: Vec<i8> = Vec::new();
@@ -383,7 +384,7 @@ fn gsd_frame(
         "configuration/box",
         6,
         1,
-        &Data::F32(vec![l, l, l, 0.0, 0.0, 0.0]),
+        &Data::F32(vec![l[0], l[1], l[2], 0.0, 0.0, 0.0]),
     )?;
     w.chunk("particles/N", 1, 1, &Data::U32(vec![n as u32]))?;
     w.chunk(
@@ -426,12 +427,12 @@ fn xyz_frame(
     info: &ExportInfo,
 ) -> std::io::Result<()> {
     let p = particles(s, unwrapped, motion, info, false);
-    let l = info.box_length;
+    let [lx, ly, lz] = info.box_lengths;
     let t = round_decimals(s.t, decimals(info.dt));
     writeln!(f, "{}", p.typeid.len())?;
     writeln!(
         f,
-        "Lattice=\"{l} 0 0 0 {l} 0 0 0 {l}\" Properties={XYZ_PROPERTIES} Time={t} Step={} dt={} pbc=\"T T T\"",
+        "Lattice=\"{lx} 0 0 0 {ly} 0 0 0 {lz}\" Properties={XYZ_PROPERTIES} Time={t} Step={} dt={} pbc=\"T T T\"",
         s.step, info.dt
     )?;
     for k in 0..p.typeid.len() {
@@ -496,10 +497,10 @@ mod tests {
     fn bead_images_follow_crossings() {
         let mut im = BeadImages::default();
         let b = |x: f32| [x, 5.0, 5.0, 0.0, 0.0, 0.0];
-        assert_eq!(im.update(&[b(9.8), b(3.0)], 10.0)[0][0], 9.8f32 as f64);
-        let u = im.update(&[b(0.3), b(3.5)], 10.0);
+        assert_eq!(im.update(&[b(9.8), b(3.0)], [10.0; 3])[0][0], 9.8f32 as f64);
+        let u = im.update(&[b(0.3), b(3.5)], [10.0; 3]);
         assert!((u[0][0] - 10.3).abs() < 1e-6 && (u[1][0] - 3.5).abs() < 1e-6);
-        let u = im.update(&[b(9.9), b(8.0)], 10.0);
+        let u = im.update(&[b(9.9), b(8.0)], [10.0; 3]);
         assert!((u[0][0] - 9.9).abs() < 1e-6 && (u[1][0] - 8.0).abs() < 1e-6);
         assert_eq!(im.far_moves, 1);
     }

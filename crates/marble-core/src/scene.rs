@@ -35,6 +35,8 @@ pub enum Kind {
     FloatOrAuto,
     /// A float, or the string "wca" (2^(1/6) σ).
     FloatOrWca,
+    /// A float, or an array of three floats (`box.length`: a cube, or the sides along x, y, z).
+    FloatOrVec3,
 }
 
 /// One scene key: dotted path, default (as TOML), unit, kind and a one-line meaning.
@@ -65,7 +67,7 @@ const fn key(
 
 /// Every scene key with its default (the paper's values, Zhou & Schmid).
 pub const KEYS: &[KeySpec] = &[
-    key("box.length", "20.0", "σ", Kind::Float, "side L of the periodic cubic box"),
+    key("box.length", "20.0", "σ", Kind::FloatOrVec3, "side L of the periodic cubic box, or [L_x, L_y, L_z] for a box elongated along an axis (e.g. [8.0, 8.0, 40.0] for the shear viscosity at small k); the Hasimoto comparisons of the analysis need a cube"),
     key("run.dt", "0.01", "τ", Kind::Float, "time step"),
     key("run.steps", "20000", "steps", Kind::Count, "production steps (frames and averages)"),
     key("run.equilibration", "1000", "steps", Kind::Count, "steps before production, excluded from frames and averages"),
@@ -283,7 +285,15 @@ struct ColloidEntryTable {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct BoxTable {
-    length: f64,
+    length: BoxLength,
+}
+
+/// `box.length`: one side (a cube), or the three sides.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+enum BoxLength {
+    Cube(f64),
+    Sides([f64; 3]),
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -419,7 +429,8 @@ pub const COLLOIDS_KEYS: &[&str] = &[
 /// A validated scene: everything a run needs, in reduced units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
-    pub box_length: f64,
+    /// The box's sides L_x, L_y, L_z (σ); equal for the usual cube ([`Scene::cubic_length`]).
+    pub box_lengths: [f64; 3],
     pub dt: f64,
     pub steps: u64,
     pub equilibration: u64,
@@ -494,9 +505,20 @@ impl Scene {
         Scene::from_table(table)
     }
 
-    /// Number of solvent beads: ρ (L³ − Σ_k V_k), V_k = (4π/3)R_k³ per colloid.
+    /// The side L of a cubic box; `None` for a box elongated along an axis.
+    pub fn cubic_length(&self) -> Option<f64> {
+        let [a, b, c] = self.box_lengths;
+        (a == b && b == c).then_some(a)
+    }
+
+    /// The box's volume L_x L_y L_z (σ³).
+    pub fn volume(&self) -> f64 {
+        self.box_lengths.iter().product()
+    }
+
+    /// Number of solvent beads: ρ (V − Σ_k V_k), V_k = (4π/3)R_k³ per colloid.
     pub fn n_solvent(&self) -> usize {
-        let mut volume = self.box_length.powi(3);
+        let mut volume = self.volume();
         let v = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
         if !self.colloid_list.is_empty() {
             for e in &self.colloid_list {
@@ -567,9 +589,10 @@ impl Scene {
             return random_sites(self, c.radius).expect("a validated scene places its colloids");
         }
         if n == 1 {
-            return vec![[0.5 * self.box_length; 3]];
+            return vec![self.box_lengths.map(|l| 0.5 * l)];
         }
-        let a = self.box_length / n as f64;
+        // A lattice of n > 1 is refused unless the box is cubic.
+        let a = self.box_lengths[0] / n as f64;
         let site = |i: u64| (i as f64 + 0.5) * a;
         let mut out = Vec::with_capacity(self.n_colloids());
         for i in 0..n {
@@ -582,9 +605,9 @@ impl Scene {
         out
     }
 
-    /// Wavenumber k = 2πn/L (σ⁻¹) of the shear body force, n = `solvent.shear_mode`.
+    /// Wavenumber k = 2πn/L_z (σ⁻¹) of the shear body force, n = `solvent.shear_mode`.
     pub fn shear_wavenumber(&self) -> f64 {
-        2.0 * std::f64::consts::PI * self.shear_mode as f64 / self.box_length
+        2.0 * std::f64::consts::PI * self.shear_mode as f64 / self.box_lengths[2]
     }
 
     /// The resolved scene as TOML: every key, with derived values ("auto") replaced by numbers.
@@ -622,8 +645,16 @@ impl Scene {
             output,
             colloids: entries,
         } = file;
-        let box_length = box_.length;
-        positive("box.length", box_length, "σ")?;
+        let box_lengths = match box_.length {
+            BoxLength::Cube(l) => [l; 3],
+            BoxLength::Sides(sides) => sides,
+        };
+        for l in box_lengths {
+            positive("box.length", l, "σ")?;
+        }
+        let shown = show_box(box_lengths);
+        let shortest = box_lengths.iter().copied().fold(f64::INFINITY, f64::min);
+        let volume = box_lengths.iter().product::<f64>();
         let dt = run.dt;
         positive("run.dt", dt, "τ")?;
         positive("run.kT", run.kt, "ε")?;
@@ -632,9 +663,9 @@ impl Scene {
         non_negative("solvent.gamma", solvent.gamma)?;
         let cutoff = solvent.cutoff;
         positive("solvent.cutoff", cutoff, "σ")?;
-        if cutoff > box_length / 3.0 {
+        if cutoff > shortest / 3.0 {
             return err(format!(
-                "scene keys `box.length` = {box_length} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, box.length ≥ 3 solvent.cutoff = {}",
+                "scene keys `box.length` = {shown} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, every side of the box ≥ 3 solvent.cutoff = {}",
                 3.0 * cutoff
             ));
         }
@@ -645,25 +676,31 @@ impl Scene {
         if output.every == 0 {
             return err("scene key `output.every` = 0: must be a whole number ≥ 1".into());
         }
-        let n_beads_guess = density * box_length.powi(3);
+        let n_beads_guess = density * volume;
         if n_beads_guess > MAX_BEADS {
             return err(format!(
-                "scene key `box.length` = {box_length} with solvent.density = {density}: {n_beads_guess:.3e} beads; at most 2e8 are allowed"
+                "scene key `box.length` = {shown} with solvent.density = {density}: {n_beads_guess:.3e} beads; at most 2e8 are allowed"
             ));
         }
         if n_beads_guess < 2.0 {
             return err(format!(
-                "scene key `box.length` = {box_length} with solvent.density = {density}: fewer than 2 solvent beads; make the box or the density larger"
+                "scene key `box.length` = {shown} with solvent.density = {density}: fewer than 2 solvent beads; make the box or the density larger"
             ));
         }
 
         let colloid = if c.enabled {
-            let spec = resolve_colloid(&c, "colloid", box_length, density, cutoff)?;
+            let spec = resolve_colloid(&c, "colloid", box_lengths, density, cutoff)?;
             let radius = spec.radius;
             if c.lattice == 0 {
                 return err("scene key `colloid.lattice` = 0: must be a whole number ≥ 1 (colloids per side of the lattice; for no colloid set colloid.enabled = false)".into());
             }
-            let spacing = box_length / c.lattice as f64;
+            if c.lattice > 1 && box_lengths.iter().any(|&l| l != box_lengths[0]) {
+                return err(format!(
+                    "scene key `colloid.lattice` = {} with `box.length` = {shown}: a simple-cubic lattice needs a cubic box; list the centres in [[colloids]] instead",
+                    c.lattice
+                ));
+            }
+            let spacing = box_lengths[0] / c.lattice as f64;
             if c.lattice > 1 && spacing <= 2.0 * radius {
                 return err(format!(
                     "scene key `colloid.lattice` = {}: the lattice spacing box.length/n = {spacing} σ must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make the box larger than {} σ or n smaller",
@@ -681,11 +718,11 @@ impl Scene {
                         c.random, c.lattice
                     ));
                 }
-                let phi = c.random as f64 * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
-                    / box_length.powi(3);
+                let phi =
+                    c.random as f64 * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) / volume;
                 if phi > MAX_RANDOM_VOLUME_FRACTION {
                     return err(format!(
-                        "scene key `colloid.random` = {}: volume fraction {phi:.3} in a box of {box_length} σ; random placement goes up to {MAX_RANDOM_VOLUME_FRACTION}",
+                        "scene key `colloid.random` = {}: volume fraction {phi:.3} in a box of {shown} σ; random placement goes up to {MAX_RANDOM_VOLUME_FRACTION}",
                         c.random
                     ));
                 }
@@ -709,10 +746,10 @@ impl Scene {
                 c.random
             ));
         } else {
-            resolve_list(&c, &entries, box_length, density, cutoff)?
+            resolve_list(&c, &entries, box_lengths, density, cutoff)?
         };
         let scene = Scene {
-            box_length,
+            box_lengths,
             dt,
             steps: run.steps,
             equilibration: run.equilibration,
@@ -791,10 +828,12 @@ impl Scene {
 fn resolve_colloid(
     c: &ColloidTable,
     p: &str,
-    box_length: f64,
+    box_lengths: [f64; 3],
     density: f64,
     cutoff: f64,
 ) -> Result<ColloidSpec, SceneError> {
+    let shortest = box_lengths.iter().copied().fold(f64::INFINITY, f64::min);
+    let shown = show_box(box_lengths);
     let radius = c.radius;
     positive(&format!("{p}.radius"), radius, "σ")?;
     let lj_offset = c.lj.offset;
@@ -814,9 +853,9 @@ fn resolve_colloid(
     non_negative("colloid.lj.epsilon", c.lj.epsilon)?;
     positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
     let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
-    if reach + cutoff >= box_length / 2.0 {
+    if reach + cutoff >= shortest / 2.0 {
         return err(format!(
-            "scene keys `box.length` = {box_length} and `{p}.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below box.length/2 or the colloid touches its periodic image; make box.length larger than {}",
+            "scene keys `box.length` = {shown} and `{p}.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below half the shortest side or the colloid touches its periodic image; make every side of the box larger than {}",
             2.0 * (reach + cutoff)
         ));
     }
@@ -855,7 +894,7 @@ fn resolve_colloid(
 fn resolve_list(
     base: &ColloidTable,
     entries: &[ColloidEntryTable],
-    box_length: f64,
+    box_lengths: [f64; 3],
     density: f64,
     cutoff: f64,
 ) -> Result<Vec<ColloidEntry>, SceneError> {
@@ -881,17 +920,20 @@ fn resolve_list(
                 t.radius
             ));
         }
-        let spec = resolve_colloid(&t, &p, box_length, density, cutoff)?;
+        let spec = resolve_colloid(&t, &p, box_lengths, density, cutoff)?;
         let x = e.position;
-        if !x.iter().all(|&v| (0.0..box_length).contains(&v)) {
+        if !(0..3).all(|a| (0.0..box_lengths[a]).contains(&x[a])) {
             return err(format!(
-                "scene key `{p}.position` = [{}, {}, {}]: every coordinate must lie in [0, box.length) = [0, {box_length}) σ",
-                x[0], x[1], x[2]
+                "scene key `{p}.position` = [{}, {}, {}]: every coordinate must lie in [0, box.length) = [0, {}) σ along its axis",
+                x[0],
+                x[1],
+                x[2],
+                show_box(box_lengths)
             ));
         }
         for (j, o) in out.iter().enumerate() {
             let d2: f64 = (0..3)
-                .map(|a| crate::colloid::min_image(x[a] - o.position[a], box_length).powi(2))
+                .map(|a| crate::colloid::min_image(x[a] - o.position[a], box_lengths[a]).powi(2))
                 .sum();
             let min = spec.radius + o.spec.radius;
             if d2 < min * min {
@@ -907,6 +949,15 @@ fn resolve_list(
         out.push(ColloidEntry { spec, position: x });
     }
     Ok(out)
+}
+
+/// `box.length` as written in messages: `20` for a cube, `[8, 8, 40]` otherwise.
+pub fn show_box(sides: [f64; 3]) -> String {
+    if sides[0] == sides[1] && sides[1] == sides[2] {
+        format!("{}", sides[0])
+    } else {
+        format!("[{}, {}, {}]", sides[0], sides[1], sides[2])
+    }
 }
 
 /// Attempts per colloid of [`random_sites`] before the placement is given up.
@@ -925,7 +976,7 @@ pub const MAX_RANDOM_VOLUME_FRACTION: f64 = 0.3;
 /// A colloid not placed within 100 000 attempts (the box too full).
 pub fn random_sites(scene: &Scene, radius: f64) -> Result<Vec<[f64; 3]>, SceneError> {
     let key = crate::philox::NoiseKey::new(scene.seed);
-    let l = scene.box_length;
+    let l = scene.box_lengths;
     let min = 2.0 * radius + scene.contact_sigma;
     let n = scene.colloid_random as usize;
     let mut out: Vec<[f64; 3]> = Vec::with_capacity(n);
@@ -934,12 +985,12 @@ pub fn random_sites(scene: &Scene, radius: f64) -> Result<Vec<[f64; 3]>, SceneEr
         let mut placed = false;
         for t in 0..PLACEMENT_ATTEMPTS {
             let w = key.initial(t, id, 3);
-            let p = [w[0], w[1], w[2]].map(|w| l * crate::philox::unit_interval(w));
+            let p = [0, 1, 2].map(|a| l[a] * crate::philox::unit_interval(w[a]));
             let clear = out.iter().all(|q| {
                 let d2: f64 = (0..3)
                     .map(|a| {
                         let d = p[a] - q[a];
-                        let d = d - l * (d / l).round();
+                        let d = d - l[a] * (d / l[a]).round();
                         d * d
                     })
                     .sum();
@@ -1082,6 +1133,13 @@ fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
             Value::String(s) if s == "wca" => Ok(()),
             _ if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
             _ => bad("must be a finite number or \"wca\"".into()),
+        },
+        Kind::FloatOrVec3 => match v.as_array() {
+            Some(a) if a.len() == 3 && a.iter().all(|x| as_f64(x).is_some_and(f64::is_finite)) => {
+                Ok(())
+            }
+            None if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
+            _ => bad("must be a finite number (a cube) or an array of three finite numbers [L_x, L_y, L_z]".into()),
         },
     }
 }
@@ -1399,6 +1457,51 @@ mod tests {
             set("run.steps=nan"),
             "scene key `run.steps` = nan: must be a whole number ≥ 0"
         );
+        // Elongated boxes: three sides, each checked.
+        assert_eq!(
+            set("box.length=[8, 8]"),
+            "scene key `box.length` = [8, 8]: must be a finite number (a cube) or an array of three finite numbers [L_x, L_y, L_z]"
+        );
+        assert_eq!(
+            set("box.length=[8, -1, 30]"),
+            "scene key `box.length` = -1: must be a finite number > 0 (in σ)"
+        );
+        assert!(set("box.length=[20, 20, 2.5]").starts_with(
+            "scene keys `box.length` = [20, 20, 2.5] and `solvent.cutoff` = 1: the cell list needs three cells per side"
+        ));
+        assert!(set("box.length=[9, 20, 20]").starts_with(
+            "scene keys `box.length` = [9, 20, 20] and `colloid.radius` = 3: the colloid's reach"
+        ));
+        let lattice = Scene::builtin()
+            .with_overrides(&["box.length=[20, 20, 40]".into(), "colloid.lattice=2".into()])
+            .unwrap_err()
+            .0;
+        assert!(lattice.contains("needs a cubic box"), "{lattice}");
+    }
+
+    /// `box.length = [L_x, L_y, L_z]` sets the three sides; the bead count, the single colloid's
+    /// centre and the shear wavenumber follow them, and a cube written as three equal sides is
+    /// the cube.
+    #[test]
+    fn an_elongated_box_has_its_three_sides() {
+        let s = Scene::builtin()
+            .with_overrides(&["box.length=[12, 11, 30]".into()])
+            .unwrap();
+        assert_eq!(s.box_lengths, [12.0, 11.0, 30.0]);
+        assert_eq!(s.cubic_length(), None);
+        assert_eq!(s.volume(), 3960.0);
+        let expected = 3.0 * (3960.0 - 4.0 / 3.0 * std::f64::consts::PI * 27.0);
+        assert_eq!(s.n_solvent(), expected.round() as usize);
+        assert_eq!(s.colloid_sites(), vec![[6.0, 5.5, 15.0]]);
+        assert!((s.shear_wavenumber() - 2.0 * std::f64::consts::PI / 30.0).abs() < 1e-15);
+        let cube = Scene::builtin()
+            .with_overrides(&["box.length=[20, 20, 20]".into()])
+            .unwrap();
+        assert_eq!(cube.cubic_length(), Some(20.0));
+        assert_eq!(cube.box_lengths, Scene::builtin().box_lengths);
+        // The resolved scene keeps the sides.
+        let back = Scene::from_toml_str(&s.to_resolved_toml()).unwrap();
+        assert_eq!(back.box_lengths, s.box_lengths);
     }
 
     #[test]

@@ -32,23 +32,23 @@ const INITIAL_OMEGA: u32 = 2;
 
 /// Bead `id`'s initial position: uniform in the box outside every colloid's exclusion sphere
 /// (squared radius `excl2[k]` around `centres[k]`, minimum image; none without colloids).
-/// Attempt t = 0, 1, … uses the words (t, Initial, id, 0) → x, y, z = L · word/2³²; the first
-/// attempt outside every sphere is kept.
+/// Attempt t = 0, 1, … uses the words (t, Initial, id, 0) → x, y, z = L_a · word/2³²; the
+/// first attempt outside every sphere is kept.
 fn initial_position(
     key: &NoiseKey,
     id: u32,
-    l: f64,
+    l: [f64; 3],
     centres: &[[f64; 3]],
     excl2: &[f64],
 ) -> [f64; 3] {
-    let image = |dd: f64| colloid::min_image(dd, l);
+    let image = |dd: f64, a: usize| colloid::min_image(dd, l[a]);
     let mut attempt = 0u64;
     loop {
         let w = key.initial(attempt, id, INITIAL_POSITION);
-        let p = [w[0], w[1], w[2]].map(|w| l * unit_interval(w));
+        let p = [0, 1, 2].map(|a| l[a] * unit_interval(w[a]));
         let outside = centres.iter().zip(excl2).all(|(c, &e2)| {
             let d2: f64 = (0..3)
-                .map(|a| image(p[a] - c[a]) * image(p[a] - c[a]))
+                .map(|a| image(p[a] - c[a], a) * image(p[a] - c[a], a))
                 .sum();
             d2 >= e2
         });
@@ -193,7 +193,7 @@ impl Simulation {
     /// The initial forces fail (cannot happen for a validated scene, but is not assumed).
     pub fn new(scene: &Scene) -> Result<Simulation, StepError> {
         let n = scene.n_solvent();
-        let l = scene.box_length;
+        let l = scene.box_lengths;
         let key = NoiseKey::new(scene.seed);
         let sites = scene.colloid_sites();
         let mut colloids: Vec<ColloidState> = sites
@@ -295,7 +295,7 @@ impl Simulation {
             balance,
             radii: scene.colloid_specs().iter().map(|c| c.radius).collect(),
             hold: (scene.pair_spring > 0.0)
-                .then(|| [0, 1, 2].map(|a| colloid::min_image(sites[1][a] - sites[0][a], l))),
+                .then(|| [0, 1, 2].map(|a| colloid::min_image(sites[1][a] - sites[0][a], l[a]))),
             tether_sites: (scene.tether > 0.0).then(|| sites.clone()),
             virial: [0.0; 6],
             moments: Moments::default(),
@@ -426,14 +426,14 @@ impl Simulation {
         let contact = if self.colloids.len() > 1 {
             let positions: Vec<[f64; 3]> = self.colloids.iter().map(|c| c.position).collect();
             let reach = 2.0 * self.radii.iter().fold(0.0, |m: f64, &r| m.max(r));
-            let pairs = colloid::contact_pairs(&positions, reach, self.scene.box_length);
+            let pairs = colloid::contact_pairs(&positions, reach, self.scene.box_lengths);
             let (f, v) = colloid::contact_forces(
                 &self.colloids,
                 &self.radii,
                 &pairs,
                 self.scene.contact_epsilon,
                 self.scene.contact_sigma,
-                self.scene.box_length,
+                self.scene.box_lengths,
             )
             .map_err(|o| StepError::ColloidContact {
                 step,
@@ -454,13 +454,13 @@ impl Simulation {
                 &self.colloids,
                 d0,
                 self.scene.pair_spring,
-                self.scene.box_length,
+                self.scene.box_lengths,
             )),
             (None, Some(sites)) => Some(colloid::tether(
                 &self.colloids,
                 sites,
                 self.scene.tether,
-                self.scene.box_length,
+                self.scene.box_lengths,
             )),
             (None, None) => None,
         };
@@ -483,7 +483,7 @@ impl Simulation {
                 spec,
                 kt: self.scene.kt,
                 dt: self.scene.dt,
-                length: self.scene.box_length,
+                length: self.scene.box_lengths,
                 explicit_surface: !shardlow,
                 id: colloid_id(k),
             };
@@ -616,7 +616,7 @@ impl Simulation {
                 spec,
                 kt: self.scene.kt,
                 dt: self.scene.dt,
-                length: self.scene.box_length,
+                length: self.scene.box_lengths,
                 explicit_surface: false,
                 id: colloid_id(k),
             };
@@ -643,7 +643,7 @@ impl Simulation {
     fn verlet_step(&mut self, virial: bool) -> Result<(), StepError> {
         let dt = self.scene.dt;
         let h = 0.5 * dt;
-        let l = self.scene.box_length;
+        let l = self.scene.box_lengths;
         let bal = self.balance;
         // Half kick and drift of the solvent (bead mass m = 1).
         {
@@ -676,9 +676,9 @@ impl Simulation {
                     vx[k] += h * (fx[k] + bal[0]);
                     vy[k] += h * (fy[k] + bal[1]);
                     vz[k] += h * (fz[k] + bal[2]);
-                    x[k] = wrap(x[k] + dt * vx[k], l);
-                    y[k] = wrap(y[k] + dt * vy[k], l);
-                    z[k] = wrap(z[k] + dt * vz[k], l);
+                    x[k] = wrap(x[k] + dt * vx[k], l[0]);
+                    y[k] = wrap(y[k] + dt * vy[k], l[1]);
+                    z[k] = wrap(z[k] + dt * vz[k], l[2]);
                 }
             });
         }
@@ -688,10 +688,10 @@ impl Simulation {
                 c.velocity[a] += h * c.force[a] / spec.mass;
                 c.omega[a] += h * c.torque[a] / spec.inertia;
                 let moved = c.position[a] + dt * c.velocity[a];
-                let shift = (moved / l).floor();
+                let shift = (moved / l[a]).floor();
                 c.image[a] += shift as i64;
-                c.position[a] = moved - shift * l;
-                if c.position[a] >= l {
+                c.position[a] = moved - shift * l[a];
+                if c.position[a] >= l[a] {
                     c.position[a] = 0.0;
                     c.image[a] += 1;
                 }
@@ -741,7 +741,12 @@ impl Simulation {
     fn check_stability(&self) -> Result<(), StepError> {
         let m = &self.moments;
         let vmax = m.max_v2.sqrt();
-        let limit = self.cells.side;
+        let limit = self
+            .cells
+            .side
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
         if !vmax.is_finite() || !m.kinetic[0].is_finite() {
             return Err(StepError::BlowUp {
                 step: self.step,
@@ -821,7 +826,7 @@ impl Simulation {
             ct /= n_c;
             cr /= n_c;
         }
-        let volume = self.scene.box_length.powi(3);
+        let volume = self.scene.volume();
         let pressure = [0, 1, 2, 3, 4, 5].map(|k| (kin[k] + self.virial[k]) / volume);
         Observables {
             temperature,
@@ -855,7 +860,7 @@ impl Simulation {
     /// Fills the colloid part of a frame sample from one colloid's state.
     fn colloid_sample(&self, c: &ColloidState, s: &mut FrameSample) {
         let q = c.orientation.quaternion();
-        s.position = c.unwrapped(self.scene.box_length);
+        s.position = c.unwrapped(self.scene.box_lengths);
         s.velocity = c.velocity;
         s.omega = c.omega;
         s.rotation_vector = c.rotation_vector;
@@ -905,7 +910,7 @@ impl Simulation {
         let c = self
             .colloids
             .first()
-            .map(|c| c.unwrapped(self.scene.box_length))
+            .map(|c| c.unwrapped(self.scene.box_lengths))
             .unwrap_or([0.0; 3]);
         for q in c {
             b.extend_from_slice(&q.to_le_bytes());

@@ -692,7 +692,7 @@ pub fn pair_counts(cells: &CellList, pos: [&[f64]; 3], cutoff: f64) -> (u64, u64
     let n = pos[0].len();
     cells.assert_indexes(n);
     let mut candidates = 0u64;
-    for c in 0..cells.n * cells.n * cells.n {
+    for c in 0..cells.n_cells() {
         let st = cells.half_stencil(c);
         let (c0, c1) = (cells.start[c] as usize, cells.start[c + 1] as usize);
         let all: u64 = st.ranges[..st.len]
@@ -715,7 +715,7 @@ pub fn pair_counts(cells: &CellList, pos: [&[f64]; 3], cutoff: f64) -> (u64, u64
 /// Plain all-pairs reference (O(N²), minimum image), for testing the fast kernel.
 /// Written for clarity, not speed: each pair once, Newton's third law applied explicitly.
 pub fn forces_all_pairs(
-    length: f64,
+    length: [f64; 3],
     b: &BeadView,
     p: &PairParams,
     key: &NoiseKey,
@@ -724,13 +724,13 @@ pub fn forces_all_pairs(
     let n = b.x.len();
     let mut f = vec![[0.0; 3]; n];
     let mut vir = [0.0; 6];
-    let image = |d: f64| d - length * (d / length).round();
+    let image = |d: f64, a: usize| d - length[a] * (d / length[a]).round();
     for i in 0..n {
         for j in (i + 1)..n {
             let d = [
-                image(b.x[i] - b.x[j]),
-                image(b.y[i] - b.y[j]),
-                image(b.z[i] - b.z[j]),
+                image(b.x[i] - b.x[j], 0),
+                image(b.y[i] - b.y[j], 1),
+                image(b.z[i] - b.z[j], 2),
             ];
             let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             if r >= p.cutoff {
@@ -858,8 +858,8 @@ mod tests {
     fn pair_counts_count_every_pair_once() {
         let sim = thermal();
         let (candidates, pairs) = pair_counts(&sim.cells, [&sim.x, &sim.y, &sim.z], 1.0);
-        let l = sim.scene.box_length;
-        let image = |d: f64| d - l * (d / l).round();
+        let l = sim.scene.box_lengths;
+        let image = |d: f64, a: usize| d - l[a] * (d / l[a]).round();
         let n = sim.n_solvent();
         let mut want = 0u64;
         for i in 0..n {
@@ -868,8 +868,8 @@ mod tests {
                     sim.x[i] - sim.x[j],
                     sim.y[i] - sim.y[j],
                     sim.z[i] - sim.z[j],
-                ]
-                .map(image);
+                ];
+                let d = [0, 1, 2].map(|a| image(d[a], a));
                 want += u64::from(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < 1.0);
             }
         }
@@ -898,7 +898,7 @@ mod tests {
     #[should_panic(expected = "the cell list holds")]
     fn half_stencil_kernel_refuses_a_cell_list_of_other_beads() {
         let sim = small();
-        let other = CellList::new(sim.scene.box_length, sim.scene.cutoff, sim.n_solvent());
+        let other = CellList::new(sim.scene.box_lengths, sim.scene.cutoff, sim.n_solvent());
         half_with(&sim, &other, sim.n_solvent());
     }
 

@@ -37,7 +37,7 @@ proptest! {
         let text = format!("[{table}]\n{leaf} = {v}\n");
         match Scene::from_toml_str(&text) {
             Ok(s) => {
-                prop_assert!(s.dt > 0.0 && s.box_length > 0.0 && s.density > 0.0);
+                prop_assert!(s.dt > 0.0 && s.box_lengths.iter().all(|&l| l > 0.0) && s.density > 0.0);
                 // A valid scene also survives the resolved round trip.
                 prop_assert!(Scene::from_toml_str(&s.to_resolved_toml()).is_ok());
             }

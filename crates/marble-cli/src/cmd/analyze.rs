@@ -211,6 +211,8 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         let (p, d) = (&g.params, &g.diffusion);
         let box_ = if p.box_length.is_finite() {
             format!("L = {} σ", p.box_length)
+        } else if let Some([x, y, z]) = p.box_lengths {
+            format!("box {x} × {y} × {z} σ")
         } else {
             "L not stated".into()
         };

@@ -227,7 +227,7 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
         println!(
             "{}",
             serde_json::json!({
-                "box_length": scene.box_length, "n_solvent": n, "colloid": scene.colloid.is_some(), "n_colloids": scene.n_colloids(),
+                "box_length": scene.cubic_length().map_or_else(|| serde_json::json!(scene.box_lengths), |l| serde_json::json!(l)), "n_solvent": n, "colloid": scene.colloid.is_some(), "n_colloids": scene.n_colloids(),
                 "threads": threads, "steps": steps, "seconds": secs, "particle_steps_per_second": pss,
                 "region_fallbacks": fallbacks, "solo_steps": solo
             })
@@ -235,7 +235,7 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
     } else {
         println!(
             "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region, {} ran on one thread (faster under load)",
-            scene.box_length,
+            marble_core::scene::show_box(scene.box_lengths),
             n,
             match scene.n_colloids() {
                 0 => String::new(),
@@ -411,6 +411,15 @@ fn vs_lammps(
 ) -> Result<ExitCode, Failure> {
     let script = lammps_script(dir)?;
     let scene = with(base, &["colloid.enabled=false".to_string()])?;
+    let Some(box_length) = scene.cubic_length() else {
+        return Err(Failure(
+            2,
+            format!(
+                "marble bench --vs-lammps: box.length = {} σ; the LAMMPS harness runs a cubic box, so give one side (e.g. --set box.length=20)",
+                marble_core::scene::show_box(scene.box_lengths)
+            ),
+        ));
+    };
     let paper = scene.density == 3.0
         && scene.solvent_gamma == 5.0
         && scene.cutoff == 1.0
@@ -422,7 +431,7 @@ fn vs_lammps(
     }
     println!(
         "L = {} σ, {} beads, dt = {}; {steps} timed steps after {warmup} warm-up, {reps} interleaved runs each, medians",
-        scene.box_length,
+        box_length,
         scene.n_solvent(),
         scene.dt
     );
@@ -432,7 +441,7 @@ fn vs_lammps(
     for t in thread_list(threads) {
         let (mut m, mut lmp) = (Vec::new(), Vec::new());
         for _ in 0..reps.max(1) {
-            lmp.push(lammps_once(&script, scene.box_length, t, warmup, steps)?);
+            lmp.push(lammps_once(&script, box_length, t, warmup, steps)?);
             m.push(throughput(&scene, t, warmup, steps)?.1);
         }
         let (m, lmp) = (median(&m), median(&lmp));
@@ -493,7 +502,7 @@ fn diffusion_run(scene: &Scene) -> Result<Estimate, String> {
     for _ in 0..equil {
         sim.step(false).map_err(|e| e.to_string())?;
     }
-    let l = scene.box_length;
+    let l = scene.box_lengths;
     let mut r: [Vec<f64>; 3] = Default::default();
     for k in 0..scene.steps {
         if k % every == 0 {

@@ -84,7 +84,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     if !args.quiet {
         eprintln!(
             "marble: L = {} σ, {} solvent beads{}, {} + {} steps of {} τ, {} threads → {}",
-            scene.box_length,
+            marble_core::scene::show_box(scene.box_lengths),
             scene.n_solvent(),
             match scene.n_colloids() {
                 0 => String::new(),

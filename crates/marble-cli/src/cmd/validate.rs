@@ -326,7 +326,7 @@ pub(super) fn group_temperatures(
         let Some(c) = scene.colloid.as_ref() else {
             continue;
         };
-        let key = (c.gamma, scene.box_length);
+        let key = (c.gamma, scene.cubic_length().unwrap_or(f64::NAN));
         let pos = match out
             .iter()
             .position(|(g, _, _)| (g.gamma, g.box_length) == key)

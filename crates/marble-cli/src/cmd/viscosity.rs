@@ -18,7 +18,8 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
-    /// Flow wavelengths L:n (box length σ, mode n; k = 2πn/L) of the k → 0 fit.
+    /// Flow wavelengths of the k → 0 fit: L:n (a cube of side L σ, mode n; k = 2πn/L) or
+    /// LxxLyxLz:n (a box elongated along the shear axis z, e.g. 8x8x40:1; k = 2πn/L_z).
     #[arg(long, value_delimiter = ',', default_values_t = study::DEFAULT_WAVES)]
     pub waves: Vec<Wave>,
     /// Peak shear rates γ̇ = k u₀ (1/τ), one run each per wave; two or more check linear
