@@ -918,3 +918,84 @@ fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameter
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// The periodic shear acts on a colloid as on the fluid it displaces: A is a force per unit
+/// mass, so the colloid at height z feels A M cos(kz) along x (bead mass 1: A cos(kz)), and
+/// nothing else in its force changes. Expected value: the body force density ρ_m A cos(kz) of
+/// the Stokes problem whose response defines η (docs/viscosity.md).
+#[test]
+fn the_shear_force_on_a_colloid_is_a_times_its_mass_times_cos_kz() {
+    let base = [
+        "box.length=[12.0, 12.0, 24.0]",
+        "colloids=[{position=[6.0, 6.0, 3.0]},{position=[6.0, 6.0, 15.0], mass=50.0}]",
+    ];
+    let plain = common::scene(&base);
+    let sheared = common::scene(
+        &[
+            &base[..],
+            &["solvent.shear_force=0.2", "solvent.shear_mode=2"],
+        ]
+        .concat(),
+    );
+    let k = 2.0 * std::f64::consts::PI * 2.0 / 24.0;
+    assert!((sheared.shear_wavenumber() - k).abs() < 1e-15);
+    let mut a = Simulation::new(&plain).unwrap();
+    let mut b = Simulation::new(&sheared).unwrap();
+    a.compute_forces(false).unwrap();
+    b.compute_forces(false).unwrap();
+    for (j, (ca, cb)) in a.colloids.iter().zip(&b.colloids).enumerate() {
+        let m = plain.colloid_spec(j).mass;
+        let want = 0.2 * m * (k * ca.position[2]).cos();
+        assert!(
+            (cb.force[0] - ca.force[0] - want).abs() < 1e-9 * want.abs().max(1.0),
+            "colloid {j}: {} − {} against {want}",
+            cb.force[0],
+            ca.force[0]
+        );
+        assert_eq!(cb.force[1..], ca.force[1..], "colloid {j}");
+    }
+    // Each bead: A cos(kz) more along x.
+    for i in (0..a.fx.len()).step_by(97) {
+        let want = 0.2 * (k * a.z[i]).cos();
+        assert!((b.fx[i] - a.fx[i] - want).abs() < 1e-12, "bead {i}");
+    }
+}
+
+/// The flow amplitude of a suspension is the mode of its whole momentum density: a state whose
+/// every velocity (beads and colloids) is u cos(kz) x̂ has u₀ = 2 Σ m u cos² kz / Σ m ≈ u (the
+/// beads fill the box, so 2⟨cos²⟩ = 1 within their sampling, 1/√N); a colloid moving against
+/// the flow lowers it by its share of the mass; without colloids it is the beads' mode.
+#[test]
+fn the_flow_amplitude_of_a_suspension_counts_the_colloids_mass() {
+    let sc = common::scene(&[
+        "box.length=[12.0, 12.0, 24.0]",
+        "colloids=[{position=[6.0, 6.0, 0.5]}]",
+    ]);
+    let mut sim = Simulation::new(&sc).unwrap();
+    let k = 2.0 * std::f64::consts::PI / 24.0;
+    let u = 0.7;
+    for i in 0..sim.vx.len() {
+        sim.vx[i] = u * (k * sim.z[i]).cos();
+    }
+    let m = sc.colloid_spec(0).mass;
+    let z = sim.colloids[0].position[2];
+    sim.colloids[0].velocity = [u * (k * z).cos(), 0.0, 0.0];
+    let n = sim.vx.len() as f64;
+    let u0 = marble_core::viscosity::system_mode_amplitude(&sim, k);
+    let beads = marble_core::viscosity::mode_amplitude(&sim.vx, &sim.z, k);
+    let expected = (n * beads + 2.0 * m * u * (k * z).cos().powi(2)) / (n + m);
+    assert!((u0 - expected).abs() < 1e-12, "{u0} against {expected}");
+    assert!((u0 - u).abs() < 5.0 * u / n.sqrt(), "{u0} against {u}");
+    // The colloid moving against the flow.
+    sim.colloids[0].velocity[0] = -u * (k * z).cos();
+    let against = marble_core::viscosity::system_mode_amplitude(&sim, k);
+    let drop = 4.0 * m * u * (k * z).cos().powi(2) / (n + m);
+    assert!((u0 - against - drop).abs() < 1e-12);
+    assert!(drop > 0.02 * u, "the test sees the colloid: {drop}");
+    let pure = common::scene(&["box.length=[12.0, 12.0, 24.0]", "colloid.enabled=false"]);
+    let s = Simulation::new(&pure).unwrap();
+    assert_eq!(
+        marble_core::viscosity::system_mode_amplitude(&s, k),
+        marble_core::viscosity::mode_amplitude(&s.vx, &s.z, k)
+    );
+}

@@ -188,8 +188,8 @@ const PLANNED_KEYS: [&str; 3] = ["box.length", "solvent.shear_force", "solvent.s
 /// wave and shear rate, and the Green–Kubo run of `gk_steps` steps.
 ///
 /// # Errors
-/// An override is invalid or sets a key the plan sets per run, the scene has a colloid (the
-/// measurement is of the pure solvent), or no wave or shear rate.
+/// An override is invalid or sets a key the plan sets per run, a scene with colloids asks for
+/// Green–Kubo (which measures the pure solvent's stress), or no wave or shear rate.
 pub fn plan(
     sets: &[String],
     waves: &[Wave],
@@ -216,15 +216,22 @@ pub fn plan(
     let base = Scene::builtin()
         .with_overrides(&all)
         .map_err(|e| e.to_string())?;
-    if base.colloid.is_some() {
-        return Err(
-            "marble viscosity measures the pure solvent; drop --set colloid.enabled=true".into(),
-        );
+    if base.colloid.is_some() && gk_steps > 0 {
+        return Err(format!(
+            "marble viscosity --gk-steps {gk_steps} with colloids: Green–Kubo here is the pure solvent's stress; give --gk-steps 0 for a suspension's periodic shear (or drop --set colloid.enabled=true)"
+        ));
     }
     let mut shear = Vec::new();
     for &wave in waves {
         let k = wave.k();
-        let tau_k = viscosity::momentum_diffusion_time(base.density, ETA_GUESS, k);
+        let sized = base
+            .with_overrides(&[
+                format!("box.length={}", wave.box_value()),
+                format!("solvent.shear_mode={}", wave.mode),
+            ])
+            .map_err(|e| format!("wave {wave}: {e}"))?;
+        let rho = flow_density(&sized);
+        let tau_k = viscosity::momentum_diffusion_time(rho, ETA_GUESS, k);
         let transient = base
             .equilibration
             .max((TRANSIENT_TIMES * tau_k / base.dt).ceil() as u64);
@@ -232,11 +239,9 @@ pub fn plan(
             .steps
             .max((MIN_RUN_TIMES * tau_k / base.dt).ceil() as u64);
         for &rate in shear_rates {
-            let amplitude = ETA_GUESS * k * rate / base.density;
-            let scene = base
+            let amplitude = ETA_GUESS * k * rate / rho;
+            let scene = sized
                 .with_overrides(&[
-                    format!("box.length={}", wave.box_value()),
-                    format!("solvent.shear_mode={}", wave.mode),
                     format!("solvent.shear_force={amplitude:?}"),
                     format!("run.equilibration={transient}"),
                     format!("run.steps={steps}"),
@@ -347,10 +352,11 @@ impl ViscosityPlan {
             let k = r.wave.k();
             let duration = u0.len() as f64 * r.scene.dt;
             let blocks = viscosity::shear_blocks(duration, r.tau_k);
-            let e = viscosity::from_shear(u0, r.amplitude, r.scene.density, k, blocks);
+            let rho = flow_density(&r.scene);
+            let e = viscosity::from_shear(u0, r.amplitude, rho, k, blocks);
             let m = block_mean(u0, blocks);
-            let tau = viscosity::momentum_diffusion_time(r.scene.density, e.value, k);
-            let var = viscosity::mode_variance(r.scene.n_solvent(), r.scene.kt, MASS);
+            let tau = viscosity::momentum_diffusion_time(rho, e.value, k);
+            let var = flow_mode_variance(&r.scene);
             let thermal_u = viscosity::thermal_stderr(var, tau, duration);
             let thermal = e.value * thermal_u / m.value.abs();
             runs.push(AmplitudeRun {
@@ -402,10 +408,10 @@ impl ViscosityPlan {
             let u = &s.equilibrium_mode;
             let k = sc.shear_wavenumber();
             let duration = u.len() as f64 * sc.dt;
-            let tau = viscosity::momentum_diffusion_time(sc.density, shear_all.value, k);
+            let tau = viscosity::momentum_diffusion_time(flow_density(sc), shear_all.value, k);
             let blocks = viscosity::shear_blocks(duration, tau);
             let sq: Vec<f64> = u.iter().map(|x| x * x).collect();
-            let expected = viscosity::mode_variance(sc.n_solvent(), sc.kt, MASS);
+            let expected = flow_mode_variance(sc);
             let mean = block_mean(u, blocks);
             ModeCheck {
                 k,
@@ -474,6 +480,31 @@ impl ViscosityPlan {
                 .copied()
                 .collect(),
         }
+    }
+}
+
+/// The mass density ρ_m of the driven medium (m/σ³): the solvent's ρ m without colloids, and
+/// (N m + Σ_c M_c)/V with them (the shear's force is per unit mass, so ρ_m A is its density).
+fn flow_density(s: &Scene) -> f64 {
+    if s.n_colloids() == 0 {
+        s.density
+    } else {
+        flow_mass(s) / s.volume()
+    }
+}
+
+/// N m + Σ_c M_c (m).
+fn flow_mass(s: &Scene) -> f64 {
+    s.n_solvent() as f64 * MASS + s.colloid_specs().iter().map(|c| c.mass).sum::<f64>()
+}
+
+/// ⟨u₀²⟩ in equilibrium, 2kT/(N m) (and 2kT/(N m + Σ M) with colloids,
+/// marble_core::viscosity::system_mode_amplitude).
+fn flow_mode_variance(s: &Scene) -> f64 {
+    if s.n_colloids() == 0 {
+        viscosity::mode_variance(s.n_solvent(), s.kt, MASS)
+    } else {
+        2.0 * s.kt / flow_mass(s)
     }
 }
 
@@ -923,7 +954,7 @@ mod tests {
         assert_eq!(p.scene.integrator.name(), "shardlow");
         assert_eq!(p.shear[0].scene.integrator.name(), "shardlow");
         for (sets, what) in [
-            (vec!["colloid.enabled=true".to_string()], "pure solvent"),
+            (vec!["colloid.enabled=true".to_string()], "--gk-steps 0"),
             (vec!["box.length=12".to_string()], "--waves"),
             (vec!["solvent.shear_mode=2".to_string()], "--waves"),
             (vec!["run.dt=-1".to_string()], "run.dt"),
@@ -963,6 +994,31 @@ mod tests {
         assert_eq!(r.scene.n_solvent(), 3 * 6 * 6 * 24);
         // 864 σ³ against the cube's 1000.
         assert_eq!(p.scene.box_lengths, [6.0, 6.0, 24.0]);
+    }
+
+    /// A suspension's periodic shear: the colloids are part of the driven medium, whose mass
+    /// density ρ_m = (N m + Σ M)/V sets the force amplitude for the shear rate, and whose
+    /// equilibrium mode fluctuates by 2kT/(N m + Σ M); Green–Kubo is refused with colloids.
+    #[test]
+    fn a_suspension_is_sheared_as_one_medium() {
+        let sets = [
+            "colloid.enabled=true",
+            "colloids=[{position=[6.0, 6.0, 3.0]},{position=[6.0, 6.0, 15.0]}]",
+        ];
+        let w: Wave = "12x12x24:1".parse().unwrap();
+        let p = small(&sets, &[w], &[0.1], 0);
+        let sc = &p.shear[0].scene;
+        assert_eq!(sc.n_colloids(), 2);
+        let mass = sc.n_solvent() as f64 + 2.0 * sc.colloid_spec(0).mass;
+        let rho = mass / (12.0 * 12.0 * 24.0);
+        assert!((flow_density(sc) - rho).abs() < 1e-15);
+        // Density-matched colloids (mass "auto" = ρ V_c): ρ_m is the solvent's ρ to rounding.
+        assert!((rho - 3.0).abs() < 1e-3, "{rho}");
+        assert!((p.shear[0].amplitude - ETA_GUESS * w.k() * 0.1 / rho).abs() < 1e-15);
+        assert!((flow_mode_variance(sc) - 2.0 / mass).abs() < 1e-18);
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let e = plan(&sets, &[w], &[0.1], 0.5, 100).unwrap_err();
+        assert!(e.contains("--gk-steps 0"), "{e}");
     }
 
     /// The thermal error of the flow amplitude: in equilibrium (A = 0, L = 5, N = 375,

@@ -1,9 +1,11 @@
 //! Runs for the solvent's shear viscosity (the analysis is in marble-analysis::viscosity).
 //!
-//! * Periodic (sinusoidal) shear: a body force A cos(kz) x̂ on every bead, k = 2πn/L
+//! * Periodic (sinusoidal) shear: a body force A cos(kz) x̂ on every bead (and A M cos(kz) x̂
+//!   on a colloid of mass M: A is a force per unit mass), k = 2πn/L_z
 //!   (`solvent.shear_mode` = n), drives the steady profile u_x(z) = u₀ cos(kz) with
-//!   η(k) k² u₀ = ρ A (Stokes equation with a body force density ρA cos(kz));
-//!   u₀ = (2/N) Σ v_x,i cos(k z_i) is sampled every step.
+//!   η(k) k² u₀ = ρ A (Stokes equation with a body force density ρA cos(kz), ρ the mass
+//!   density); u₀ = (2/N) Σ v_x,i cos(k z_i) is sampled every step (with colloids, the mode
+//!   of the whole momentum density, [`system_mode_amplitude`]).
 //! * Green–Kubo: the off-diagonal pressure tensor P_xy, P_xz, P_yz every step at A = 0;
 //!   η = V/(kT) ∫₀^∞ ⟨P_xy(0) P_xy(t)⟩ dt.
 
@@ -17,6 +19,29 @@ pub fn mode_amplitude(vx: &[f64], z: &[f64], k: f64) -> f64 {
             .zip(z)
             .map(|(v, z)| v * (k * z).cos())
             .sum::<f64>()
+}
+
+/// The mode amplitude of the whole system's momentum density: with colloids of mass M_c,
+/// u₀ = 2 (Σ_i m v_x,i cos kz_i + Σ_c M_c V_x,c cos kz_c) / (N m + Σ_c M_c) (bead mass m = 1),
+/// the flow of a suspension driven by the shear's force per unit mass; without colloids exactly
+/// [`mode_amplitude`]. In equilibrium ⟨u₀²⟩ = 2kT/M_total.
+pub fn system_mode_amplitude(sim: &Simulation, k: f64) -> f64 {
+    if sim.colloids.is_empty() {
+        return mode_amplitude(&sim.vx, &sim.z, k);
+    }
+    let beads: f64 = sim
+        .vx
+        .iter()
+        .zip(&sim.z)
+        .map(|(v, z)| v * (k * z).cos())
+        .sum();
+    let (mut p, mut mass) = (beads, sim.vx.len() as f64);
+    for (j, c) in sim.colloids.iter().enumerate() {
+        let m = sim.scene.colloid_spec(j).mass;
+        p += m * c.velocity[0] * (k * c.position[2]).cos();
+        mass += m;
+    }
+    2.0 * p / mass
 }
 
 /// u₀(t) at the scene's shear wavenumber ([`Scene::shear_wavenumber`]) after `equilibration`
@@ -42,7 +67,7 @@ pub fn shear_profile_amplitude(
     for s in 0..scene.equilibration + scene.steps {
         sim.step(false)?;
         if s >= scene.equilibration {
-            out.push(mode_amplitude(&sim.vx, &sim.z, k));
+            out.push(system_mode_amplitude(&sim, k));
         }
         if s % 100 == 0 {
             progress(100);
@@ -73,7 +98,7 @@ pub fn equilibrium_series(
             out[0].push(p[3]);
             out[1].push(p[4]);
             out[2].push(p[5]);
-            mode.push(mode_amplitude(&sim.vx, &sim.z, k));
+            mode.push(system_mode_amplitude(&sim, k));
         }
         if s % 100 == 0 {
             progress(100);

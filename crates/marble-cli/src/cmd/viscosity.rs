@@ -137,9 +137,9 @@ fn report(out: &Path, result: &study::ViscosityResult) -> Result<ExitCode, Failu
             .map(|z| format!(", differ by {z:.1}σ"))
             .unwrap_or_default();
         println!(
-            "k = {:.3} /σ (L = {}, n = {}): η(k) = {} m/(στ)  [{}{z}]",
+            "k = {:.3} /σ ({}, n = {}): η(k) = {} m/(στ)  [{}{z}]",
             w.k,
-            w.length,
+            box_label(w.length, w.transverse),
             w.mode,
             f(&w.eta),
             per.join("; ")
@@ -158,8 +158,8 @@ fn report(out: &Path, result: &study::ViscosityResult) -> Result<ExitCode, Failu
     }
     if let Some(m) = &result.equilibrium_mode {
         println!(
-            "thermal check (L = {}, k = {:.3} /σ): ⟨u₀²⟩ = {:.3e} ± {:.1e}, 2kT/(Nm) = {:.3e}; error of ⟨u₀⟩ {:.1e} by blocks, {:.1e} thermal",
-            m.length,
+            "thermal check ({}, k = {:.3} /σ): ⟨u₀²⟩ = {:.3e} ± {:.1e}, 2kT/M = {:.3e}; error of ⟨u₀⟩ {:.1e} by blocks, {:.1e} thermal",
+            box_label(m.length, m.transverse),
             m.k,
             m.variance.value,
             m.variance.stderr.unwrap_or(f64::NAN),
@@ -169,18 +169,30 @@ fn report(out: &Path, result: &study::ViscosityResult) -> Result<ExitCode, Failu
         );
     }
     let gk = &result.methods.green_kubo;
-    println!(
-        "Green–Kubo (L = {}, {} steps, plateau [{}, {}] τ): η = {} m/(στ)",
-        result.scene.box_length,
-        result.scene.steps_per_run,
-        gk.window[0],
-        gk.window[1],
-        with_error(gk.value, gk.stderr)
-    );
+    if result.scene.steps_per_run > 0 {
+        println!(
+            "Green–Kubo ({}, {} steps, plateau [{}, {}] τ): η = {} m/(στ)",
+            box_label(result.scene.box_length, result.scene.transverse),
+            result.scene.steps_per_run,
+            gk.window[0],
+            gk.window[1],
+            with_error(gk.value, gk.stderr)
+        );
+    } else {
+        println!("Green–Kubo: not run (--gk-steps 0)");
+    }
     println!(
         "η₀ = {} m/(στ)  (paper: 1.23 ± 0.01; kinetic theory: 0.90) → {}",
         f(&result.eta),
         path.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// "L = 10" for a cube, "box 8 × 8 × 40" for an elongated box.
+fn box_label(length: f64, transverse: Option<[f64; 2]>) -> String {
+    match transverse {
+        Some([x, y]) => format!("box {x} × {y} × {length}"),
+        None => format!("L = {length}"),
+    }
 }
