@@ -64,14 +64,13 @@ pub fn shear_profile_amplitude(
         }
     }
     let mut out = Vec::with_capacity(scene.steps as usize);
-    for s in 0..scene.equilibration + scene.steps {
+    let total = scene.equilibration + scene.steps;
+    for s in 0..total {
         sim.step(false)?;
         if s >= scene.equilibration {
             out.push(system_mode_amplitude(&sim, k));
         }
-        if s % 100 == 0 {
-            progress(100);
-        }
+        report_steps(s, total, progress);
     }
     Ok(out)
 }
@@ -90,7 +89,8 @@ pub fn equilibrium_series(
     let k = scene.shear_wavenumber();
     let mut out: [Vec<f64>; 3] = Default::default();
     let mut mode = Vec::with_capacity(scene.steps as usize);
-    for s in 0..scene.equilibration + scene.steps {
+    let total = scene.equilibration + scene.steps;
+    for s in 0..total {
         let production = s >= scene.equilibration;
         sim.step(production)?;
         if production {
@@ -100,9 +100,30 @@ pub fn equilibrium_series(
             out[2].push(p[5]);
             mode.push(system_mode_amplitude(&sim, k));
         }
-        if s % 100 == 0 {
-            progress(100);
-        }
+        report_steps(s, total, progress);
     }
     Ok((out, mode))
+}
+
+/// After step `s` (from 0) of `total`: reports the steps finished since the last report, every
+/// 100 steps and at the end (so the reports add up to `total`).
+fn report_steps(s: u64, total: u64, progress: &mut dyn FnMut(u64)) {
+    if (s + 1) % 100 == 0 || s + 1 == total {
+        progress(s % 100 + 1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The progress reports of a run add up to its steps, whatever their count.
+    #[test]
+    fn progress_reports_add_up_to_the_steps() {
+        for total in [1, 99, 100, 101, 6132] {
+            let mut sum = 0;
+            for s in 0..total {
+                super::report_steps(s, total, &mut |n| sum += n);
+            }
+            assert_eq!(sum, total);
+        }
+    }
 }
