@@ -919,9 +919,10 @@ fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameter
     let _ = std::fs::remove_dir_all(&base);
 }
 
-/// The periodic shear acts on a colloid as on the fluid it displaces: A is a force per unit
-/// mass, so the colloid at height z feels A M cos(kz) along x (bead mass 1: A cos(kz)), and
-/// nothing else in its force changes. Expected value: the body force density ρ_m A cos(kz) of
+/// With `solvent.shear_colloids` the periodic shear acts on a colloid as on the fluid it
+/// displaces: A is a force per unit mass, so the colloid at height z feels A M cos(kz) along x
+/// (bead mass 1: A cos(kz)), and nothing else in its force changes; without it, the colloid
+/// feels no shear. Expected value: the body force density ρ_m A cos(kz) of
 /// the Stokes problem whose response defines η (docs/viscosity.md).
 #[test]
 fn the_shear_force_on_a_colloid_is_a_times_its_mass_times_cos_kz() {
@@ -933,7 +934,11 @@ fn the_shear_force_on_a_colloid_is_a_times_its_mass_times_cos_kz() {
     let sheared = common::scene(
         &[
             &base[..],
-            &["solvent.shear_force=0.2", "solvent.shear_mode=2"],
+            &[
+                "solvent.shear_force=0.2",
+                "solvent.shear_mode=2",
+                "solvent.shear_colloids=true",
+            ],
         ]
         .concat(),
     );
@@ -953,6 +958,19 @@ fn the_shear_force_on_a_colloid_is_a_times_its_mass_times_cos_kz() {
             ca.force[0]
         );
         assert_eq!(cb.force[1..], ca.force[1..], "colloid {j}");
+    }
+    // Without solvent.shear_colloids the shear acts on the beads only, as it always did.
+    let beads_only = common::scene(
+        &[
+            &base[..],
+            &["solvent.shear_force=0.2", "solvent.shear_mode=2"],
+        ]
+        .concat(),
+    );
+    let mut c = Simulation::new(&beads_only).unwrap();
+    c.compute_forces(false).unwrap();
+    for (ca, cc) in a.colloids.iter().zip(&c.colloids) {
+        assert_eq!(ca.force, cc.force);
     }
     // Each bead: A cos(kz) more along x.
     for i in (0..a.fx.len()).step_by(97) {

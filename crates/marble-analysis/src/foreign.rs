@@ -29,22 +29,30 @@ fn cube_side(name: &str, sides: [f64; 3], tilted: bool, warnings: &mut Vec<Strin
 
 /// Takes the box from the file (a differing `--set box.length` is overruled, with a warning)
 /// and the mass and radius where the file has them and `--set` does not state them.
+#[allow(clippy::too_many_arguments)]
 fn file_params(
     name: &str,
     overrides: &[String],
     box_length: f64,
+    sides: [f64; 3],
+    tilted: bool,
     mass: Option<f64>,
     radius: Option<f64>,
     warnings: &mut Vec<String>,
 ) -> Result<Params, String> {
     let mut p = stated_params(name, overrides)?;
-    if p.box_length.is_finite() && box_length.is_finite() && p.box_length != box_length {
+    let stated = p.box_sides;
+    let finite = |b: &[f64; 3]| b.iter().all(|l| l.is_finite());
+    if finite(&stated) && finite(&sides) && stated != sides {
         warnings.push(format!(
-            "{name}: --set box.length={} differs from the file's box {box_length}; using the file's",
-            p.box_length
+            "{name}: --set box.length={} differs from the file's box {}; using the file's",
+            marble_core::scene::show_box(stated),
+            marble_core::scene::show_box(sides)
         ));
     }
     p.box_length = box_length;
+    // A tilted box has no sides of an orthorhombic one.
+    p.box_sides = if tilted { [f64::NAN; 3] } else { sides };
     if let Some(m) = mass.filter(|m| *m > 0.0 && m.is_finite()) {
         if !is_set(overrides, "colloid.mass") {
             p.mass = m;
@@ -280,7 +288,16 @@ pub fn load_gsd(
     };
     let mass = scalar(&mut g, "particles/mass")?;
     let radius = scalar(&mut g, "particles/diameter")?.map(|d| 0.5 * d);
-    let params = file_params(&name, overrides, box_length, mass, radius, &mut warnings)?;
+    let params = file_params(
+        &name,
+        overrides,
+        box_length,
+        sides0,
+        tilted,
+        mass,
+        radius,
+        &mut warnings,
+    )?;
     let rotation = Rotation {
         w: None,
         q: has_orientation.then_some(q),
@@ -584,7 +601,16 @@ pub fn load_lammps_dump(
         }
     }
     let box_length = cube_side(&name, sides0, tilted, &mut warnings);
-    let params = file_params(&name, overrides, box_length, mass, radius, &mut warnings)?;
+    let params = file_params(
+        &name,
+        overrides,
+        box_length,
+        sides0,
+        tilted,
+        mass,
+        radius,
+        &mut warnings,
+    )?;
     let rotation = Rotation {
         w: None,
         q: None,

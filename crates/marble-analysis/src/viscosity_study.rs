@@ -182,7 +182,12 @@ pub struct ShearRun {
 }
 
 /// Scene keys that the plan sets per run.
-const PLANNED_KEYS: [&str; 3] = ["box.length", "solvent.shear_force", "solvent.shear_mode"];
+const PLANNED_KEYS: [&str; 4] = [
+    "box.length",
+    "solvent.shear_force",
+    "solvent.shear_mode",
+    "solvent.shear_colloids",
+];
 
 /// The plan for the user's overrides `sets` (after [`DEFAULT_OVERRIDES`]): one shear run per
 /// wave and shear rate, and the Green–Kubo run of `gk_steps` steps.
@@ -211,15 +216,36 @@ pub fn plan(
                 .into(),
         );
     }
+    // The base scene in the first wave's box, so that colloid positions are checked against
+    // a box the runs use (every wave's scene checks its own).
     let mut all: Vec<String> = DEFAULT_OVERRIDES.iter().map(|s| s.to_string()).collect();
+    all.push(format!("box.length={}", waves[0].box_value()));
     all.extend_from_slice(sets);
-    let base = Scene::builtin()
+    let mut base = Scene::builtin()
         .with_overrides(&all)
         .map_err(|e| e.to_string())?;
-    if base.colloid.is_some() && gk_steps > 0 {
-        return Err(format!(
-            "marble viscosity --gk-steps {gk_steps} with colloids: Green–Kubo here is the pure solvent's stress; give --gk-steps 0 for a suspension's periodic shear (or drop --set colloid.enabled=true)"
-        ));
+    if base.colloid.is_some() {
+        if gk_steps > 0 {
+            return Err(format!(
+                "marble viscosity --gk-steps {gk_steps} with colloids: Green–Kubo here is the pure solvent's stress; give --gk-steps 0 for a suspension's periodic shear (or drop --set colloid.enabled=true)"
+            ));
+        }
+        // The suspension is sheared as one medium: the force per unit mass on the colloids too.
+        // η = ρ_m A/(k²u₀) with u₀ the mode of the whole momentum density holds when the
+        // colloids are density-matched (Σ m cos²kz = M_total/2 to sampling); otherwise a
+        // colloid's weight in the mode depends on its height.
+        for (j, c) in base.colloid_specs().iter().enumerate() {
+            let matched = base.density * 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3);
+            if (c.mass - matched).abs() > 1e-9 * matched {
+                return Err(format!(
+                    "colloid {j}: mass {} with marble viscosity; a sheared suspension needs density-matched colloids, mass ρ(4π/3)R³ = {matched} (colloid.mass = \"auto\")",
+                    c.mass
+                ));
+            }
+        }
+        base = base
+            .with_overrides(&["solvent.shear_colloids=true".to_string()])
+            .map_err(|e| e.to_string())?;
     }
     let mut shear = Vec::new();
     for &wave in waves {
@@ -382,7 +408,12 @@ impl ViscosityPlan {
                     .filter(|(r, _)| r.wave == wave)
                     .map(|(_, a)| a.clone())
                     .collect();
-                wave_result(wave, at, sc.density)
+                let rho = self
+                    .shear
+                    .iter()
+                    .find(|r| r.wave == wave)
+                    .map_or(sc.density, |r| flow_density(&r.scene));
+                wave_result(wave, at, rho)
             })
             .collect();
         let (shear_all, k_fit) = k_to_zero(&wavelengths);
@@ -465,6 +496,12 @@ impl ViscosityPlan {
             scene: SceneRecord {
                 box_length: sc.box_lengths[2],
                 transverse: transverse_of(sc),
+                colloids: self.shear.first().map_or(0, |r| r.scene.n_colloids()),
+                mass_density: self
+                    .shear
+                    .first()
+                    .filter(|r| r.scene.n_colloids() > 0)
+                    .map(|r| flow_density(&r.scene)),
                 density: sc.density,
                 gamma: sc.solvent_gamma,
                 cutoff: sc.cutoff,
@@ -506,6 +543,10 @@ fn flow_mode_variance(s: &Scene) -> f64 {
     } else {
         2.0 * s.kt / flow_mass(s)
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// [L_x, L_y] of a scene's box unless it is a cube.
@@ -609,6 +650,8 @@ pub fn merge(parts: &[ViscosityResult]) -> Result<ViscosityResult, String> {
     let same = |a: &SceneRecord, b: &SceneRecord| {
         (a.density, a.gamma, a.cutoff, a.kt, a.dt, &a.integrator)
             == (b.density, b.gamma, b.cutoff, b.kt, b.dt, &b.integrator)
+            && a.colloids == 0
+            && b.colloids == 0
     };
     let mut by_wave: Vec<(Wave, Vec<AmplitudeRun>)> = Vec::new();
     let mut amplitudes = BTreeMap::new();
@@ -617,7 +660,7 @@ pub fn merge(parts: &[ViscosityResult]) -> Result<ViscosityResult, String> {
             return Err("a viscosity.json without wavelengths (older than the k → 0 study) cannot be merged".into());
         }
         if !same(&p.scene, &first.scene) {
-            return Err("the parts are of different solvents, integrators or time steps".into());
+            return Err("the parts are of different solvents, integrators or time steps, or a part is a suspension's (only solvent parts are merged)".into());
         }
         for w in &p.wavelengths {
             let wave = Wave {
@@ -817,6 +860,14 @@ pub struct SceneRecord {
     /// The integrator (absent in files before the k → 0 study).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub integrator: Option<String>,
+    /// Colloids in the sheared box: a suspension's effective viscosity, not the solvent's
+    /// (absent: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub colloids: usize,
+    /// The suspension's mass density ρ_m = (N m + Σ M)/V (m/σ³) that converts A into the force
+    /// density; absent for the pure solvent (ρ m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_density: Option<f64>,
 }
 
 /// The content of `viscosity.json`: `eta` is η₀ = η(k → 0) (in files before the k → 0 study,
@@ -954,7 +1005,7 @@ mod tests {
         assert_eq!(p.scene.integrator.name(), "shardlow");
         assert_eq!(p.shear[0].scene.integrator.name(), "shardlow");
         for (sets, what) in [
-            (vec!["colloid.enabled=true".to_string()], "--gk-steps 0"),
+            (vec!["colloid.enabled=true".to_string()], "colloid's reach"),
             (vec!["box.length=12".to_string()], "--waves"),
             (vec!["solvent.shear_mode=2".to_string()], "--waves"),
             (vec!["run.dt=-1".to_string()], "run.dt"),

@@ -78,8 +78,9 @@ pub const KEYS: &[KeySpec] = &[
     key("solvent.gamma", "5.0", "m/τ", Kind::Float, "DPD friction γ (Eq. 2)"),
     key("solvent.cutoff", "1.0", "σ", Kind::Float, "DPD cutoff r_c (Eq. 3)"),
     key("solvent.conservative", "0.0", "ε/σ", Kind::Float, "Groot-Warren repulsion a (1 - r/r_c); the paper uses none"),
-    key("solvent.shear_force", "0.0", "ε/σ", Kind::Float, "amplitude A of a body force A cos(kz) along x on every bead (A·M cos(kz) on a colloid of mass M: a force per unit mass), k = 2π·shear_mode/L_z (viscosity measurement); 0 = none"),
+    key("solvent.shear_force", "0.0", "ε/σ", Kind::Float, "amplitude A of a body force A cos(kz) along x on every bead, k = 2π·shear_mode/L_z (viscosity measurement); 0 = none"),
     key("solvent.shear_mode", "1", "-", Kind::Count, "mode n ≥ 1 of the shear body force: wavenumber k = 2πn/L_z"),
+    key("solvent.shear_colloids", "false", "-", Kind::Bool, "true: the shear's force acts per unit mass on the colloids too, A·M cos(kz) on a colloid of mass M at height z (a sheared suspension, marble viscosity with colloids); false: on the beads only"),
     key("colloid.enabled", "true", "-", Kind::Bool, "false: pure solvent, no colloid cost at all"),
     key("colloid.radius", "3.0", "σ", Kind::Float, "R: distance from the centre O to the surface point A"),
     key("colloid.mass", "\"auto\"", "m", Kind::FloatOrAuto, "M; \"auto\" = ρ(4π/3)R³ (density-matched, 339.29 for R = 3)"),
@@ -317,6 +318,7 @@ struct SolventTable {
     conservative: f64,
     shear_force: f64,
     shear_mode: u64,
+    shear_colloids: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -445,6 +447,8 @@ pub struct Scene {
     pub shear_force: f64,
     /// Mode n ≥ 1 of the shear body force (wavenumber 2πn/L).
     pub shear_mode: u64,
+    /// Whether the shear force acts on the colloids too (A M cos kz; `solvent.shear_colloids`).
+    pub shear_colloids: bool,
     /// The `[colloid]` parameters: every colloid's for a lattice or random placement, the
     /// defaults of a `[[colloids]]` list; `None`: pure solvent.
     pub colloid: Option<ColloidSpec>,
@@ -762,6 +766,7 @@ impl Scene {
             conservative: solvent.conservative,
             shear_force: solvent.shear_force,
             shear_mode: solvent.shear_mode,
+            shear_colloids: solvent.shear_colloids,
             colloid,
             colloid_list,
             colloid_lattice: c.lattice,
@@ -1409,7 +1414,7 @@ mod tests {
         );
         assert_eq!(
             msg("[solvent]\ndensty = 3.0"),
-            "unknown scene key `solvent.densty`: allowed keys here are density, gamma, cutoff, conservative, shear_force, shear_mode"
+            "unknown scene key `solvent.densty`: allowed keys here are density, gamma, cutoff, conservative, shear_force, shear_mode, shear_colloids"
         );
         assert_eq!(
             set("solvent.shear_mode=0"),

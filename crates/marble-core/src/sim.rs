@@ -506,7 +506,7 @@ impl Simulation {
                 distance: o.distance,
             })?;
             c.force = [0, 1, 2].map(|a| out.force[a] + spec.external_force[a]);
-            if self.scene.shear_force != 0.0 {
+            if self.scene.shear_force != 0.0 && self.scene.shear_colloids {
                 // The shear's body force per unit mass (A per bead of mass 1): A M cos(kz).
                 let (a, kw) = (self.scene.shear_force, self.scene.shear_wavenumber());
                 c.force[0] += a * spec.mass * (kw * c.position[2]).cos();

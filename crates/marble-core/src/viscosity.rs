@@ -1,7 +1,8 @@
 //! Runs for the solvent's shear viscosity (the analysis is in marble-analysis::viscosity).
 //!
-//! * Periodic (sinusoidal) shear: a body force A cos(kz) x̂ on every bead (and A M cos(kz) x̂
-//!   on a colloid of mass M: A is a force per unit mass), k = 2πn/L_z
+//! * Periodic (sinusoidal) shear: a body force A cos(kz) x̂ on every bead (and, with
+//!   `solvent.shear_colloids`, A M cos(kz) x̂ on a colloid of mass M: A is a force per unit
+//!   mass), k = 2πn/L_z
 //!   (`solvent.shear_mode` = n), drives the steady profile u_x(z) = u₀ cos(kz) with
 //!   η(k) k² u₀ = ρ A (Stokes equation with a body force density ρA cos(kz), ρ the mass
 //!   density); u₀ = (2/N) Σ v_x,i cos(k z_i) is sampled every step (with colloids, the mode
@@ -61,6 +62,13 @@ pub fn shear_profile_amplitude(
     if start_profile != 0.0 {
         for (v, z) in sim.vx.iter_mut().zip(&sim.z) {
             *v += start_profile * (k * z).cos();
+        }
+        // The colloids of a sheared suspension start in the profile too (no net momentum
+        // from the start beyond the beads' own).
+        if scene.shear_colloids {
+            for c in &mut sim.colloids {
+                c.velocity[0] += start_profile * (k * c.position[2]).cos();
+            }
         }
     }
     let mut out = Vec::with_capacity(scene.steps as usize);

@@ -261,6 +261,13 @@ pub fn load_scene(args: &SceneArgs) -> Result<Scene, Failure> {
 /// η and where it came from, from a `marble viscosity` result.
 pub fn read_viscosity(path: &Path) -> Result<(f64, String), Failure> {
     let v = marble_analysis::viscosity_study::read_viscosity(path).map_err(bad_input)?;
+    if v.scene.colloids > 0 {
+        return Err(bad_input(format!(
+            "--viscosity {}: the effective viscosity of a suspension ({} colloids in the sheared box), not the solvent's; give a marble viscosity result of the pure solvent",
+            path.display(),
+            v.scene.colloids
+        )));
+    }
     Ok((v.eta.value, v.source(path)))
 }
 

@@ -339,10 +339,11 @@ pub fn analyze_dirs(
     );
     for g in &result.groups {
         for w in &g.warnings {
-            eprintln!(
-                "marble: warning: γ = {}, L = {}: {w}",
-                g.params.gamma, g.params.box_length
-            );
+            let box_ = match g.params.box_lengths {
+                Some(sides) => format!("box {}", marble_core::scene::show_box(sides)),
+                None => format!("L = {}", g.params.box_length),
+            };
+            eprintln!("marble: warning: γ = {}, {box_}: {w}", g.params.gamma);
         }
     }
     Ok(result)

@@ -181,11 +181,21 @@ fn report(out: &Path, result: &study::ViscosityResult) -> Result<ExitCode, Failu
     } else {
         println!("Green–Kubo: not run (--gk-steps 0)");
     }
-    println!(
-        "η₀ = {} m/(στ)  (paper: 1.23 ± 0.01; kinetic theory: 0.90) → {}",
-        f(&result.eta),
-        path.display()
-    );
+    if result.scene.colloids > 0 {
+        println!(
+            "η_eff(k → 0) = {} m/(στ) of the suspension ({} colloids, mass density {:.4} m/σ³) → {}",
+            f(&result.eta),
+            result.scene.colloids,
+            result.scene.mass_density.unwrap_or(f64::NAN),
+            path.display()
+        );
+    } else {
+        println!(
+            "η₀ = {} m/(στ)  (paper: 1.23 ± 0.01; kinetic theory: 0.90) → {}",
+            f(&result.eta),
+            path.display()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
