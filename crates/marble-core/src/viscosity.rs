@@ -116,7 +116,7 @@ pub fn equilibrium_series(
 /// After step `s` (from 0) of `total`: reports the steps finished since the last report, every
 /// 100 steps and at the end (so the reports add up to `total`).
 fn report_steps(s: u64, total: u64, progress: &mut dyn FnMut(u64)) {
-    if (s + 1) % 100 == 0 || s + 1 == total {
+    if (s + 1).is_multiple_of(100) || s + 1 == total {
         progress(s % 100 + 1);
     }
 }
