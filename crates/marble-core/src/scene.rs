@@ -929,11 +929,16 @@ fn resolve_list(
         let x = e.position;
         if !(0..3).all(|a| (0.0..box_lengths[a]).contains(&x[a])) {
             return err(format!(
-                "scene key `{p}.position` = [{}, {}, {}]: every coordinate must lie in [0, box.length) = [0, {}) σ along its axis",
+                "scene key `{p}.position` = [{}, {}, {}]: every coordinate must lie in [0, box.length) = [0, {}) σ{}",
                 x[0],
                 x[1],
                 x[2],
-                show_box(box_lengths)
+                show_box(box_lengths),
+                if box_lengths.iter().all(|&l| l == box_lengths[0]) {
+                    ""
+                } else {
+                    " along its axis"
+                }
             ));
         }
         for (j, o) in out.iter().enumerate() {
