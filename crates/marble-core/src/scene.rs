@@ -667,9 +667,11 @@ impl Scene {
         non_negative("solvent.gamma", solvent.gamma)?;
         let cutoff = solvent.cutoff;
         positive("solvent.cutoff", cutoff, "σ")?;
+        let cubic = box_lengths.iter().all(|&l| l == box_lengths[0]);
         if cutoff > shortest / 3.0 {
             return err(format!(
-                "scene keys `box.length` = {shown} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, every side of the box ≥ 3 solvent.cutoff = {}",
+                "scene keys `box.length` = {shown} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, {} ≥ 3 solvent.cutoff = {}",
+                if cubic { "box.length" } else { "every side of the box" },
                 3.0 * cutoff
             ));
         }
@@ -859,8 +861,13 @@ fn resolve_colloid(
     positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
     let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
     if reach + cutoff >= shortest / 2.0 {
+        let (half, larger) = if box_lengths.iter().all(|&l| l == box_lengths[0]) {
+            ("box.length/2", "box.length")
+        } else {
+            ("half the shortest side", "every side of the box")
+        };
         return err(format!(
-            "scene keys `box.length` = {shown} and `{p}.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below half the shortest side or the colloid touches its periodic image; make every side of the box larger than {}",
+            "scene keys `box.length` = {shown} and `{p}.radius` = {radius}: the colloid's reach {reach} σ plus the solvent cutoff {cutoff} σ must stay below {half} or the colloid touches its periodic image; make {larger} larger than {}",
             2.0 * (reach + cutoff)
         ));
     }
