@@ -56,7 +56,7 @@ impl CellList {
     /// larger cells are always correct, only slower).
     pub fn new(length: [f64; 3], min_side: f64, n_beads: usize) -> CellList {
         let cells = 2.0 * n_beads.max(14) as f64;
-        let cubic = length[0] == length[1] && length[1] == length[2];
+        let cubic = crate::scene::is_cube(length);
         let n = [0, 1, 2].map(|a| {
             // The cap keeps the grid's shape: cap_a³ ≈ 2 N L_a³/V (for a cube, ∛(2N)).
             let share = if cubic {

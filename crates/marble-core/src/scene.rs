@@ -511,8 +511,7 @@ impl Scene {
 
     /// The side L of a cubic box; `None` for a box elongated along an axis.
     pub fn cubic_length(&self) -> Option<f64> {
-        let [a, b, c] = self.box_lengths;
-        (a == b && b == c).then_some(a)
+        is_cube(self.box_lengths).then_some(self.box_lengths[0])
     }
 
     /// The box's volume L_x L_y L_z (σ³).
@@ -667,7 +666,7 @@ impl Scene {
         non_negative("solvent.gamma", solvent.gamma)?;
         let cutoff = solvent.cutoff;
         positive("solvent.cutoff", cutoff, "σ")?;
-        let cubic = box_lengths.iter().all(|&l| l == box_lengths[0]);
+        let cubic = is_cube(box_lengths);
         if cutoff > shortest / 3.0 {
             return err(format!(
                 "scene keys `box.length` = {shown} and `solvent.cutoff` = {cutoff}: the cell list needs three cells per side, {} ≥ 3 solvent.cutoff = {}",
@@ -700,7 +699,7 @@ impl Scene {
             if c.lattice == 0 {
                 return err("scene key `colloid.lattice` = 0: must be a whole number ≥ 1 (colloids per side of the lattice; for no colloid set colloid.enabled = false)".into());
             }
-            if c.lattice > 1 && box_lengths.iter().any(|&l| l != box_lengths[0]) {
+            if c.lattice > 1 && !cubic {
                 return err(format!(
                     "scene key `colloid.lattice` = {} with `box.length` = {shown}: a simple-cubic lattice needs a cubic box; list the centres in [[colloids]] instead",
                     c.lattice
@@ -861,7 +860,7 @@ fn resolve_colloid(
     positive("colloid.lj.sigma", c.lj.sigma, "σ")?;
     let reach = (radius + coupling_cutoff).max(lj_offset + lj_cutoff);
     if reach + cutoff >= shortest / 2.0 {
-        let (half, larger) = if box_lengths.iter().all(|&l| l == box_lengths[0]) {
+        let (half, larger) = if is_cube(box_lengths) {
             ("box.length/2", "box.length")
         } else {
             ("half the shortest side", "every side of the box")
@@ -941,7 +940,7 @@ fn resolve_list(
                 x[1],
                 x[2],
                 show_box(box_lengths),
-                if box_lengths.iter().all(|&l| l == box_lengths[0]) {
+                if is_cube(box_lengths) {
                     ""
                 } else {
                     " along its axis"
@@ -968,9 +967,14 @@ fn resolve_list(
     Ok(out)
 }
 
+/// Whether a box of these sides is a cube (all three equal).
+pub fn is_cube(sides: [f64; 3]) -> bool {
+    sides[0] == sides[1] && sides[1] == sides[2]
+}
+
 /// `box.length` as written in messages: `20` for a cube, `[8, 8, 40]` otherwise.
 pub fn show_box(sides: [f64; 3]) -> String {
-    if sides[0] == sides[1] && sides[1] == sides[2] {
+    if is_cube(sides) {
         format!("{}", sides[0])
     } else {
         format!("[{}, {}, {}]", sides[0], sides[1], sides[2])
