@@ -12,6 +12,7 @@
 pub mod acceptance;
 pub mod correlation;
 pub mod diffusion;
+pub mod dilute_viscosity;
 pub mod foreign;
 pub mod input;
 pub mod plot;

@@ -94,11 +94,9 @@ pub const RUNNABLE: [&str; 5] = [
     "pair_mobility",
 ];
 
-/// The criteria that marble cannot run yet, with the reason.
-pub const NOT_RUNNABLE: [(&str, &str); 1] = [(
-    "dilute_viscosity",
-    "needs boxes longer along the shear wavelength than across it: with cubic boxes, φ = 0.01 at four lattice spacings per wavelength is a box of 90 σ (2.2·10⁶ beads), beyond this machine",
-)];
+/// The criteria that marble cannot run yet, with the reason (none now: dilute_viscosity is
+/// run by `marble viscosity`, [`crate::dilute_viscosity`], not as sweeps of [`checks`]).
+pub const NOT_RUNNABLE: [(&str, &str); 0] = [];
 
 fn sets(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
@@ -493,7 +491,9 @@ mod tests {
         }
         for k in &criteria {
             assert!(
-                RUNNABLE.contains(&k.id.as_str()) || NOT_RUNNABLE.iter().any(|(id, _)| *id == k.id),
+                RUNNABLE.contains(&k.id.as_str())
+                    || k.id == crate::dilute_viscosity::ID
+                    || NOT_RUNNABLE.iter().any(|(id, _)| *id == k.id),
                 "criterion {} is neither run nor listed as not runnable",
                 k.id
             );

@@ -58,8 +58,7 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["simulate", "--resume", "/nonexistent", "--set", "run.steps=10"], "/nonexistent/scene.toml: cannot read"),
         (vec!["bench", "--vs-lammps", "--lammps-dir", "/nonexistent"], "--vs-lammps: /nonexistent/bench.sh not found"),
         (vec!["bench", "--accuracy", "--tau-diffusion", "10"], "--tau-diffusion 10: must be at least 100 τ"),
-        (vec!["validate", "--suspensions", "--checks", "nope"], "--checks nope: not a check of data/acceptance-suspensions.toml; allowed: lattice_periodicity, lattice_periodicity_tethered, pair_mobility_reduced, hindered_settling, pair_mobility"),
-        (vec!["validate", "--suspensions", "--checks", "dilute_viscosity"], "--checks dilute_viscosity: planned but not runnable yet"),
+        (vec!["validate", "--suspensions", "--checks", "nope"], "--checks nope: not a check of data/acceptance-suspensions.toml; allowed: lattice_periodicity, lattice_periodicity_tethered, pair_mobility_reduced, hindered_settling, pair_mobility, dilute_viscosity"),
         (vec!["validate", "--suspensions", "--jobs", "0"], "--jobs 0: must be a whole number ≥ 1"),
         (vec!["bench", "--accuracy", "--tau-temperature=-1"], "--tau-temperature -1: must be a finite number > 0"),
         (vec!["simulate", "--set", "run.integrator=leapfrog"], "scene key `run.integrator` = \"leapfrog\": must be one of"),
@@ -229,12 +228,106 @@ fn sweep_of_a_lattice_reports_the_collective_drift_and_suspensions_report_pendin
         "{stdout}"
     );
     assert!(
-        stdout.contains("not evaluated dilute_viscosity"),
+        stdout.contains("pending dilute_viscosity: part gamma=20 has 0 of 13 runs finished"),
         "{stdout}"
     );
     assert!(v.join("SUSPENSIONS.md").exists() && v.join("suspensions.json").exists());
     // --report-only runs nothing and plans nothing.
     assert!(!v.join("hindered_settling").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A finished γ of dilute_viscosity is judged from its runs' `viscosity.json`: thirteen runs at
+/// γ = 20 whose η_eff is exactly η(k)(1 + (5/2)φ + 6φ²) (the solvent's η(k) of the criterion)
+/// give [η] = 2.5 and a PASS against Einstein's 5/2, written to both report files, while the
+/// other γ stay pending; the same files with the slope of a perfect-slip sphere (1) FAIL and
+/// exit 1.
+#[test]
+fn a_finished_dilute_viscosity_is_judged_from_its_runs() {
+    let d = tmp("dilute");
+    let template: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../../docs/viscosity-elongated/combined-8x8.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    // (φ label, a, seeds, seed 1 also at 0.04)
+    let lattices = [
+        ("0.025", 16.540, 2, false),
+        ("0.05", 13.128, 4, true),
+        ("0.1", 10.420, 7, true),
+    ];
+    let write = |slope: f64| {
+        for (label, a, seeds, lr) in lattices {
+            let phi = 4.0 / 3.0 * std::f64::consts::PI * 27.0 / f64::powi(a, 3);
+            let k = 2.0 * std::f64::consts::PI / (4.0 * a);
+            let eta = 1.2558 * (1.0 - 0.1207 * k * k) * (1.0 + slope * phi + 6.0 * phi * phi);
+            for seed in 1..=seeds {
+                let rates: Vec<f64> = if seed == 1 && lr {
+                    vec![0.02, 0.04]
+                } else {
+                    vec![0.02]
+                };
+                let amps: Vec<serde_json::Value> = rates
+                    .iter()
+                    .map(|s| {
+                        serde_json::json!({"shear_rate": s, "amplitude": 0.001,
+                            "u0": {"value": s / k, "stderr": 0.001},
+                            "eta": {"value": eta, "stderr": 0.005 * eta},
+                            "thermal_stderr": 0.01 * eta, "block_to_thermal": 0.5,
+                            "blocks": 3, "transient_steps": 1, "steps": 1})
+                    })
+                    .collect();
+                let mut v = template.clone();
+                v["scene"]["colloids"] = 4.into();
+                v["wavelengths"] = serde_json::json!([{"k": k, "length": 4.0 * a,
+                    "transverse": [a, a], "mode": 1, "tau_k": 100.0,
+                    "eta": {"value": eta, "stderr": 0.01 * eta},
+                    "linear_response_z": null, "amplitudes": amps}]);
+                let dir = d.join(format!(
+                    "v/dilute_viscosity/gamma=20/phi={label}/seed={seed}"
+                ));
+                std::fs::create_dir_all(&dir).unwrap();
+                std::fs::write(dir.join("viscosity.json"), v.to_string()).unwrap();
+            }
+        }
+    };
+    write(2.5);
+    let v = d.join("v");
+    let args = [
+        "validate",
+        "--suspensions",
+        "--report-only",
+        "--out",
+        v.to_str().unwrap(),
+    ];
+    let (code, stdout, stderr) = marble(&args);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    assert!(
+        stdout.contains("PASS dilute_viscosity(γ=20): [η] = 2.50 ± 0.")
+            && stdout.contains("0.00 σ, tolerance 2 σ)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("pending dilute_viscosity: part gamma=0 has 0 of 13 runs finished"));
+    let md = std::fs::read_to_string(v.join("SUSPENSIONS.md")).unwrap();
+    assert!(
+        md.contains("## Dilute viscosity") && md.contains("Einstein"),
+        "{md}"
+    );
+    assert!(md.contains("φ = 0.100: 1.00"), "{md}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(v.join("suspensions.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["viscosity"][0]["gamma"], 20.0);
+    write(1.0);
+    let (code, stdout, _) = marble(&args);
+    assert_eq!(code, 1, "{stdout}");
+    assert!(
+        stdout.contains("FAIL dilute_viscosity(γ=20): [η] = 1.0"),
+        "{stdout}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -6,9 +6,11 @@
 use super::common::{bad_input, Failure, Signals};
 use super::sweep::{analyze_dirs, run_queue, sweep_failure};
 use crate::plan::{planned_runs, write_plan};
+use marble_analysis::dilute_viscosity as dilute;
 use marble_analysis::report::with_error;
 use marble_analysis::study::Plan;
 use marble_analysis::suspension::{self, Check, Verdict, NOT_RUNNABLE, RUNNABLE};
+use marble_analysis::viscosity_study::{self as vstudy, ViscosityResult};
 use marble_core::scene::Scene;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -22,19 +24,27 @@ type PartValue = Result<(f64, f64), String>;
 struct Report {
     criteria_written: String,
     verdicts: Vec<Verdict>,
+    /// dilute_viscosity, per γ whose runs have all finished.
+    viscosity: Vec<dilute::Verdict>,
     /// Checks whose runs are not all finished: (check, part, finished, planned).
     pending: Vec<(String, String, usize, usize)>,
     not_evaluated: Vec<String>,
 }
 
-/// The checks named by `--checks` (all runnable ones when empty): the ones whose runs are run.
-fn select(names: &[String]) -> Result<Vec<Check>, Failure> {
+/// The checks named by `--checks` (all runnable ones when empty): the ones whose runs are run,
+/// and whether dilute_viscosity is among them.
+fn select(names: &[String]) -> Result<(Vec<Check>, bool), Failure> {
     let all = suspension::checks();
     if names.is_empty() {
-        return Ok(all);
+        return Ok((all, true));
     }
     let mut out = Vec::new();
+    let mut viscosity = false;
     for n in names {
+        if n == dilute::ID {
+            viscosity = true;
+            continue;
+        }
         if let Some((_, why)) = NOT_RUNNABLE.iter().find(|(id, _)| id == n) {
             return Err(bad_input(format!(
                 "--checks {n}: planned but not runnable yet: {why}"
@@ -42,15 +52,117 @@ fn select(names: &[String]) -> Result<Vec<Check>, Failure> {
         }
         match all.iter().find(|c| c.id == n) {
             Some(c) => out.push(c.clone()),
-            None => {
-                return Err(bad_input(format!(
-                    "--checks {n}: not a check of data/acceptance-suspensions.toml; allowed: {}",
-                    RUNNABLE.join(", ")
-                )))
-            }
+            None => return Err(bad_input(format!(
+                "--checks {n}: not a check of data/acceptance-suspensions.toml; allowed: {}, {}",
+                RUNNABLE.join(", "),
+                dilute::ID
+            ))),
         }
     }
-    Ok(out)
+    Ok((out, viscosity))
+}
+
+/// Runs every unfinished `marble viscosity` run of dilute_viscosity under `OUT/dilute_viscosity/`
+/// (γ by γ; a run is finished when its `viscosity.json` exists).
+fn run_dilute(
+    out: &Path,
+    threads: Option<usize>,
+    quiet: bool,
+    signals: &Signals,
+) -> Result<(), Failure> {
+    let runs = dilute::runs();
+    let todo: Vec<_> = runs
+        .iter()
+        .filter(|r| {
+            !out.join(dilute::ID)
+                .join(r.dir())
+                .join("viscosity.json")
+                .is_file()
+        })
+        .collect();
+    for (i, r) in todo.iter().enumerate() {
+        if signals.stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(Failure(
+                signals.exit_code(),
+                format!(
+                    "interrupted; run the same command again to continue ({})",
+                    out.display()
+                ),
+            ));
+        }
+        let dir = out.join(dilute::ID).join(r.dir());
+        if !quiet {
+            println!(
+                "{}: run {} of {} left: {}",
+                dilute::ID,
+                i + 1,
+                todo.len(),
+                dir.display()
+            );
+        }
+        let args = super::viscosity::Args {
+            out: dir.clone(),
+            sets: r.sets(),
+            threads,
+            waves: vec![r.lattice.wave()],
+            shear_rates: r.shear_rates.clone(),
+            gk_cutoff: vstudy::DEFAULT_GK_CUTOFF,
+            gk_steps: 0,
+            combine: Vec::new(),
+            quiet,
+        };
+        super::viscosity::run_until(args, Some(signals))
+            .map_err(|Failure(c, e)| Failure(c, format!("{}: {e}", dir.display())))?;
+    }
+    Ok(())
+}
+
+/// dilute_viscosity judged for each γ whose runs have all finished; the others' progress.
+fn judge_dilute(out: &Path, report: &mut Report) {
+    let runs = dilute::runs();
+    for gamma in dilute::GAMMAS {
+        let mine: Vec<_> = runs.iter().filter(|r| r.gamma == gamma).collect();
+        let path = |r: &dilute::Run| out.join(dilute::ID).join(r.dir()).join("viscosity.json");
+        let done = mine.iter().filter(|r| path(r).is_file()).count();
+        let name = format!("gamma={gamma}");
+        if done < mine.len() {
+            report
+                .pending
+                .push((dilute::ID.into(), name, done, mine.len()));
+            continue;
+        }
+        let judged = (|| -> Result<dilute::Verdict, String> {
+            let mut points = Vec::new();
+            let mut linear = Vec::new();
+            for l in dilute::LATTICES {
+                let results = mine
+                    .iter()
+                    .filter(|r| r.lattice == l)
+                    .map(|r| vstudy::read_viscosity(&path(r)).map(|v| (r.seed, v)))
+                    .collect::<Result<Vec<(u64, ViscosityResult)>, _>>()?;
+                let all: Vec<ViscosityResult> = results.iter().map(|x| x.1.clone()).collect();
+                let phi = l.volume_fraction();
+                points.push(
+                    dilute::point(phi, &all, dilute::SHEAR_RATE)
+                        .map_err(|e| format!("φ = {}: {e}", l.label))?,
+                );
+                if l.linear_response {
+                    let first = std::slice::from_ref(&results[0].1);
+                    let a = dilute::point(phi, first, dilute::SHEAR_RATE)?.eta_eff;
+                    let b = dilute::point(phi, first, dilute::SHEAR_RATE_CHECK)?.eta_eff;
+                    let ratio = b.0 / a.0;
+                    linear.push((phi, ratio, ratio * (a.1 / a.0).hypot(b.1 / b.0)));
+                }
+            }
+            dilute::judge(gamma, points, linear)
+        })();
+        match judged {
+            Ok(v) => report.viscosity.push(v),
+            Err(e) => report
+                .not_evaluated
+                .push(format!("{} (γ = {gamma}): {e}", dilute::ID)),
+        }
+    }
 }
 
 /// The run directories of one part's plan and how many of them hold a finished run.
@@ -77,7 +189,7 @@ pub fn run(
     jobs: Option<usize>,
     quiet: bool,
 ) -> Result<ExitCode, Failure> {
-    let checks = select(names)?;
+    let (checks, viscosity) = select(names)?;
     let part_dir =
         |c: &Check, p: &suspension::Part| out.join(p.shared.unwrap_or(c.id)).join(p.name);
     if !report_only {
@@ -95,11 +207,15 @@ pub fn run(
         let queue: Vec<(&Plan, &Path)> = parts.iter().map(|(p, d)| (*p, d.as_path())).collect();
         let signals = Signals::register();
         run_queue(&queue, jobs, quiet, &signals, out)?;
+        if viscosity {
+            run_dilute(out, jobs, quiet, &signals)?;
+        }
     }
     let (written, _) = suspension::committed();
     let mut report = Report {
         criteria_written: written,
         verdicts: Vec::new(),
+        viscosity: Vec::new(),
         pending: Vec::new(),
         not_evaluated: NOT_RUNNABLE
             .iter()
@@ -161,6 +277,19 @@ pub fn run(
             }
         }
     }
+    judge_dilute(out, &mut report);
+    for v in &report.viscosity {
+        println!(
+            "{} {}(γ={}): [η] = {} against {:.4} ({:+.2} σ, tolerance {} σ)",
+            if v.pass { "PASS" } else { "FAIL" },
+            dilute::ID,
+            v.gamma,
+            with_error(v.measured.0, Some(v.measured.1)),
+            v.expected,
+            v.sigmas,
+            v.tolerance
+        );
+    }
     for v in &report.verdicts {
         println!(
             "{} {}: {} against {:.4} ({:+.2} σ, tolerance {} σ)",
@@ -188,13 +317,15 @@ pub fn run(
     println!("report: {} and {}", md.display(), json.display());
     // 1: a check failed; 3: nothing could be judged yet (so that "no verdict" never reads as
     // a pass).
-    Ok(if report.verdicts.iter().any(|v| !v.pass) {
-        ExitCode::from(1)
-    } else if report.verdicts.is_empty() {
-        ExitCode::from(3)
-    } else {
-        ExitCode::SUCCESS
-    })
+    Ok(
+        if report.verdicts.iter().any(|v| !v.pass) || report.viscosity.iter().any(|v| !v.pass) {
+            ExitCode::from(1)
+        } else if report.verdicts.is_empty() && report.viscosity.is_empty() {
+            ExitCode::from(3)
+        } else {
+            ExitCode::SUCCESS
+        },
+    )
 }
 
 fn markdown(r: &Report) -> String {
@@ -222,6 +353,47 @@ fn markdown(r: &Report) -> String {
                 seen.push((&v.check, &v.source));
                 s += &format!("- {}: {}\n", v.check, v.source);
             }
+        }
+    }
+    if !r.viscosity.is_empty() {
+        s += "\n## Dilute viscosity\n\nη_eff of the suspension by periodic shear (`marble viscosity`, 4 colloids on the lattice of a box a × a × 4a), y = η_eff/η(k) − 1 with the solvent's η(k) of the criterion, fitted by [η] φ + c φ².\n\n| γ | φ | k (1/σ) | runs | η_eff (m/(στ)) | y |\n|---|---|---|---|---|---|\n";
+        for v in &r.viscosity {
+            for p in &v.points {
+                s += &format!(
+                    "| {} | {:.4} | {:.4} | {} | {} | {} |\n",
+                    v.gamma,
+                    p.phi,
+                    p.k,
+                    p.runs,
+                    with_error(p.eta_eff.0, Some(p.eta_eff.1)),
+                    with_error(p.y.0, Some(p.y.1))
+                );
+            }
+        }
+        s += "\n| γ | [η] (fit) | solvent's error | c | χ² | [η] ± all errors | expected | σ | verdict | η_eff(0.04)/η_eff(0.02), seed 1 |\n|---|---|---|---|---|---|---|---|---|---|\n";
+        for v in &r.viscosity {
+            let lr: Vec<String> = v
+                .linear_response
+                .iter()
+                .map(|(phi, q, e)| format!("φ = {phi:.3}: {}", with_error(*q, Some(*e))))
+                .collect();
+            s += &format!(
+                "| {} | {} | {:.2} | {} | {:.2} | {} | {} | {:+.2} | {} | {} |\n",
+                v.gamma,
+                with_error(v.fit.intrinsic.0, Some(v.fit.intrinsic.1)),
+                v.fit.solvent_error,
+                with_error(v.fit.c.0, Some(v.fit.c.1)),
+                v.fit.chi2,
+                with_error(v.measured.0, Some(v.measured.1)),
+                with_error(v.expected, Some(v.expected_error).filter(|e| *e > 0.0)),
+                v.sigmas,
+                if v.pass { "PASS" } else { "FAIL" },
+                lr.join(", ")
+            );
+        }
+        s += "\nExpected values:\n";
+        for v in &r.viscosity {
+            s += &format!("- γ = {}: {}\n", v.gamma, v.source);
         }
     }
     if !r.pending.is_empty() {

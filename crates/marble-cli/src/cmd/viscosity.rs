@@ -1,7 +1,7 @@
 //! `marble viscosity`: the solvent's shear viscosity η₀ = η(k → 0) (the method is
 //! `marble_analysis::viscosity_study`); this command supplies threads, progress and output.
 
-use super::common::{bad_input, pool, positive_arg, progress_bar, Failure};
+use super::common::{bad_input, pool, positive_arg, progress_bar, Failure, Signals};
 use marble_analysis::viscosity_study::{self as study, MeasureError, Wave};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -75,6 +75,13 @@ pub fn with_error(value: f64, stderr: Option<f64>) -> String {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
+    run_until(args, None)
+}
+
+/// [`run`], stopping the process with `signals`' exit code (and a line on stderr) at the first
+/// progress report after SIGINT or SIGTERM. The measurement writes nothing before it has
+/// finished, so a stopped run leaves no file behind; a resumable caller runs it again.
+pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Failure> {
     if !args.combine.is_empty() {
         let parts = args
             .combine
@@ -103,8 +110,23 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         "viscosity [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}",
         args.quiet,
     );
+    let out = args.out.clone();
     let result = pool
-        .install(|| plan.measure(&mut |d| bar.inc(d)))
+        .install(|| {
+            plan.measure(&mut |d| {
+                if let Some(s) = signals {
+                    if s.stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        bar.finish_and_clear();
+                        eprintln!(
+                            "marble: interrupted; {} was not written (run the same command again to measure it)",
+                            out.join("viscosity.json").display()
+                        );
+                        std::process::exit(i32::from(s.exit_code()));
+                    }
+                }
+                bar.inc(d)
+            })
+        })
         .map_err(|e| match e {
             MeasureError::Scene(e) => bad_input(e),
             MeasureError::Step(e) => Failure(1, e.to_string()),
