@@ -1017,3 +1017,59 @@ fn the_flow_amplitude_of_a_suspension_counts_the_colloids_mass() {
         marble_core::viscosity::mode_amplitude(&s.vx, &s.z, k)
     );
 }
+
+/// Colloids whose reaches share no bead run their shells at once, level by level
+/// (`colloid::levels`); every bead still gets the colloids' updates in colloid order, so the
+/// state after 30 steps of a random suspension of 14 colloids in 20³ σ³ (φ = 0.2, several
+/// levels, some with several colloids) is bit for bit that of the colloids one after another,
+/// for the Shardlow sweep and for velocity Verlet's explicit coupling, on 1 and 3 threads.
+#[test]
+fn colloids_that_share_no_bead_run_at_once_with_the_trajectory_of_one_after_another() {
+    for integrator in ["\"shardlow\"", "\"velocity-verlet\""] {
+        let sc = scene(&[
+            "box.length=20.0",
+            "colloid.random=14",
+            "colloid.gamma=20.0",
+            "colloid.external_force=[2.0, 0.0, -1.0]",
+            &format!("run.integrator={integrator}"),
+            "run.dt=0.01",
+        ]);
+        let go = |threads: usize, serial: bool| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut sim = Simulation::new(&sc).unwrap();
+                    sim.set_serial_colloids(serial);
+                    for _ in 0..30 {
+                        sim.step(true).unwrap();
+                    }
+                    sim
+                })
+        };
+        let reference = go(1, true);
+        let mut levelled = Simulation::new(&sc).unwrap();
+        levelled.step(false).unwrap();
+        let sizes = levelled.colloid_level_sizes();
+        assert!(sizes.len() > 1 && sizes.iter().any(|&s| s > 1), "{sizes:?}");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for (threads, serial) in [(1, false), (3, false), (3, true)] {
+            let sim = go(threads, serial);
+            assert!(
+                bits(&sim.vx) == bits(&reference.vx)
+                    && bits(&sim.z) == bits(&reference.z)
+                    && bits(&sim.virial) == bits(&reference.virial),
+                "{integrator}: solvent differs ({threads} threads, serial {serial})"
+            );
+            for (c, r) in sim.colloids.iter().zip(&reference.colloids) {
+                assert!(
+                    bits(&c.position) == bits(&r.position)
+                        && bits(&c.velocity) == bits(&r.velocity)
+                        && bits(&c.omega) == bits(&r.omega),
+                    "{integrator}: colloids differ ({threads} threads, serial {serial})"
+                );
+            }
+        }
+    }
+}

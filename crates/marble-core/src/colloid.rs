@@ -35,6 +35,7 @@ use crate::cells::CellList;
 use crate::philox::NoiseKey;
 use crate::scene::{ColloidSpec, Coupling, TorqueArm, Weight};
 use crate::solvent::add_virial;
+use crate::team::Shared;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Id of the (first) colloid in the noise counter (beads have ids 0..N_s); colloid k of
@@ -356,11 +357,34 @@ pub fn forces_cells(
     step: u64,
     f: [&mut [f64]; 3],
 ) -> Result<ColloidForces, Overlap> {
-    let [fx, fy, fz] = f;
+    assert!(f.iter().all(|a| a.len() == x.len()) && y.len() == x.len() && z.len() == x.len());
+    let f = f.map(Shared::new);
+    // SAFETY: the arrays are borrowed exclusively for this call, on this thread.
+    unsafe { forces_cells_shared(p, c, cells, [x, y, z], v, id, key, step, &f) }
+}
+
+/// [`forces_cells`] with the bead forces behind [`Shared`] handles, so that colloids whose
+/// reaches share no bead ([`levels`]) run at once.
+///
+/// # Safety
+/// The force arrays have the length of the position arrays, and while the call runs no
+/// other thread reads or writes the force of any bead within `p.spec.range()` of the centre.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn forces_cells_shared(
+    p: &ColloidParams,
+    c: &ColloidState,
+    cells: &CellList,
+    pos: [&[f64]; 3],
+    v: [&[f64]; 3],
+    id: &[u32],
+    key: &NoiseKey,
+    step: u64,
+    f: &[Shared<'_, f64>; 3],
+) -> Result<ColloidForces, Overlap> {
     let mut out = ColloidForces::default();
     let r0 = p.spec.lj_offset;
     let shell = p.spec.range();
-    for_each_in_shell(c.position, cells, [x, y, z], shell, p.length, |i, d, r2| {
+    for_each_in_shell(c.position, cells, pos, shell, p.length, |i, d, r2| {
         if r2 <= r0 * r0 || !r2.is_finite() {
             return Err(Overlap {
                 bead: id[i],
@@ -369,9 +393,13 @@ pub fn forces_cells(
         }
         let vi = [v[0][i], v[1][i], v[2][i]];
         if let Some((fb, tq)) = bead_term(p, c, d, vi, || key.surface(step, id[i], p.id)) {
-            fx[i] += fb[0];
-            fy[i] += fb[1];
-            fz[i] += fb[2];
+            // SAFETY: i indexes the position arrays (the cell list's order), whose length the
+            // force arrays have; bead i is within the shell, which no other thread touches.
+            unsafe {
+                f[0].add(i, fb[0]);
+                f[1].add(i, fb[1]);
+                f[2].add(i, fb[2]);
+            }
             for k in 0..3 {
                 out.force[k] -= fb[k];
                 out.torque[k] += tq[k];
@@ -381,6 +409,35 @@ pub fn forces_cells(
         Ok(())
     })?;
     Ok(out)
+}
+
+/// Colloids in levels that may run at once: colloid k is one level after the last earlier
+/// colloid whose reach it shares (centre distance, minimum image, below reach_i + reach_k), so
+/// two colloids of one level touch no common bead, and colloids that do share beads keep their
+/// index order. Running the levels one after another, each level's colloids in any order or
+/// at once, gives every bead the updates of the plain index order, in that order: the
+/// trajectory does not depend on the levels. Each level lists its colloids in index order.
+pub fn levels(positions: &[[f64; 3]], reach: &[f64], length: [f64; 3]) -> Vec<Vec<usize>> {
+    let n = positions.len();
+    let widest = reach.iter().fold(0.0, |m: f64, &r| m.max(r));
+    let mut level = vec![0usize; n];
+    // Candidates (a < b, ascending) within twice the widest reach; each b's earlier
+    // neighbours come before b's own turn because the pairs are sorted by a.
+    let mut earlier: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (a, b) in contact_pairs(positions, 2.0 * widest, length) {
+        let d = [0, 1, 2].map(|x| min_image(positions[b][x] - positions[a][x], length[x]));
+        if dot(d, d).sqrt() < reach[a] + reach[b] {
+            earlier[b].push(a);
+        }
+    }
+    for k in 0..n {
+        level[k] = earlier[k].iter().map(|&i| level[i] + 1).max().unwrap_or(0);
+    }
+    let mut out: Vec<Vec<usize>> = vec![Vec::new(); level.iter().max().map_or(0, |m| m + 1)];
+    for (k, &l) in level.iter().enumerate() {
+        out[l].push(k);
+    }
+    out
 }
 
 /// Plain reference: every bead checked, minimum image, same physics. Returns the force on every
@@ -574,12 +631,37 @@ pub fn shardlow_sweep(
     step: u64,
     virial: bool,
 ) -> [f64; 6] {
+    let n = pos[0].len();
+    assert!(vel.iter().all(|a| a.len() == n) && pos.iter().all(|a| a.len() == n));
+    let vel = vel.map(Shared::new);
+    // SAFETY: the arrays are borrowed exclusively for this call, on this thread.
+    unsafe { shardlow_sweep_shared(p, c, cells, pos, &vel, id, key, step, virial) }
+}
+
+/// [`shardlow_sweep`] with the bead velocities behind [`Shared`] handles, so that colloids
+/// whose reaches share no bead ([`levels`]) sweep at once.
+///
+/// # Safety
+/// The velocity arrays have the length of the position arrays, and while the call runs no
+/// other thread reads or writes the velocity of any bead within `p.spec.range()` of the
+/// centre.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn shardlow_sweep_shared(
+    p: &ColloidParams,
+    c: &mut ColloidState,
+    cells: &CellList,
+    pos: [&[f64]; 3],
+    vel: &[Shared<'_, f64>; 3],
+    id: &[u32],
+    key: &NoiseKey,
+    step: u64,
+    virial: bool,
+) -> [f64; 6] {
     let s = p.spec;
     let mut vir = [0.0; 6];
     if s.gamma <= 0.0 {
         return vir;
     }
-    let [vx, vy, vz] = vel;
     let (mut v_o, mut omega) = (c.velocity, c.omega);
     let r0 = s.lj_offset;
     let gdt = s.gamma * p.dt;
@@ -594,10 +676,17 @@ pub fn shardlow_sweep(
         if w == 0.0 {
             return Ok(());
         }
-        let mut vi = [vx[i], vy[i], vz[i]];
+        // SAFETY: i indexes the position arrays, whose length the velocity arrays have; bead
+        // i is within the shell (≤ the range), which no other thread touches.
+        let mut vi = unsafe { [vel[0].get(i), vel[1].get(i), vel[2].get(i)] };
         let xi = key.surface_split(step, id[i], p.id);
         let j = pair_update(s, p.kt, gdt * w, e, d, xi, &mut vi, &mut v_o, &mut omega);
-        [vx[i], vy[i], vz[i]] = vi;
+        // SAFETY: as above.
+        unsafe {
+            vel[0].set(i, vi[0]);
+            vel[1].set(i, vi[1]);
+            vel[2].set(i, vi[2]);
+        }
         if virial {
             let f = j.map(|q| q / p.dt);
             add_virial(&mut vir, d, f);
@@ -798,6 +887,55 @@ pub fn rotate(q: &UnitQuaternion<f64>, omega: [f64; 3], dt: f64) -> UnitQuaterni
 
 #[cfg(test)]
 mod tests {
+
+    /// The levels of colloid::levels against the plain definition, for 300 colloids of reach
+    /// 2–5 σ at random in four boxes: colloids of one level are farther apart than their two
+    /// reaches (minimum image), colloid k sits one level after the last earlier colloid it is
+    /// that close to, and every colloid is in exactly one level, in index order.
+    #[test]
+    fn levels_keep_colloids_that_share_beads_in_order() {
+        let mut seed = 12345u64;
+        let mut uniform = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for length in [[30.0; 3], [12.0, 12.0, 90.0], [25.0, 31.0, 40.0], [11.0; 3]] {
+            let n = 300;
+            let positions: Vec<[f64; 3]> = (0..n)
+                .map(|_| [0, 1, 2].map(|a| uniform() * length[a]))
+                .collect();
+            let reach: Vec<f64> = (0..n).map(|_| 2.0 + 3.0 * uniform()).collect();
+            let close = |a: usize, b: usize| {
+                let d = [0, 1, 2].map(|x| min_image(positions[b][x] - positions[a][x], length[x]));
+                dot(d, d).sqrt() < reach[a] + reach[b]
+            };
+            let lv = levels(&positions, &reach, length);
+            let mut level = vec![usize::MAX; n];
+            for (l, ks) in lv.iter().enumerate() {
+                assert!(ks.windows(2).all(|w| w[0] < w[1]));
+                for &k in ks {
+                    assert_eq!(level[k], usize::MAX, "colloid {k} in two levels");
+                    level[k] = l;
+                }
+                for (x, &a) in ks.iter().enumerate() {
+                    for &b in &ks[x + 1..] {
+                        assert!(!close(a, b), "{a} and {b} share a level");
+                    }
+                }
+            }
+            for k in 0..n {
+                let want = (0..k)
+                    .filter(|&i| close(i, k))
+                    .map(|i| level[i] + 1)
+                    .max()
+                    .unwrap_or(0);
+                assert_eq!(level[k], want, "colloid {k} in box {length:?}");
+            }
+            assert!(lv.len() > 1);
+        }
+    }
     use super::*;
     use crate::stats::block_mean;
 

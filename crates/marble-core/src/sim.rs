@@ -174,6 +174,9 @@ pub struct Simulation {
     region_fallbacks: u64,
     /// Team or one thread, step by step ([`team::Pacer`]).
     pacer: team::Pacer,
+    /// Every colloid in a level of its own (the plain colloid order), for the test that the
+    /// levels do not change the trajectory.
+    serial_colloids: bool,
 }
 
 impl Simulation {
@@ -304,6 +307,7 @@ impl Simulation {
             scratch_u: Vec::new(),
             region_fallbacks: 0,
             pacer: team::Pacer::default(),
+            serial_colloids: false,
         };
         sim.sort();
         sim.compute_forces(true)?;
@@ -477,30 +481,62 @@ impl Simulation {
             }
             None => contact,
         };
-        for (k, c) in self.colloids.iter_mut().enumerate() {
-            let spec = self.scene.colloid_spec(k);
-            let p = ColloidParams {
-                spec,
+        // Each colloid's shell (LJ core and, with velocity Verlet, the explicit surface
+        // coupling), level by level as in the Shardlow sweep: every bead gets the forces of the
+        // plain colloid order in that order; the colloids' sums are applied in colloid order.
+        let n = self.colloids.len();
+        let levels = if n > 1 {
+            self.colloid_levels()
+        } else {
+            vec![(0..n).collect()]
+        };
+        let mut outs: Vec<Result<colloid::ColloidForces, colloid::Overlap>> =
+            vec![Ok(Default::default()); n];
+        {
+            let params = |k: usize| ColloidParams {
+                spec: self.scene.colloid_spec(k),
                 kt: self.scene.kt,
                 dt: self.scene.dt,
                 length: self.scene.box_lengths,
                 explicit_surface: !shardlow,
                 id: colloid_id(k),
             };
-            let out = colloid::forces_cells(
-                &p,
-                c,
-                &self.cells,
-                &self.x,
-                &self.y,
-                &self.z,
-                [&self.vx, &self.vy, &self.vz],
-                &self.id,
-                &self.key,
-                step,
-                [&mut self.fx, &mut self.fy, &mut self.fz],
-            )
-            .map_err(|o| StepError::Overlap {
+            let f = [&mut self.fx, &mut self.fy, &mut self.fz].map(|v| Shared::new(v));
+            let (cells, id, key, colloids) = (&self.cells, &self.id[..], &self.key, &self.colloids);
+            let pos = [&self.x[..], &self.y[..], &self.z[..]];
+            let vel = [&self.vx[..], &self.vy[..], &self.vz[..]];
+            for level in &levels {
+                let run = |t: usize| {
+                    let k = level[t];
+                    // SAFETY: the colloids of one level reach no common bead, so each item
+                    // writes the forces of beads no other item of the level touches.
+                    Some(unsafe {
+                        colloid::forces_cells_shared(
+                            &params(k),
+                            &colloids[k],
+                            cells,
+                            pos,
+                            vel,
+                            id,
+                            key,
+                            step,
+                            &f,
+                        )
+                    })
+                };
+                let v = if level.len() == 1 {
+                    vec![run(0)]
+                } else {
+                    team::map_collect(level.len(), run)
+                };
+                for (t, &k) in level.iter().enumerate() {
+                    outs[k] = v[t].clone().expect("every item of a level runs once");
+                }
+            }
+        }
+        for ((k, c), out) in self.colloids.iter_mut().enumerate().zip(outs) {
+            let spec = self.scene.colloid_spec(k);
+            let out = out.map_err(|o| StepError::Overlap {
                 step,
                 bead: o.bead,
                 distance: o.distance,
@@ -567,6 +603,18 @@ impl Simulation {
         self.pacer.solo_steps()
     }
 
+    /// Runs the colloids' shells one after another in colloid order instead of level by level
+    /// (only for the test that both give the same trajectory).
+    #[doc(hidden)]
+    pub fn set_serial_colloids(&mut self, on: bool) {
+        self.serial_colloids = on;
+    }
+
+    #[doc(hidden)]
+    pub fn colloid_level_sizes(&self) -> Vec<usize> {
+        self.colloid_levels().iter().map(Vec::len).collect()
+    }
+
     fn step_in_region(&mut self, virial: bool) -> Result<(), StepError> {
         let sweep_virial = if self.scene.integrator == Integrator::Shardlow {
             Some(self.shardlow_sweep(virial))
@@ -615,33 +663,75 @@ impl Simulation {
                 self.step,
             )
         };
-        for (k, c) in self.colloids.iter_mut().enumerate() {
-            let spec = self.scene.colloid_spec(k);
-            let cp = ColloidParams {
-                spec,
-                kt: self.scene.kt,
-                dt: self.scene.dt,
-                length: self.scene.box_lengths,
-                explicit_surface: false,
-                id: colloid_id(k),
+        let n = self.colloids.len();
+        let params = |k: usize| ColloidParams {
+            spec: self.scene.colloid_spec(k),
+            kt: self.scene.kt,
+            dt: self.scene.dt,
+            length: self.scene.box_lengths,
+            explicit_surface: false,
+            id: colloid_id(k),
+        };
+        // Colloids whose reaches share no bead sweep at once, level by level
+        // (colloid::levels): the same updates in the same order per bead as one after
+        // another, and the virials summed in colloid order.
+        let levels = if n > 1 {
+            self.colloid_levels()
+        } else {
+            vec![(0..n).collect()]
+        };
+        let mut per_colloid = vec![[0.0; 6]; n];
+        let vel = [&mut self.vx, &mut self.vy, &mut self.vz].map(|v| Shared::new(v));
+        let cols = Shared::new(&mut self.colloids);
+        let (cells, id, key, step) = (&self.cells, &self.id[..], &self.key, self.step);
+        for level in &levels {
+            let run = |t: usize| {
+                let k = level[t];
+                // SAFETY: colloid k is one item of this level and touches only itself and the
+                // beads within its reach, which no other colloid of the level reaches.
+                unsafe {
+                    let c = &mut cols.slice(k..k + 1)[0];
+                    colloid::shardlow_sweep_shared(
+                        &params(k),
+                        c,
+                        cells,
+                        pos,
+                        &vel,
+                        id,
+                        key,
+                        step,
+                        virial,
+                    )
+                }
             };
-            let vel = [&mut self.vx[..], &mut self.vy[..], &mut self.vz[..]];
-            let v = colloid::shardlow_sweep(
-                &cp,
-                c,
-                &self.cells,
-                pos,
-                vel,
-                &self.id,
-                &self.key,
-                self.step,
-                virial,
-            );
+            let v = if level.len() == 1 {
+                vec![run(0)]
+            } else {
+                team::map_collect(level.len(), run)
+            };
+            for (t, &k) in level.iter().enumerate() {
+                per_colloid[k] = v[t];
+            }
+        }
+        for v in &per_colloid {
             for a in 0..6 {
                 vir[a] += v[a];
             }
         }
         vir
+    }
+
+    /// The colloids in levels that may run at once (colloid::levels), each colloid's reach
+    /// its range.
+    fn colloid_levels(&self) -> Vec<Vec<usize>> {
+        if self.serial_colloids {
+            return (0..self.colloids.len()).map(|k| vec![k]).collect();
+        }
+        let positions: Vec<[f64; 3]> = self.colloids.iter().map(|c| c.position).collect();
+        let reach: Vec<f64> = (0..self.colloids.len())
+            .map(|k| self.scene.colloid_spec(k).range())
+            .collect();
+        colloid::levels(&positions, &reach, self.scene.box_lengths)
     }
 
     /// Velocity Verlet for all forces of [`Simulation::compute_forces`].

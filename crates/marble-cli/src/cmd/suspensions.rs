@@ -52,11 +52,13 @@ fn select(names: &[String]) -> Result<(Vec<Check>, bool), Failure> {
         }
         match all.iter().find(|c| c.id == n) {
             Some(c) => out.push(c.clone()),
-            None => return Err(bad_input(format!(
+            None => {
+                return Err(bad_input(format!(
                 "--checks {n}: not a check of data/acceptance-suspensions.toml; allowed: {}, {}",
                 RUNNABLE.join(", "),
                 dilute::ID
-            ))),
+            )))
+            }
         }
     }
     Ok((out, viscosity))
