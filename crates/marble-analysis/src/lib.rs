@@ -805,6 +805,16 @@ pub fn analyze(
             settings.options.blocks,
             physics,
         );
+        let free = members
+            .iter()
+            .filter(|t| rotation::is_free_rotor(t))
+            .count();
+        let rotor_warning = (free > 0).then(|| {
+            format!(
+                "no rotational diffusion from {free} of {} run(s): the angular velocity is constant there (no torque on the colloid, as at γ = 0: a free rotor)",
+                members.len()
+            )
+        });
         if !theory_ok {
             // No theory without L and η: the measured D_r only.
             if let Some(r) = rot.as_mut() {
@@ -878,7 +888,7 @@ pub fn analyze(
             green_kubo_tail_added: tail_added,
             window_scan: Some(window_scan),
             collective_drag,
-            warnings,
+            warnings: warnings.into_iter().chain(rotor_warning).collect(),
         });
         summaries.push(GroupSummary {
             gamma: p.gamma,

@@ -277,9 +277,34 @@ pub struct OrientationRun {
     pub blocks: Vec<f64>,
 }
 
-/// Measures D_r three ways in one trajectory with an angular velocity (None without one).
-/// `blocks` is the number of blocks of the within-run errors.
+/// Whether the angular velocity of `tr` never changes (to 10⁻¹² of its size): a colloid that
+/// feels no torque (γ = 0: the LJ core is radial and there is no tangential friction) rotates
+/// freely, its orientation drifts ballistically and it has no rotational diffusion to measure.
+pub fn is_free_rotor(tr: &Trajectory) -> bool {
+    let Some(w) = tr.w.as_ref() else {
+        return false;
+    };
+    let size = w
+        .iter()
+        .flat_map(|c| c.iter())
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    w.iter().all(|c| {
+        let (lo, hi) = c
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        c.len() >= 2 && hi - lo <= 1e-12 * size
+    })
+}
+
+/// Measures D_r three ways in one trajectory with an angular velocity (None without one, and
+/// for a free rotor, [`is_free_rotor`]). `blocks` is the number of blocks of the within-run
+/// errors.
 pub fn analyse_run(tr: &Trajectory, o: &Options, blocks: usize) -> Option<RunRotation> {
+    if is_free_rotor(tr) {
+        return None;
+    }
     let w = tr.w.as_ref()?;
     let dt = tr.dt;
     let n = w[0].len();
@@ -803,6 +828,7 @@ mod tests {
     /// h = dt / `sub`; the orientation turned by exp(ωh) after each fine step (marble's
     /// `colloid::rotate`, exact for ω constant over the step), the rotation vector summed as
     /// ωh. Frames every dt. Its D_r = kT/ζ up to O((h ζ/I)²) from holding ω over a fine step.
+    #[derive(Clone)]
     struct Synthetic {
         w: [Vec<f64>; 3],
         q: [Vec<f64>; 4],
@@ -884,6 +910,30 @@ mod tests {
             warnings: Vec::new(),
             collective: None,
         }
+    }
+
+    /// A colloid without torque (γ = 0) keeps its initial angular velocity: such a run is a
+    /// free rotor and gets no D_r (the Green–Kubo integral of a constant grows without bound),
+    /// while the same run with ω changing by one part in 10⁹ is measured.
+    #[test]
+    fn a_free_rotor_has_no_rotational_diffusion() {
+        let mut s = rotational_ou(2000, 0.05, 1, 1.0, 10.0, 7);
+        for c in s.w.iter_mut() {
+            let w0 = c[0];
+            c.iter_mut().for_each(|x| *x = w0);
+        }
+        let o = Options {
+            gk_cutoff: 1.0,
+            t_min: 1.0,
+        };
+        let tr = trajectory(s.clone(), 0.05, true);
+        assert!(is_free_rotor(&tr));
+        assert!(analyse_run(&tr, &o, 5).is_none());
+        let mut moving = s;
+        moving.w[2][1000] *= 1.0 + 1e-9;
+        let tr = trajectory(moving, 0.05, true);
+        assert!(!is_free_rotor(&tr));
+        assert!(analyse_run(&tr, &o, 5).is_some());
     }
 
     /// Rotational Ornstein–Uhlenbeck, D_r = kT/ζ (Langevin; the ω autocorrelation is
