@@ -407,6 +407,18 @@ impl SweepParams {
         let kick = (2.0 * self.kt * self.gamma * self.dt).sqrt() * w_r * xi;
         2.0 * (kick - x * u) / (1.0 + x)
     }
+
+    /// Δu/2, the impulse per unit mass on each bead of the pair: (kick − x u)/(1 + x), the
+    /// bits of 0.5 · [`SweepParams::delta_u`] (scaling by 2 and by ½ is exact, so
+    /// 0.5 · (2a/b) = a/b), two multiplications fewer on the sweep's chain of dependent
+    /// updates.
+    #[inline(always)]
+    pub fn half_delta_u(&self, r: f64, u: f64, xi: f64) -> f64 {
+        let w_r = 1.0 - r / self.cutoff;
+        let x = self.gamma * w_r * w_r * self.dt;
+        let kick = (2.0 * self.kt * self.gamma * self.dt).sqrt() * w_r * xi;
+        (kick - x * u) / (1.0 + x)
+    }
 }
 
 /// The Shardlow (S1) sweep: every solvent pair within r_c, in the conflict-free block order of
@@ -485,8 +497,8 @@ pub fn shardlow_sweep_isa<const VIRIAL: bool>(
                         let (ex, ey, ez) = (exs[q], eys[q], ezs[q]);
                         let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
                         let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
-                        // = 0.5 · SweepParams::delta_u, its operations in its order.
-                        let h = 0.5 * (2.0 * (kicks[q] - xs[q] * u) / dens[q]);
+                        // = SweepParams::half_delta_u, its operations in its order.
+                        let h = (kicks[q] - xs[q] * u) / dens[q];
                         let (jx, jy, jz) = (h * ex, h * ey, h * ez);
                         vxi += jx;
                         vyi += jy;
@@ -511,7 +523,7 @@ pub fn shardlow_sweep_isa<const VIRIAL: bool>(
                         let (ex, ey, ez) = (dx * inv_r, dy * inv_r, dz * inv_r);
                         let (vxj, vyj, vzj) = unsafe { (v[0].get(j), v[1].get(j), v[2].get(j)) };
                         let u = (vxi - vxj) * ex + (vyi - vyj) * ey + (vzi - vzj) * ez;
-                        let h = 0.5 * p.delta_u(r, u, xi);
+                        let h = p.half_delta_u(r, u, xi);
                         let (jx, jy, jz) = (h * ex, h * ey, h * ez);
                         vxi += jx;
                         vyi += jy;
