@@ -1,13 +1,13 @@
 //! Criterion benchmarks of the kernels on the paper's L = 20 system (24 000 beads):
 //! cell sort, solvent pair forces (half stencil in coloured blocks, as used, and the full
-//! stencil), colloid shell, and a whole step. Threads: RAYON_NUM_THREADS.
+//! stencil), the Shardlow sweep, colloid shell, and a whole step. Threads: RAYON_NUM_THREADS.
 //! `cargo bench -p marble-core` (whole-run throughput: `marble bench`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use marble_core::colloid::{self, ColloidParams, COLLOID_ID};
 use marble_core::scene::Scene;
 use marble_core::sim::Simulation;
-use marble_core::solvent::{forces_cells, forces_half};
+use marble_core::solvent::{forces_cells, forces_half, shardlow_sweep, SweepParams};
 use std::hint::black_box;
 
 fn setup(colloid: bool) -> Simulation {
@@ -67,6 +67,26 @@ fn kernels(c: &mut Criterion) {
             })
         });
     }
+    c.bench_function("solvent_shardlow_sweep_24k", |b| {
+        let p = SweepParams {
+            cutoff: 1.0,
+            gamma: 5.0,
+            kt: 1.0,
+            dt: 0.03,
+        };
+        let (mut vx, mut vy, mut vz) = (sim.vx.clone(), sim.vy.clone(), sim.vz.clone());
+        b.iter(|| {
+            shardlow_sweep::<false>(
+                &sim.cells,
+                [&sim.x, &sim.y, &sim.z],
+                [&mut vx, &mut vy, &mut vz],
+                &sim.id,
+                &p,
+                &sim.key,
+                black_box(sim.step),
+            )
+        })
+    });
     c.bench_function("colloid_shell_forces", |b| {
         let spec = sim.scene.colloid.clone().unwrap();
         let p = ColloidParams {
