@@ -238,6 +238,9 @@ pub fn point(phi: f64, results: &[ViscosityResult], shear_rate: f64) -> Result<P
         .collect::<Result<Vec<_>, _>>()?;
     let n = rows.len() as f64;
     let k = rows[0].0;
+    if let Some(r) = rows.iter().find(|r| (r.0 - k).abs() > 1e-9 * k) {
+        return Err(format!("runs of one φ at different k: {k} and {}", r.0));
+    }
     let mean = rows.iter().map(|r| r.1).sum::<f64>() / n;
     // The thermal error of the mean of n equal runs, and (n ≥ 3) the scatter's; one run's
     // block error where it exceeds its thermal one.

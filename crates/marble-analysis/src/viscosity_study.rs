@@ -898,12 +898,17 @@ impl ViscosityResult {
         serde_json::to_string_pretty(self).expect("a viscosity result serialises") + "\n"
     }
 
-    /// Writes `viscosity.json` (or any path).
+    /// Writes `viscosity.json` (or any path), whole or not at all (through a `.part` file).
     ///
     /// # Errors
     /// The file cannot be written.
     pub fn write(&self, path: &Path) -> Result<(), String> {
-        std::fs::write(path, self.to_json()).map_err(|e| format!("{}: {e}", path.display()))
+        // Written beside and renamed, so that a file of this name is always whole (a
+        // resumable study counts a run as finished when it exists).
+        let part = path.with_extension("json.part");
+        std::fs::write(&part, self.to_json())
+            .and_then(|_| std::fs::rename(&part, path))
+            .map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// Where η came from, for reports: `measured by marble viscosity: 1.2000 ± 0.0100 (FILE)`.

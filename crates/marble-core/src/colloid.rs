@@ -424,9 +424,12 @@ pub fn levels(positions: &[[f64; 3]], reach: &[f64], length: [f64; 3]) -> Vec<Ve
     // Candidates (a < b, ascending) within twice the widest reach; each b's earlier
     // neighbours come before b's own turn because the pairs are sorted by a.
     let mut earlier: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (a, b) in contact_pairs(positions, 2.0 * widest, length) {
+    // A margin of 10⁻⁹ against rounding: a pair judged apart must be apart (the levels never
+    // change the result, only what may run at once).
+    let margin = 1.0 + 1e-9;
+    for (a, b) in contact_pairs(positions, 2.0 * widest * margin, length) {
         let d = [0, 1, 2].map(|x| min_image(positions[b][x] - positions[a][x], length[x]));
-        if dot(d, d).sqrt() < reach[a] + reach[b] {
+        if dot(d, d).sqrt() < (reach[a] + reach[b]) * margin {
             earlier[b].push(a);
         }
     }

@@ -144,6 +144,19 @@ fn judge_dilute(out: &Path, report: &mut Report) {
                     .collect::<Result<Vec<(u64, ViscosityResult)>, _>>()?;
                 let all: Vec<ViscosityResult> = results.iter().map(|x| x.1.clone()).collect();
                 let phi = l.volume_fraction();
+                let k = l.wave().k();
+                if let Some((seed, _)) = results
+                    .iter()
+                    .find(|(_, v)| v.wavelengths.iter().any(|w| (w.k - k).abs() > 1e-9 * k))
+                {
+                    return Err(format!(
+                        "φ = {}, seed {seed}: its viscosity.json is not at k = {k:.6} of the box {} × {} × {} σ",
+                        l.label,
+                        l.spacing,
+                        l.spacing,
+                        4.0 * l.spacing
+                    ));
+                }
                 points.push(
                     dilute::point(phi, &all, dilute::SHEAR_RATE)
                         .map_err(|e| format!("φ = {}: {e}", l.label))?,
