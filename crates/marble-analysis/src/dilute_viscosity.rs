@@ -333,17 +333,7 @@ pub fn judge(
     points: Vec<Point>,
     linear_response: Vec<(f64, f64, f64)>,
 ) -> Result<Verdict, String> {
-    let (_, criteria) = crate::suspension::committed();
-    let k = criteria
-        .iter()
-        .find(|k| k.id == ID)
-        .ok_or_else(|| format!("no criterion `{ID}` in data/acceptance-suspensions.toml"))?;
-    if k.rule != "abs_below" {
-        return Err(format!(
-            "criterion `{ID}`: rule `{}` is not abs_below",
-            k.rule
-        ));
-    }
+    let k = crate::suspension::abs_below(ID)?;
     let f = fit(&points)?;
     let (expected, expected_error, source) = expected(gamma);
     let err = (f.intrinsic.1.powi(2) + f.solvent_error.powi(2) + expected_error.powi(2)).sqrt();

@@ -410,6 +410,26 @@ pub fn part_value(a: &AnalysisResult, quantity: Quantity) -> Result<(f64, f64), 
         })
 }
 
+/// The committed criterion `id`, which must have the rule `abs_below` (|measured −
+/// expected|/error below the tolerance), the one rule of this file.
+///
+/// # Errors
+/// No committed criterion of that id, or another rule.
+pub fn abs_below(id: &str) -> Result<Criterion, String> {
+    let (_, criteria) = committed();
+    let k = criteria
+        .into_iter()
+        .find(|k| k.id == id)
+        .ok_or_else(|| format!("no criterion `{id}` in data/acceptance-suspensions.toml"))?;
+    if k.rule != "abs_below" {
+        return Err(format!(
+            "criterion `{id}`: rule `{}` is not abs_below",
+            k.rule
+        ));
+    }
+    Ok(k)
+}
+
 /// Judges comparison `c` of check `id` from the parts' values, by the committed criterion's
 /// rule (`abs_below`: |measured − expected|/error below the tolerance). The ratio's error is
 /// the two relative errors in quadrature; the difference's the two errors in quadrature.
@@ -422,17 +442,7 @@ pub fn judge(
     part: (f64, f64),
     reference: (f64, f64),
 ) -> Result<Verdict, String> {
-    let (_, criteria) = committed();
-    let k = criteria
-        .iter()
-        .find(|k| k.id == id)
-        .ok_or_else(|| format!("no criterion `{id}` in data/acceptance-suspensions.toml"))?;
-    if k.rule != "abs_below" {
-        return Err(format!(
-            "criterion `{id}`: rule `{}` is not abs_below",
-            k.rule
-        ));
-    }
+    let k = abs_below(id)?;
     let measured = if c.difference {
         (part.0 - reference.0, part.1.hypot(reference.1))
     } else {
