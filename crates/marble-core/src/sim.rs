@@ -485,13 +485,8 @@ impl Simulation {
         // coupling), level by level as in the Shardlow sweep: every bead gets the forces of the
         // plain colloid order in that order; the colloids' sums are applied in colloid order.
         let n = self.colloids.len();
-        let levels = if n > 1 {
-            self.colloid_levels()
-        } else {
-            vec![(0..n).collect()]
-        };
-        let mut outs: Vec<Result<colloid::ColloidForces, colloid::Overlap>> =
-            vec![Ok(Default::default()); n];
+        let levels = self.colloid_levels();
+        let outs: Vec<Result<colloid::ColloidForces, colloid::Overlap>>;
         {
             let params = |k: usize| ColloidParams {
                 spec: self.scene.colloid_spec(k),
@@ -505,34 +500,26 @@ impl Simulation {
             let (cells, id, key, colloids) = (&self.cells, &self.id[..], &self.key, &self.colloids);
             let pos = [&self.x[..], &self.y[..], &self.z[..]];
             let vel = [&self.vx[..], &self.vy[..], &self.vz[..]];
-            for level in &levels {
-                let run = |t: usize| {
-                    let k = level[t];
-                    // SAFETY: the colloids of one level reach no common bead, so each item
-                    // writes the forces of beads no other item of the level touches.
-                    Some(unsafe {
-                        colloid::forces_cells_shared(
-                            &params(k),
-                            &colloids[k],
-                            cells,
-                            pos,
-                            vel,
-                            id,
-                            key,
-                            step,
-                            &f,
-                        )
-                    })
-                };
-                let v = if level.len() == 1 {
-                    vec![run(0)]
-                } else {
-                    team::map_collect(level.len(), run)
-                };
-                for (t, &k) in level.iter().enumerate() {
-                    outs[k] = v[t].clone().expect("every item of a level runs once");
-                }
-            }
+            outs = by_levels(&levels, n, |k| {
+                // SAFETY: the colloids of one level reach no common bead, so each item
+                // writes the forces of beads no other item of the level touches.
+                Some(unsafe {
+                    colloid::forces_cells_shared(
+                        &params(k),
+                        &colloids[k],
+                        cells,
+                        pos,
+                        vel,
+                        id,
+                        key,
+                        step,
+                        &f,
+                    )
+                })
+            })
+            .into_iter()
+            .map(|o| o.expect("every colloid is in one level"))
+            .collect();
         }
         for ((k, c), out) in self.colloids.iter_mut().enumerate().zip(outs) {
             let spec = self.scene.colloid_spec(k);
@@ -675,44 +662,28 @@ impl Simulation {
         // Colloids whose reaches share no bead sweep at once, level by level
         // (colloid::levels): the same updates in the same order per bead as one after
         // another, and the virials summed in colloid order.
-        let levels = if n > 1 {
-            self.colloid_levels()
-        } else {
-            vec![(0..n).collect()]
-        };
-        let mut per_colloid = vec![[0.0; 6]; n];
+        let levels = self.colloid_levels();
         let vel = [&mut self.vx, &mut self.vy, &mut self.vz].map(|v| Shared::new(v));
         let cols = Shared::new(&mut self.colloids);
         let (cells, id, key, step) = (&self.cells, &self.id[..], &self.key, self.step);
-        for level in &levels {
-            let run = |t: usize| {
-                let k = level[t];
-                // SAFETY: colloid k is one item of this level and touches only itself and the
-                // beads within its reach, which no other colloid of the level reaches.
-                unsafe {
-                    let c = &mut cols.slice(k..k + 1)[0];
-                    colloid::shardlow_sweep_shared(
-                        &params(k),
-                        c,
-                        cells,
-                        pos,
-                        &vel,
-                        id,
-                        key,
-                        step,
-                        virial,
-                    )
-                }
-            };
-            let v = if level.len() == 1 {
-                vec![run(0)]
-            } else {
-                team::map_collect(level.len(), run)
-            };
-            for (t, &k) in level.iter().enumerate() {
-                per_colloid[k] = v[t];
+        let per_colloid = by_levels(&levels, n, |k| {
+            // SAFETY: colloid k is one item of its level and touches only itself and the
+            // beads within its reach, which no other colloid of the level reaches.
+            unsafe {
+                let c = &mut cols.slice(k..k + 1)[0];
+                colloid::shardlow_sweep_shared(
+                    &params(k),
+                    c,
+                    cells,
+                    pos,
+                    &vel,
+                    id,
+                    key,
+                    step,
+                    virial,
+                )
             }
-        }
+        });
         for v in &per_colloid {
             for a in 0..6 {
                 vir[a] += v[a];
@@ -724,6 +695,9 @@ impl Simulation {
     /// The colloids in levels that may run at once (colloid::levels), each colloid's reach
     /// its range.
     fn colloid_levels(&self) -> Vec<Vec<usize>> {
+        if self.colloids.len() <= 1 {
+            return vec![(0..self.colloids.len()).collect()];
+        }
         if self.serial_colloids {
             return (0..self.colloids.len()).map(|k| vec![k]).collect();
         }
@@ -1083,4 +1057,25 @@ fn reduce_moments(parts: &[Moments]) -> Moments {
         }
     }
     t
+}
+
+/// `body(k)` for every colloid k, level by level (the colloids of one level at once), collected
+/// by colloid.
+fn by_levels<T: Send + Default + Clone>(
+    levels: &[Vec<usize>],
+    n: usize,
+    body: impl Fn(usize) -> T + Sync + Send,
+) -> Vec<T> {
+    let mut out = vec![T::default(); n];
+    for level in levels {
+        let v = if level.len() == 1 {
+            vec![body(level[0])]
+        } else {
+            team::map_collect(level.len(), |t| body(level[t]))
+        };
+        for (t, &k) in level.iter().enumerate() {
+            out[k] = v[t].clone();
+        }
+    }
+    out
 }
