@@ -355,6 +355,26 @@ fn bench_last_line_is_a_bare_number() {
     assert!(j["particle_steps_per_second"].as_f64().unwrap() > 0.0);
 }
 
+/// Without `--threads` the pool has as many threads as the CPUs the process may use: under
+/// `taskset -c 0` (util-linux) one, whatever the machine has.
+#[test]
+fn the_default_thread_count_follows_the_cpu_affinity_mask() {
+    let out = Command::new("taskset")
+        .args(["-c", "0", env!("CARGO_BIN_EXE_marble"), "bench"])
+        .args(["--set", "colloid.enabled=false", "--set", "box.length=8"])
+        .args(["--steps", "2", "--warmup", "1", "--json"])
+        .output()
+        .expect("taskset (util-linux) runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(stdout.lines().next().unwrap()).unwrap();
+    assert_eq!(j["threads"].as_u64(), Some(1), "{stdout}");
+}
+
 /// SIGTERM mid-run: the run finishes its step, flushes the frames, writes a checkpoint and
 /// exits with 143; the frames are readable, and `--resume` completes the run with frames
 /// identical to an uninterrupted run.

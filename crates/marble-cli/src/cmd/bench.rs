@@ -234,7 +234,7 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
         );
     } else {
         println!(
-            "L = {} σ, {} beads{}, {} threads: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region, {} ran on one thread (faster under load)",
+            "L = {} σ, {} beads{}, {}: {} steps in {:.3} s = {:.3} ms/step; {} of {} steps fell back from the parallel region, {} ran on one thread (faster under load)",
             marble_core::scene::show_box(scene.box_lengths),
             n,
             match scene.n_colloids() {
@@ -242,7 +242,7 @@ fn single(args: &SceneArgs, steps: u64, warmup: u64, json: bool) -> Result<ExitC
                 1 => " + colloid".to_string(),
                 k => format!(" + {k} colloids"),
             },
-            threads,
+            if threads == 1 { "1 thread".to_string() } else { format!("{threads} threads") },
             steps,
             secs,
             1e3 * secs / steps as f64,

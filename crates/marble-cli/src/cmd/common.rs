@@ -175,7 +175,8 @@ pub fn progress_meter(
     }
 }
 
-/// A rayon pool of `threads` workers (default: all cores).
+/// A rayon pool of `threads` workers (default: `std::thread::available_parallelism`, which on
+/// Linux counts the CPUs of the process's affinity mask and its cgroup CPU quota).
 pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
     let n = match threads {
         Some(0) => return Err(bad_input("--threads 0: must be a whole number ≥ 1")),
@@ -239,7 +240,7 @@ pub struct SceneArgs {
     /// Override a scene key with a TOML value, e.g. --set colloid.gamma=2.0 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: the CPUs this process may use: its affinity mask and cgroup CPU quota, e.g. a Slurm allocation or `taskset`).
     #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
 }

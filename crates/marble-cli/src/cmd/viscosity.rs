@@ -15,7 +15,7 @@ pub struct Args {
     /// run; box.length and solvent.shear_* are set per run).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: the CPUs this process may use: its affinity mask and cgroup CPU quota, e.g. a Slurm allocation or `taskset`).
     #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// Flow wavelengths of the k → 0 fit: L:n (a cube of side L σ, mode n; k = 2πn/L) or
