@@ -640,3 +640,57 @@ pub(crate) mod tests {
         assert!((s - 2.5).abs() < 1e-10 && (a + 7.0).abs() < 1e-8);
     }
 }
+#[cfg(test)]
+mod window_choice {
+    use super::tests::ou;
+    use super::*;
+
+    /// A measurement of the `auto` rule's power, not a law (docs/validation.md, "How far the
+    /// auto window can be trusted"): the process of
+    /// `flat_window_of_the_scan_recovers_a_slow_tail_without_a_model` (D = 0.026 σ²/τ, 9 % of
+    /// it in a tail of τ' = 30 τ), 30 trials of 2, 3 and 8 runs of 2000 τ. Prints how often the
+    /// rule stops before the tail (t < τ') and the mean deviation of the chosen window's D;
+    /// fails only if the rule finds no window in more than 10 % of trials.
+    #[test]
+    #[ignore = "a measurement for docs/validation.md (about 10 s)"]
+    fn window_choice_against_the_number_of_runs() {
+        let (dt, n) = (0.1, 20_000);
+        let exact = 0.01 * 2.0 + 0.0002 * 30.0;
+        let starts = window_starts(dt, 0.25 * dt * n as f64);
+        for runs in [2u64, 3, 8] {
+            let mut chosen = Vec::new();
+            for trial in 0..30u64 {
+                let samples: Vec<Vec<Option<f64>>> = (0..runs)
+                    .map(|s| {
+                        let (mut v, _) = ou(n, dt, 2.0, 0.01, 100_000 * trial + s);
+                        let (vs, _) = ou(n, dt, 30.0, 0.0002, 700_000 + 100_000 * trial + s);
+                        for a in 0..3 {
+                            for k in 0..n {
+                                v[a][k] += vs[a][k];
+                            }
+                        }
+                        let vv = [&v[0][..], &v[1][..], &v[2][..]];
+                        green_kubo_scan(&green_kubo_running(vv, dt, false), dt, n, false, &starts)
+                    })
+                    .collect();
+                if let Some(i) = flat_from(&samples, 2.0) {
+                    let d = samples.iter().map(|s| s[i].unwrap()).sum::<f64>() / runs as f64;
+                    chosen.push((starts[i], d / exact - 1.0));
+                }
+            }
+            let early = chosen.iter().filter(|c| c.0 < 30.0).count();
+            let dev: Vec<f64> = chosen.iter().map(|c| c.1).collect();
+            let e = mean_and_stderr(&dev);
+            let mut t: Vec<f64> = chosen.iter().map(|c| c.0).collect();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "{runs} runs: a window in {}/30 trials, before τ' in {early}, median start {} τ, D/D_exact − 1 = {:.3} ± {:.3}",
+                chosen.len(),
+                t[t.len() / 2],
+                e.value,
+                e.stderr.unwrap_or(f64::NAN)
+            );
+            assert!(chosen.len() >= 27, "{runs} runs: {} of 30", chosen.len());
+        }
+    }
+}
