@@ -85,7 +85,7 @@ fn synthetic(gamma: f64, l: f64, force: f64, seed: u64, n: usize) -> Trajectory 
             coupling: "tunable-slip".into(),
             external_force: [force, 0.0, 0.0],
             paper_solvent: true,
-            lattice: 1,
+            lattice: [1; 3],
             colloids: 1,
             colloid: None,
             listed: false,

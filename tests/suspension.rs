@@ -366,6 +366,67 @@ fn lattice_scenes_place_their_colloids_and_refuse_bad_lattices() {
     .starts_with("scene key `output.snapshot_every` = 15: with 8 colloids a snapshot takes their centres from the frame at its step, so it must be a multiple of output.every = 10"));
 }
 
+/// `colloid.lattice = [n_x, n_y, n_z]`: n_x n_y n_z colloids at ((i + ½)L_x/n_x, …) in any box;
+/// [n, n, n] is the scalar n; the lattice [1, 1, 4] of an a × a × 4a box evolves as the same
+/// four colloids listed in `[[colloids]]`, to the bit; counts of 0, too many colloids along an
+/// axis and the scalar form in a non-cubic box are refused in one line.
+#[test]
+fn a_lattice_per_axis_places_its_sites_along_each_axis() {
+    let long = [
+        "box.length=[10.5, 10.5, 42.0]",
+        "colloid.external_force=[1.0, 0.0, 0.0]",
+        "run.equilibration=0",
+    ];
+    let sc = scene(&[&long[..], &["colloid.lattice=[1, 1, 4]"]].concat());
+    assert_eq!(sc.n_colloids(), 4);
+    let sites = sc.colloid_sites();
+    for (k, s) in sites.iter().enumerate() {
+        assert_eq!(*s, [5.25, 5.25, 5.25 + 10.5 * k as f64]);
+    }
+    let cube = |l: &str| scene(&["box.length=24.0", l]).colloid_sites();
+    assert_eq!(cube("colloid.lattice=[2, 2, 2]"), cube("colloid.lattice=2"));
+    let mixed = scene(&["box.length=[24.0, 12.0, 36.0]", "colloid.lattice=[2, 1, 3]"]);
+    assert_eq!(mixed.n_colloids(), 6);
+    assert_eq!(mixed.colloid_sites()[5], [18.0, 6.0, 30.0]);
+    let listed: String = sites
+        .iter()
+        .map(|p| format!("[[colloids]]\nposition = [{}, {}, {}]\n", p[0], p[1], p[2]))
+        .collect();
+    let text = format!(
+        "box.length = [10.5, 10.5, 42.0]\nrun.equilibration = 0\n[colloid]\nexternal_force = [1.0, 0.0, 0.0]\n{listed}"
+    );
+    let list = Scene::from_toml_str(&text).unwrap();
+    let (mut a, mut b) = (
+        Simulation::new(&sc).unwrap(),
+        Simulation::new(&list).unwrap(),
+    );
+    a.compute_forces(false).unwrap();
+    b.compute_forces(false).unwrap();
+    for _ in 0..20 {
+        a.step(false).unwrap();
+        b.step(false).unwrap();
+    }
+    for (ca, cb) in a.colloids.iter().zip(&b.colloids) {
+        assert_eq!(ca.position, cb.position);
+        assert_eq!(ca.velocity, cb.velocity);
+    }
+    assert!(ca_moved(&a), "the driven lattice moves");
+    assert!(refusal(&["box.length=[10.5, 10.5, 42.0]", "colloid.lattice=[1, 1, 8]"])
+        .starts_with("scene key `colloid.lattice` = [1, 1, 8]: the spacing along z is 5.25 σ (the box side over 8) and must exceed the diameter 2·colloid.radius = 6 σ"));
+    assert!(refusal(&["colloid.lattice=[1, 0, 4]"]).starts_with(
+        "scene key `colloid.lattice` = [1, 0, 4]: every count must be a whole number ≥ 1"
+    ));
+    assert!(refusal(&["box.length=[20.0, 20.0, 40.0]", "colloid.lattice=2"])
+        .starts_with("scene key `colloid.lattice` = 2 with `box.length` = [20, 20, 40]: n colloids per side needs a cubic box; give the counts per axis"));
+    assert!(refusal(&["colloid.lattice=[1, 4]"])
+        .starts_with("scene key `colloid.lattice` = [1, 4]: must be a whole number ≥ 0 (per side) or an array of three"));
+}
+
+/// Whether the first colloid has left its site.
+fn ca_moved(s: &Simulation) -> bool {
+    s.colloids[0].velocity[0] != 0.0
+}
+
 /// A run of a lattice writes version 2 frames whose fields hold every colloid (`x.k`, …),
 /// readable by name, with the first colloid's fields named as in version 1; the colloids'
 /// columns agree with the state; the same scene gives the same bytes on 1 and 2 threads, and a
@@ -451,7 +512,7 @@ fn a_lattice_run_records_every_colloid_and_is_reproducible() {
             t.source
         );
         assert_eq!([t.r[0][0], t.r[1][0], t.r[2][0]], sites[k]);
-        assert_eq!(t.params.lattice, 2);
+        assert_eq!(t.params.lattice, [2; 3]);
         assert_eq!(t.params.group_key(), ts[0].params.group_key());
     }
     assert_eq!(ts[3].v[2][0], f.values[vz3]);

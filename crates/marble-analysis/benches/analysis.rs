@@ -39,7 +39,7 @@ fn trajectory(n: usize) -> Trajectory {
             coupling: marble_core::scene::Coupling::TunableSlip.name().into(),
             external_force: [1.0, 0.0, 0.0],
             paper_solvent: true,
-            lattice: 1,
+            lattice: [1; 3],
             colloids: 1,
             colloid: None,
             listed: false,

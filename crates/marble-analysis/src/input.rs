@@ -27,10 +27,11 @@ pub struct Params {
     /// built-in solvent), whose viscosity 1.23 the analysis may assume when none is given. False
     /// for tables (another engine's solvent is not known).
     pub paper_solvent: bool,
-    /// Colloids per side of the run's simple-cubic lattice (`colloid.lattice`; 1 for one
-    /// colloid and for tables, 0 for colloids at random positions). With several colloids the
-    /// trajectory is one of them, and the group is that of the runs with the same placement.
-    pub lattice: u64,
+    /// Colloids of the run's lattice along x, y and z (`colloid.lattice`; [1, 1, 1] for one
+    /// colloid and for tables, [0, 0, 0] for colloids at random positions or listed). With
+    /// several colloids the trajectory is one of them, and the group is that of the runs with
+    /// the same placement.
+    pub lattice: [u64; 3],
     /// Colloids in the run (1 for one colloid and for tables).
     pub colloids: u64,
     /// The colloids were listed one by one (`[[colloids]]`; `lattice` is then 0).
@@ -81,7 +82,7 @@ impl Params {
             external_force: c.external_force,
             paper_solvent: is_paper_solvent(s),
             lattice: if s.colloid_random > 0 || !s.colloid_list.is_empty() {
-                0
+                [0; 3]
             } else {
                 s.colloid_lattice
             },
@@ -111,9 +112,10 @@ impl Params {
     pub fn group_key(&self) -> String {
         let mut lattice = match (self.colloids, self.lattice) {
             (0 | 1, _) => String::new(),
-            (n, 0) if self.listed => format!(" colloids={n} list"),
-            (n, 0) => format!(" colloids={n} random"),
-            (n, l) => format!(" colloids={n} lattice={l}"),
+            (n, [0, ..]) if self.listed => format!(" colloids={n} list"),
+            (n, [0, ..]) => format!(" colloids={n} random"),
+            (n, [a, b, c]) if a == b && b == c => format!(" colloids={n} lattice={a}"),
+            (n, [a, b, c]) => format!(" colloids={n} lattice={a}x{b}x{c}"),
         };
         if let Some(k) = self.colloid {
             lattice.push_str(&format!(" colloid={k}"));
@@ -413,7 +415,7 @@ pub fn load_all(
                 .map(|&k| {
                     let mut p = params.clone();
                     p.colloids = ks.len() as u64;
-                    p.lattice = 0;
+                    p.lattice = [0; 3];
                     p.listed = true;
                     let mut t = table_trajectory(name.clone(), p, &cols, Some(k))?;
                     t.shared_box = Some(name.clone());
@@ -437,12 +439,26 @@ pub fn load_all(
         if n > 1 {
             t.shared_box = Some(t.source.clone());
             t.source = format!("{} (colloid {k})", t.source);
-            if k == 0 && t.params.lattice > 1 {
-                let a = t.params.box_length / t.params.lattice as f64;
+            let [lx, ly, lz] = t.params.lattice;
+            if k == 0 && lx > 1 && lx == ly && ly == lz && t.params.box_length.is_finite() {
+                let a = t.params.box_length / lx as f64;
                 t.warnings.push(format!(
                     "{}: a lattice of {n} colloids in a box of L = {} σ, analysed as {n} runs of one group; its finite-size theory is that of one colloid in the box L, while the drag of the lattice, all colloids driven alike, is that of one colloid in a box of the lattice spacing L/n = {a} σ (compare with a one-colloid run there)",
                     path.display(),
                     t.params.box_length
+                ));
+            } else if k == 0 && lx * ly * lz > 1 {
+                let s = t.params.box_sides;
+                let cell = [0, 1, 2].map(|x| s[x] / t.params.lattice[x] as f64);
+                t.warnings.push(format!(
+                    "{}: a lattice of {lx} × {ly} × {lz} colloids in a box of {} × {} × {} σ, analysed as {n} runs of one group; the drag of the lattice, all colloids driven alike, is that of one colloid in a box of the lattice cell {} × {} × {} σ",
+                    path.display(),
+                    s[0],
+                    s[1],
+                    s[2],
+                    cell[0],
+                    cell[1],
+                    cell[2]
                 ));
             } else if k == 0 && t.params.listed {
                 t.warnings.push(format!(

@@ -1760,7 +1760,7 @@ mod tests {
                 coupling: "tunable-slip".into(),
                 external_force: [0.0; 3],
                 paper_solvent: true,
-                lattice: 1,
+                lattice: [1; 3],
                 colloids: n as u64,
                 colloid: None,
                 listed: false,

@@ -893,7 +893,7 @@ mod tests {
                 coupling: "tunable-slip".into(),
                 external_force: [0.0; 3],
                 paper_solvent: true,
-                lattice: 1,
+                lattice: [1; 3],
                 colloids: 1,
                 colloid: None,
                 listed: false,

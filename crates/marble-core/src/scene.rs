@@ -37,6 +37,8 @@ pub enum Kind {
     FloatOrWca,
     /// A float, or an array of three floats (`box.length`: a cube, or the sides along x, y, z).
     FloatOrVec3,
+    /// A whole number ≥ 0, or an array of three (`colloid.lattice`: per side, or per axis).
+    CountOrVec3,
 }
 
 /// One scene key: dotted path, default (as TOML), unit, kind and a one-line meaning.
@@ -91,7 +93,7 @@ pub const KEYS: &[KeySpec] = &[
     key("colloid.coupling_cutoff", "1.0", "σ", Kind::Float, "range r_c of the surface coupling, measured from the surface"),
     key("colloid.torque_arm", "\"surface\"", "-", Kind::Choice(TorqueArm::NAMES), "lever arm of the torque: surface (r_A - r_O, Eq. 15) or bead (r_i - r_O, conserves angular momentum)"),
     key("colloid.external_force", "[0.0, 0.0, 0.0]", "ε/σ", Kind::Vec3, "constant force on each colloid; -N_c F/N_s on every bead balances it (N_c colloids, N_s beads)"),
-    key("colloid.lattice", "1", "-", Kind::Count, "n: n³ identical colloids on a simple-cubic lattice, centres at ((i + ½)L/n, (j + ½)L/n, (k + ½)L/n); 1 = one colloid at the box centre"),
+    key("colloid.lattice", "1", "-", Kind::CountOrVec3, "n: n³ identical colloids on a simple-cubic lattice of a cubic box, centres at ((i + ½)L/n, (j + ½)L/n, (k + ½)L/n); [n_x, n_y, n_z]: n_x n_y n_z colloids at ((i + ½)L_x/n_x, (j + ½)L_y/n_y, (k + ½)L_z/n_z), in any box (e.g. [1, 1, 4] in an a × a × 4a box: a simple-cubic lattice of spacing a); 1 = one colloid at the box centre"),
     key("colloid.random", "0", "-", Kind::Count, "N > 0: N identical colloids at random positions (drawn from run.seed, surfaces at least colloid.contact.sigma apart), instead of the lattice; 0 = the lattice"),
     key("colloid.tether", "0.0", "ε/σ²", Kind::Float, "k > 0 with two or more colloids: holds each colloid at its initial site relative to the others, the force −k(e_k − ⟨e⟩) on colloid k with e_k = r_k − r₀ − (s_k − s₀) (minimum image) and s the initial sites; the forces sum to zero, so the colloids' mean drifts freely while their arrangement (a lattice) stays; 0 = none"),
     key("colloid.pair_spring", "0.0", "ε/σ²", Kind::Float, "k > 0 with exactly two colloids: a spring U = ½k|r₁ - r₀ - d₀|² on their separation vector (minimum image), d₀ the initial one, holds the pair at its separation and orientation; internal, so the pair's mean drift under equal forces is its mobility (b₁₁ + b₁₂)F; 0 = none"),
@@ -289,6 +291,31 @@ struct BoxTable {
     length: BoxLength,
 }
 
+/// `colloid.lattice`: colloids per side (n³), or per axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+enum LatticeCounts {
+    Side(u64),
+    Axes([u64; 3]),
+}
+
+impl LatticeCounts {
+    fn axes(self) -> [u64; 3] {
+        match self {
+            LatticeCounts::Side(n) => [n; 3],
+            LatticeCounts::Axes(a) => a,
+        }
+    }
+
+    /// As the scene gave it: `n` or `[n_x, n_y, n_z]`.
+    fn shown(self) -> String {
+        match self {
+            LatticeCounts::Side(n) => n.to_string(),
+            LatticeCounts::Axes([a, b, c]) => format!("[{a}, {b}, {c}]"),
+        }
+    }
+}
+
 /// `box.length`: one side (a cube), or the three sides.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -335,7 +362,7 @@ struct ColloidTable {
     torque_arm: TorqueArm,
     external_force: [f64; 3],
     lj: LjTable,
-    lattice: u64,
+    lattice: LatticeCounts,
     random: u64,
     pair_spring: f64,
     tether: f64,
@@ -455,8 +482,9 @@ pub struct Scene {
     /// The `[[colloids]]` list, each with its own parameters and centre; empty: the colloids
     /// are placed by `colloid.lattice` or `colloid.random` and share `colloid`.
     pub colloid_list: Vec<ColloidEntry>,
-    /// Colloids per side of the simple-cubic lattice (n³ colloids; 1 = one at the centre).
-    pub colloid_lattice: u64,
+    /// Colloids of the lattice along x, y and z (`colloid.lattice`: n gives [n, n, n]; [1, 1, 1]
+    /// = one at the centre).
+    pub colloid_lattice: [u64; 3],
     /// Colloids at random positions instead of the lattice (0 = the lattice).
     pub colloid_random: u64,
     /// Colloid–colloid repulsion: ε (ε) and σ (σ) of the WCA of the surface gap.
@@ -561,7 +589,7 @@ impl Scene {
     }
 
     /// Number of colloids: the `[[colloids]]` list's length, else `colloid.random`, else
-    /// `colloid.lattice`³; 0 without a colloid.
+    /// the lattice's n_x n_y n_z; 0 without a colloid.
     pub fn n_colloids(&self) -> usize {
         if self.colloid.is_none() {
             0
@@ -570,12 +598,12 @@ impl Scene {
         } else if self.colloid_random > 0 {
             self.colloid_random as usize
         } else {
-            self.colloid_lattice.pow(3) as usize
+            self.colloid_lattice.iter().product::<u64>() as usize
         }
     }
 
-    /// The colloids' initial centres (σ), in colloid order: the sites of the simple-cubic
-    /// lattice ((i + ½)a, (j + ½)a, (k + ½)a), a = L/n, with i slowest and k fastest; one
+    /// The colloids' initial centres (σ), in colloid order: the sites of the lattice
+    /// ((i + ½)L_x/n_x, (j + ½)L_y/n_y, (k + ½)L_z/n_z), with i slowest and k fastest; one
     /// colloid sits at the box centre.
     ///
     /// With `colloid.random` = N the sites are random instead ([`random_sites`]); a
@@ -591,17 +619,16 @@ impl Scene {
         if self.colloid_random > 0 {
             return random_sites(self, c.radius).expect("a validated scene places its colloids");
         }
-        if n == 1 {
+        if n == [1; 3] {
             return vec![self.box_lengths.map(|l| 0.5 * l)];
         }
-        // A lattice of n > 1 is refused unless the box is cubic.
-        let a = self.box_lengths[0] / n as f64;
-        let site = |i: u64| (i as f64 + 0.5) * a;
+        let site =
+            |axis: usize, i: u64| (i as f64 + 0.5) * (self.box_lengths[axis] / n[axis] as f64);
         let mut out = Vec::with_capacity(self.n_colloids());
-        for i in 0..n {
-            for j in 0..n {
-                for k in 0..n {
-                    out.push([site(i), site(j), site(k)]);
+        for i in 0..n[0] {
+            for j in 0..n[1] {
+                for k in 0..n[2] {
+                    out.push([site(0, i), site(1, j), site(2, k)]);
                 }
             }
         }
@@ -696,31 +723,55 @@ impl Scene {
         let colloid = if c.enabled {
             let spec = resolve_colloid(&c, "colloid", box_lengths, density, cutoff)?;
             let radius = spec.radius;
-            if c.lattice == 0 {
-                return err("scene key `colloid.lattice` = 0: must be a whole number ≥ 1 (colloids per side of the lattice; for no colloid set colloid.enabled = false)".into());
-            }
-            if c.lattice > 1 && !cubic {
-                return err(format!(
-                    "scene key `colloid.lattice` = {} with `box.length` = {shown}: a simple-cubic lattice needs a cubic box; list the centres in [[colloids]] instead",
-                    c.lattice
-                ));
-            }
-            let spacing = box_lengths[0] / c.lattice as f64;
-            if c.lattice > 1 && spacing <= 2.0 * radius {
-                return err(format!(
-                    "scene key `colloid.lattice` = {}: the lattice spacing box.length/n = {spacing} σ must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make the box larger than {} σ or n smaller",
-                    c.lattice,
-                    2.0 * radius,
-                    2.0 * radius * c.lattice as f64
-                ));
+            let lattice = c.lattice.axes();
+            match c.lattice {
+                LatticeCounts::Side(0) => {
+                    return err("scene key `colloid.lattice` = 0: must be a whole number ≥ 1 (colloids per side of the lattice; for no colloid set colloid.enabled = false)".into());
+                }
+                LatticeCounts::Axes(a) if a.contains(&0) => {
+                    return err(format!(
+                        "scene key `colloid.lattice` = {}: every count must be a whole number ≥ 1 (colloids along x, y and z; for no colloid set colloid.enabled = false)",
+                        c.lattice.shown()
+                    ));
+                }
+                LatticeCounts::Side(n) if n > 1 && !cubic => {
+                    return err(format!(
+                        "scene key `colloid.lattice` = {n} with `box.length` = {shown}: n colloids per side needs a cubic box; give the counts per axis, e.g. [n_x, n_y, n_z], or list the centres in [[colloids]]"
+                    ));
+                }
+                LatticeCounts::Side(n) => {
+                    let spacing = box_lengths[0] / n as f64;
+                    if n > 1 && spacing <= 2.0 * radius {
+                        return err(format!(
+                            "scene key `colloid.lattice` = {n}: the lattice spacing box.length/n = {spacing} σ must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make the box larger than {} σ or n smaller",
+                            2.0 * radius,
+                            2.0 * radius * n as f64
+                        ));
+                    }
+                }
+                LatticeCounts::Axes(a) => {
+                    for (axis, &n) in a.iter().enumerate() {
+                        let spacing = box_lengths[axis] / n as f64;
+                        if n > 1 && spacing <= 2.0 * radius {
+                            return err(format!(
+                                "scene key `colloid.lattice` = {}: the spacing along {} is {spacing} σ (the box side over {n}) and must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make that side larger than {} σ or its count smaller",
+                                c.lattice.shown(),
+                                ["x", "y", "z"][axis],
+                                2.0 * radius,
+                                2.0 * radius * n as f64
+                            ));
+                        }
+                    }
+                }
             }
             non_negative("colloid.contact.epsilon", c.contact.epsilon)?;
             positive("colloid.contact.sigma", c.contact.sigma, "σ")?;
             if c.random > 0 {
-                if c.lattice != 1 {
+                if lattice != [1; 3] {
                     return err(format!(
                         "scene keys `colloid.random` = {} and `colloid.lattice` = {}: choose one placement (colloid.lattice = 1 with random placement)",
-                        c.random, c.lattice
+                        c.random,
+                        c.lattice.shown()
                     ));
                 }
                 let phi =
@@ -743,11 +794,11 @@ impl Scene {
                 "scene key `colloids` lists {} colloid(s) while colloid.enabled = false; remove the list or set colloid.enabled = true",
                 entries.len()
             ));
-        } else if c.lattice != 1 || c.random != 0 {
+        } else if c.lattice.axes() != [1; 3] || c.random != 0 {
             return err(format!(
                 "scene key `colloids` lists {} colloid(s) with colloid.lattice = {} and colloid.random = {}: choose one placement (colloid.lattice = 1 and colloid.random = 0 with a list)",
                 entries.len(),
-                c.lattice,
+                c.lattice.shown(),
                 c.random
             ));
         } else {
@@ -770,7 +821,7 @@ impl Scene {
             shear_colloids: solvent.shear_colloids,
             colloid,
             colloid_list,
-            colloid_lattice: c.lattice,
+            colloid_lattice: c.lattice.axes(),
             colloid_random: c.random,
             contact_epsilon: c.contact.epsilon,
             contact_sigma: c.contact.sigma,
@@ -1155,6 +1206,18 @@ fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
             _ if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
             _ => bad("must be a finite number or \"wca\"".into()),
         },
+        Kind::CountOrVec3 => {
+            let count = |x: &Value| match x {
+                Value::Integer(i) => *i >= 0,
+                Value::Float(x) => x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15,
+                _ => false,
+            };
+            match v.as_array() {
+                Some(a) if a.len() == 3 && a.iter().all(count) => Ok(()),
+                None if count(v) => Ok(()),
+                _ => bad("must be a whole number ≥ 0 (per side) or an array of three, e.g. [1, 1, 4] (along x, y, z)".into()),
+            }
+        }
         Kind::FloatOrVec3 => match v.as_array() {
             Some(a) if a.len() == 3 && a.iter().all(|x| as_f64(x).is_some_and(f64::is_finite)) => {
                 Ok(())
@@ -1174,14 +1237,20 @@ fn quote_list(opts: &[&str]) -> String {
 
 /// Normalises a float given where a count is expected (e.g. `steps = 1e4`) and checks the kind.
 fn normalise(path: &str, v: Value) -> Value {
-    if let Some(k) = KEYS.iter().find(|k| k.path == path) {
-        if let (Kind::Count, Value::Float(x)) = (k.kind, &v) {
-            if x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15 {
-                return Value::Integer(*x as i64);
-            }
+    let whole = |v: Value| match v {
+        Value::Float(x) if x.fract() == 0.0 && (0.0..9.0e15).contains(&x) => {
+            Value::Integer(x as i64)
         }
+        v => v,
+    };
+    match KEYS.iter().find(|k| k.path == path).map(|k| k.kind) {
+        Some(Kind::Count) => whole(v),
+        Some(Kind::CountOrVec3) => match v {
+            Value::Array(a) => Value::Array(a.into_iter().map(whole).collect()),
+            v => whole(v),
+        },
+        _ => v,
     }
-    v
 }
 
 fn known_children(prefix: &str) -> Vec<String> {
