@@ -406,11 +406,14 @@ fn a_lattice_per_axis_places_its_sites_along_each_axis() {
         a.step(false).unwrap();
         b.step(false).unwrap();
     }
+    assert_eq!(a.colloids.len(), b.colloids.len());
     for (ca, cb) in a.colloids.iter().zip(&b.colloids) {
         assert_eq!(ca.position, cb.position);
         assert_eq!(ca.velocity, cb.velocity);
     }
-    assert!(ca_moved(&a), "the driven lattice moves");
+    for (c, s) in a.colloids.iter().zip(&sites) {
+        assert_ne!(c.position, *s, "the colloids have left their sites");
+    }
     assert!(refusal(&["box.length=[10.5, 10.5, 42.0]", "colloid.lattice=[1, 1, 8]"])
         .starts_with("scene key `colloid.lattice` = [1, 1, 8]: the spacing along z is 5.25 σ (the box side over 8) and must exceed the diameter 2·colloid.radius = 6 σ"));
     assert!(refusal(&["colloid.lattice=[1, 0, 4]"]).starts_with(
@@ -420,11 +423,6 @@ fn a_lattice_per_axis_places_its_sites_along_each_axis() {
         .starts_with("scene key `colloid.lattice` = 2 with `box.length` = [20, 20, 40]: n colloids per side needs a cubic box; give the counts per axis"));
     assert!(refusal(&["colloid.lattice=[1, 4]"])
         .starts_with("scene key `colloid.lattice` = [1, 4]: must be a whole number ≥ 0 (per side) or an array of three"));
-}
-
-/// Whether the first colloid has left its site.
-fn ca_moved(s: &Simulation) -> bool {
-    s.colloids[0].velocity[0] != 0.0
 }
 
 /// A run of a lattice writes version 2 frames whose fields hold every colloid (`x.k`, …),

@@ -34,7 +34,7 @@ pub struct Params {
     pub lattice: [u64; 3],
     /// Colloids in the run (1 for one colloid and for tables).
     pub colloids: u64,
-    /// The colloids were listed one by one (`[[colloids]]`; `lattice` is then 0).
+    /// The colloids were listed one by one (`[[colloids]]`; `lattice` is then [0, 0, 0]).
     pub listed: bool,
     /// The colloid's index when each colloid of a run with several is its own group
     /// (`marble analyze --per-colloid`); `None`: the colloids of a run form one group.
@@ -385,8 +385,8 @@ pub(crate) fn is_set(overrides: &[String], key: &str) -> bool {
         .any(|o| o.split_once('=').map(|(k, _)| k.trim()) == Some(key))
 }
 
-/// [`load_with`] for inputs that may hold several colloids: a run of a lattice of n³
-/// colloids (`colloid.lattice` = n > 1) gives one trajectory per colloid, in colloid order
+/// [`load_with`] for inputs that may hold several colloids: a run of a lattice of
+/// n_x n_y n_z > 1 colloids (`colloid.lattice`), at random or listed, gives one trajectory per colloid, in colloid order
 /// (source `DIR (colloid k)`, `shared_box` the run), which the analysis puts in one group
 /// (colloids of different parameters in different groups): the group's values are the means
 /// over the colloids, averaged within each run first, and its errors come from the runs'
@@ -450,8 +450,16 @@ pub fn load_all(
             } else if k == 0 && lx * ly * lz > 1 {
                 let s = t.params.box_sides;
                 let cell = [0, 1, 2].map(|x| s[x] / t.params.lattice[x] as f64);
+                let theory = if t.params.box_length.is_finite() {
+                    format!(
+                        "; its finite-size theory is that of one colloid in the box L = {} σ",
+                        t.params.box_length
+                    )
+                } else {
+                    String::new()
+                };
                 t.warnings.push(format!(
-                    "{}: a lattice of {lx} × {ly} × {lz} colloids in a box of {} × {} × {} σ, analysed as {n} runs of one group; the drag of the lattice, all colloids driven alike, is that of one colloid in a box of the lattice cell {} × {} × {} σ",
+                    "{}: a lattice of {lx} × {ly} × {lz} colloids in a box of {} × {} × {} σ, analysed as {n} runs of one group{theory}; the drag of the lattice, all colloids driven alike, is that of one colloid in a box of the lattice cell {} × {} × {} σ",
                     path.display(),
                     s[0],
                     s[1],

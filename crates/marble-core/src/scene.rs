@@ -1169,6 +1169,15 @@ fn check_kind(k: &KeySpec, v: &Value) -> Result<(), SceneError> {
     check_kind_at(k.path, k.kind, v)
 }
 
+/// A whole number ≥ 0, as an integer or a float without a fraction (e.g. `steps = 1e4`).
+fn is_count(v: &Value) -> bool {
+    match v {
+        Value::Integer(i) => *i >= 0,
+        Value::Float(x) => x.fract() == 0.0 && (0.0..9.0e15).contains(x),
+        _ => false,
+    }
+}
+
 /// The check of [`check_kind`] for the key `path` of kind `kind`.
 fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
     let bad = |allowed: String| err(format!("scene key `{path}` = {}: {allowed}", show(v)));
@@ -1177,11 +1186,8 @@ fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
             Some(x) if x.is_finite() => Ok(()),
             _ => bad("must be a finite number".into()),
         },
-        Kind::Count => match v {
-            Value::Integer(i) if *i >= 0 => Ok(()),
-            Value::Float(x) if x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15 => Ok(()),
-            _ => bad("must be a whole number ≥ 0".into()),
-        },
+        Kind::Count if is_count(v) => Ok(()),
+        Kind::Count => bad("must be a whole number ≥ 0".into()),
         Kind::Bool => match v {
             Value::Boolean(_) => Ok(()),
             _ => bad("must be true or false".into()),
@@ -1206,18 +1212,11 @@ fn check_kind_at(path: &str, kind: Kind, v: &Value) -> Result<(), SceneError> {
             _ if as_f64(v).is_some_and(f64::is_finite) => Ok(()),
             _ => bad("must be a finite number or \"wca\"".into()),
         },
-        Kind::CountOrVec3 => {
-            let count = |x: &Value| match x {
-                Value::Integer(i) => *i >= 0,
-                Value::Float(x) => x.fract() == 0.0 && *x >= 0.0 && *x < 9.0e15,
-                _ => false,
-            };
-            match v.as_array() {
-                Some(a) if a.len() == 3 && a.iter().all(count) => Ok(()),
-                None if count(v) => Ok(()),
-                _ => bad("must be a whole number ≥ 0 (per side) or an array of three, e.g. [1, 1, 4] (along x, y, z)".into()),
-            }
-        }
+        Kind::CountOrVec3 => match v.as_array() {
+            Some(a) if a.len() == 3 && a.iter().all(is_count) => Ok(()),
+            None if is_count(v) => Ok(()),
+            _ => bad("must be a whole number ≥ 0 (per side) or an array of three, e.g. [1, 1, 4] (along x, y, z)".into()),
+        },
         Kind::FloatOrVec3 => match v.as_array() {
             Some(a) if a.len() == 3 && a.iter().all(|x| as_f64(x).is_some_and(f64::is_finite)) => {
                 Ok(())
@@ -1238,9 +1237,7 @@ fn quote_list(opts: &[&str]) -> String {
 /// Normalises a float given where a count is expected (e.g. `steps = 1e4`) and checks the kind.
 fn normalise(path: &str, v: Value) -> Value {
     let whole = |v: Value| match v {
-        Value::Float(x) if x.fract() == 0.0 && (0.0..9.0e15).contains(&x) => {
-            Value::Integer(x as i64)
-        }
+        Value::Float(x) if is_count(&v) => Value::Integer(x as i64),
         v => v,
     };
     match KEYS.iter().find(|k| k.path == path).map(|k| k.kind) {

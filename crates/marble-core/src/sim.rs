@@ -151,7 +151,8 @@ pub struct Simulation {
     pub fz: Vec<f64>,
     /// Permanent id of each (sorted) bead: keys the noise and orders snapshots.
     pub id: Vec<u32>,
-    /// The colloids, in colloid order (none for a pure solvent; `colloid.lattice`³ otherwise).
+    /// The colloids, in colloid order (none for a pure solvent; the lattice's n_x n_y n_z, the
+    /// random ones or the list otherwise).
     pub colloids: Vec<ColloidState>,
     pub pair: PairParams,
     pub key: NoiseKey,
