@@ -96,6 +96,11 @@ fn main() -> ExitCode {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_default();
+        // `marble … | head`: the reader has gone. Leave as a Unix tool does on SIGPIPE
+        // (which Rust ignores, so a print fails instead): quietly, with the shell's 128 + 13.
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
         let loc = info
             .location()
             .map(|l| format!(" at {}:{}", l.file(), l.line()))

@@ -375,6 +375,23 @@ fn the_default_thread_count_follows_the_cpu_affinity_mask() {
     assert_eq!(j["threads"].as_u64(), Some(1), "{stdout}");
 }
 
+/// `marble scene | head -0`: a reader that has gone before marble prints ends marble quietly
+/// with the shell's SIGPIPE status 141, not with an internal-error line.
+#[test]
+fn a_closed_pipe_on_stdout_ends_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
+        .arg("scene")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+    assert!(stderr.is_empty(), "{stderr}");
+}
+
 /// SIGTERM mid-run: the run finishes its step, flushes the frames, writes a checkpoint and
 /// exits with 143; the frames are readable, and `--resume` completes the run with frames
 /// identical to an uninterrupted run.
