@@ -739,29 +739,24 @@ impl Scene {
                         "scene key `colloid.lattice` = {n} with `box.length` = {shown}: n colloids per side needs a cubic box; give the counts per axis, e.g. [n_x, n_y, n_z], or list the centres in [[colloids]]"
                     ));
                 }
-                LatticeCounts::Side(n) => {
-                    let spacing = box_lengths[0] / n as f64;
-                    if n > 1 && spacing <= 2.0 * radius {
-                        return err(format!(
-                            "scene key `colloid.lattice` = {n}: the lattice spacing box.length/n = {spacing} σ must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make the box larger than {} σ or n smaller",
-                            2.0 * radius,
-                            2.0 * radius * n as f64
-                        ));
-                    }
-                }
-                LatticeCounts::Axes(a) => {
-                    for (axis, &n) in a.iter().enumerate() {
-                        let spacing = box_lengths[axis] / n as f64;
-                        if n > 1 && spacing <= 2.0 * radius {
-                            return err(format!(
-                                "scene key `colloid.lattice` = {}: the spacing along {} is {spacing} σ (the box side over {n}) and must exceed the diameter 2·colloid.radius = {} σ, or the colloids overlap; make that side larger than {} σ or its count smaller",
-                                c.lattice.shown(),
-                                ["x", "y", "z"][axis],
-                                2.0 * radius,
-                                2.0 * radius * n as f64
-                            ));
-                        }
-                    }
+                _ => {}
+            }
+            // One spacing rule for both forms: along each axis with more than one colloid the
+            // spacing must exceed the diameter (a scalar n has reached here in a cube only).
+            for (axis, &n) in lattice.iter().enumerate() {
+                let spacing = box_lengths[axis] / n as f64;
+                if n > 1 && spacing <= 2.0 * radius {
+                    let (diameter, side) = (2.0 * radius, 2.0 * radius * n as f64);
+                    return err(match c.lattice {
+                        LatticeCounts::Side(_) => format!(
+                            "scene key `colloid.lattice` = {n}: the lattice spacing box.length/n = {spacing} σ must exceed the diameter 2·colloid.radius = {diameter} σ, or the colloids overlap; make the box larger than {side} σ or n smaller"
+                        ),
+                        LatticeCounts::Axes(_) => format!(
+                            "scene key `colloid.lattice` = {}: the spacing along {} is {spacing} σ (the box side over {n}) and must exceed the diameter 2·colloid.radius = {diameter} σ, or the colloids overlap; make that side larger than {side} σ or its count smaller",
+                            c.lattice.shown(),
+                            ["x", "y", "z"][axis]
+                        ),
+                    });
                 }
             }
             non_negative("colloid.contact.epsilon", c.contact.epsilon)?;
