@@ -15,6 +15,8 @@ use marble_core::scene::Scene;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// A part's D (value, stderr), or why it has none.
 type PartValue = Result<(f64, f64), String>;
@@ -65,10 +67,13 @@ fn select(names: &[String]) -> Result<(Vec<Check>, bool), Failure> {
 }
 
 /// Runs every unfinished `marble viscosity` run of dilute_viscosity under `OUT/dilute_viscosity/`
-/// (γ by γ; a run is finished when its `viscosity.json` exists).
+/// (γ by γ; a run is finished when its `viscosity.json` exists), `jobs` at a time (default one
+/// per core) with the cores shared out, as the sweeps run theirs: two 1-thread runs at once
+/// made 10–14 % more particle-steps per second than one 2-thread run on the study's boxes, and
+/// a run's result does not depend on its thread count.
 fn run_dilute(
     out: &Path,
-    threads: Option<usize>,
+    jobs: Option<usize>,
     quiet: bool,
     signals: &Signals,
 ) -> Result<(), Failure> {
@@ -82,39 +87,63 @@ fn run_dilute(
                 .is_file()
         })
         .collect();
-    for (i, r) in todo.iter().enumerate() {
-        if signals.stop.load(std::sync::atomic::Ordering::Relaxed) {
-            return Err(Failure(
-                signals.exit_code(),
-                format!(
-                    "interrupted; run the same command again to continue ({})",
-                    out.display()
-                ),
-            ));
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let jobs = jobs.unwrap_or(cores).clamp(1, todo.len().max(1));
+    let threads = (cores / jobs).max(1);
+    let next = AtomicUsize::new(0);
+    let failure: Mutex<Option<Failure>> = Mutex::new(None);
+    let failed = || failure.lock().unwrap_or_else(|e| e.into_inner()).is_some();
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= todo.len() || signals.stop.load(Ordering::Relaxed) || failed() {
+                    return;
+                }
+                let r = todo[i];
+                let dir = out.join(dilute::ID).join(r.dir());
+                if !quiet {
+                    println!(
+                        "{}: run {} of {} left: {}",
+                        dilute::ID,
+                        i + 1,
+                        todo.len(),
+                        dir.display()
+                    );
+                }
+                let args = super::viscosity::Args {
+                    out: dir.clone(),
+                    sets: r.sets(),
+                    threads: Some(threads),
+                    waves: vec![r.lattice.wave()],
+                    shear_rates: r.shear_rates.clone(),
+                    gk_cutoff: vstudy::DEFAULT_GK_CUTOFF,
+                    gk_steps: 0,
+                    combine: Vec::new(),
+                    // Bars of runs side by side would overwrite each other.
+                    quiet: quiet || jobs > 1,
+                };
+                if let Err(Failure(c, e)) = super::viscosity::run_until(args, Some(signals)) {
+                    let mut f = failure.lock().unwrap_or_else(|e| e.into_inner());
+                    f.get_or_insert(Failure(c, format!("{}: {e}", dir.display())));
+                    return;
+                }
+            });
         }
-        let dir = out.join(dilute::ID).join(r.dir());
-        if !quiet {
-            println!(
-                "{}: run {} of {} left: {}",
-                dilute::ID,
-                i + 1,
-                todo.len(),
-                dir.display()
-            );
-        }
-        let args = super::viscosity::Args {
-            out: dir.clone(),
-            sets: r.sets(),
-            threads,
-            waves: vec![r.lattice.wave()],
-            shear_rates: r.shear_rates.clone(),
-            gk_cutoff: vstudy::DEFAULT_GK_CUTOFF,
-            gk_steps: 0,
-            combine: Vec::new(),
-            quiet,
-        };
-        super::viscosity::run_until(args, Some(signals))
-            .map_err(|Failure(c, e)| Failure(c, format!("{}: {e}", dir.display())))?;
+    });
+    if let Some(f) = failure.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(f);
+    }
+    if signals.stop.load(Ordering::Relaxed) {
+        return Err(Failure(
+            signals.exit_code(),
+            format!(
+                "interrupted; run the same command again to continue ({})",
+                out.display()
+            ),
+        ));
     }
     Ok(())
 }
