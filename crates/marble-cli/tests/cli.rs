@@ -392,6 +392,84 @@ fn a_closed_pipe_on_stdout_ends_quietly() {
     assert!(stderr.is_empty(), "{stderr}");
 }
 
+/// SIGTERM while two dilute-viscosity runs measure side by side (`--jobs 2`): both stop, one
+/// line says so, the exit code is 143, and neither leaves a viscosity.json (a run is written
+/// only when it has finished, so the same command measures both again).
+#[test]
+fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
+    use std::io::BufRead;
+    let d = tmp("dilute-sigterm");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
+        .args([
+            "validate",
+            "--suspensions",
+            "--checks",
+            "dilute_viscosity",
+            "--jobs",
+            "2",
+        ])
+        .arg("--out")
+        .arg(&d)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+    let mut started = 0;
+    while started < 2 {
+        let line = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("both runs start");
+        if line.contains("dilute_viscosity: run ") {
+            started += 1;
+        }
+    }
+    // Into the measurements' steps (a progress report comes every few hundred steps).
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let status = Command::new("kill")
+        .arg("-TERM")
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(
+        err.contains("interrupted; the runs in progress were not written"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let written: Vec<_> = walk(&d)
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| n == "viscosity.json"))
+        .collect();
+    assert!(written.is_empty(), "{written:?}");
+}
+
+/// Every file under `d`.
+fn walk(d: &std::path::Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
 /// SIGTERM mid-run: the run finishes its step, flushes the frames, writes a checkpoint and
 /// exits with 143; the frames are readable, and `--resume` completes the run with frames
 /// identical to an uninterrupted run.

@@ -68,9 +68,11 @@ fn select(names: &[String]) -> Result<(Vec<Check>, bool), Failure> {
 
 /// Runs every unfinished `marble viscosity` run of dilute_viscosity under `OUT/dilute_viscosity/`
 /// (γ by γ; a run is finished when its `viscosity.json` exists), `jobs` at a time (default one
-/// per core) with the cores shared out, as the sweeps run theirs: two 1-thread runs at once
-/// made 10–14 % more particle-steps per second than one 2-thread run on the study's boxes, and
-/// a run's result does not depend on its thread count.
+/// per core) with the cores shared out, as the sweeps run theirs: a run's result does not
+/// depend on its thread count, and in `marble bench` two 1-thread runs at once made 11 % and
+/// 14 % more particle-steps per second than one 2-thread run on the study's two larger boxes
+/// (about as many on the smallest). A signal stops every run in progress; none of them writes
+/// a file.
 fn run_dilute(
     out: &Path,
     jobs: Option<usize>,
@@ -93,6 +95,7 @@ fn run_dilute(
     let jobs = jobs.unwrap_or(cores).clamp(1, todo.len().max(1));
     let threads = (cores / jobs).max(1);
     let next = AtomicUsize::new(0);
+    let completed = AtomicUsize::new(0);
     let failure: Mutex<Option<Failure>> = Mutex::new(None);
     let failed = || failure.lock().unwrap_or_else(|e| e.into_inner()).is_some();
     std::thread::scope(|s| {
@@ -125,10 +128,17 @@ fn run_dilute(
                     // Bars of runs side by side would overwrite each other.
                     quiet: quiet || jobs > 1,
                 };
-                if let Err(Failure(c, e)) = super::viscosity::run_until(args, Some(signals)) {
-                    let mut f = failure.lock().unwrap_or_else(|e| e.into_inner());
-                    f.get_or_insert(Failure(c, format!("{}: {e}", dir.display())));
-                    return;
+                match super::viscosity::run_until(args, Some(signals)) {
+                    Ok(_) => {
+                        completed.fetch_add(1, Ordering::SeqCst);
+                    }
+                    // Stopped by a signal: reported once, below.
+                    Err(_) if signals.stop.load(Ordering::Relaxed) => return,
+                    Err(Failure(c, e)) => {
+                        let mut f = failure.lock().unwrap_or_else(|e| e.into_inner());
+                        f.get_or_insert(Failure(c, format!("{}: {e}", dir.display())));
+                        return;
+                    }
                 }
             });
         }
@@ -136,11 +146,12 @@ fn run_dilute(
     if let Some(f) = failure.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(f);
     }
-    if signals.stop.load(Ordering::Relaxed) {
+    if completed.load(Ordering::SeqCst) < todo.len() {
+        // Only a signal leaves runs undone without a failure.
         return Err(Failure(
             signals.exit_code(),
             format!(
-                "interrupted; run the same command again to continue ({})",
+                "interrupted; the runs in progress were not written; run the same command again to continue ({})",
                 out.display()
             ),
         ));

@@ -78,9 +78,15 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     run_until(args, None)
 }
 
-/// [`run`], stopping the process with `signals`' exit code (and a line on stderr) at the first
-/// progress report after SIGINT or SIGTERM. The measurement writes nothing before it has
-/// finished, so a stopped run leaves no file behind; a resumable caller runs it again.
+/// Unwinds a measurement out of its progress callback when a signal has asked to stop
+/// (`std::panic::resume_unwind` does not run the panic hook, so nothing is printed).
+struct Interrupted;
+
+/// [`run`], ending with `signals`' exit code and the line "interrupted; OUT/viscosity.json was
+/// not written …" at the first progress report after SIGINT or SIGTERM. The measurement writes
+/// nothing before it has finished, so a stopped run leaves no file behind; a resumable caller
+/// runs it again. Several measurements may run at once on threads of one process: each one
+/// stops and returns its own error.
 pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Failure> {
     if !args.combine.is_empty() {
         let parts = args
@@ -110,33 +116,41 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
         "viscosity [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}",
         args.quiet,
     );
-    let out = args.out.clone();
-    let result = pool
-        .install(|| {
+    let measured = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        pool.install(|| {
             plan.measure(&mut |d| {
-                if let Some(s) = signals {
-                    if s.stop.load(std::sync::atomic::Ordering::Relaxed) {
-                        bar.finish_and_clear();
-                        eprintln!(
-                            "marble: interrupted; {} was not written (run the same command again to measure it)",
-                            out.join("viscosity.json").display()
-                        );
-                        std::process::exit(i32::from(s.exit_code()));
-                    }
+                if signals.is_some_and(|s| s.stop.load(std::sync::atomic::Ordering::Relaxed)) {
+                    std::panic::resume_unwind(Box::new(Interrupted));
                 }
                 bar.inc(d)
             })
         })
-        .map_err(|e| match e {
+    }));
+    bar.finish_and_clear();
+    let result = match measured {
+        Ok(r) => r.map_err(|e| match e {
             MeasureError::Scene(e) => bad_input(e),
             MeasureError::Step(e) => Failure(1, e.to_string()),
-        })?;
-    bar.finish_and_clear();
+        })?,
+        Err(p) if p.is::<Interrupted>() => {
+            let code = signals.map_or(130, |s| s.exit_code());
+            return Err(Failure(
+                code,
+                format!(
+                    "interrupted; {} was not written (run the same command again to measure it)",
+                    args.out.join("viscosity.json").display()
+                ),
+            ));
+        }
+        Err(p) => std::panic::resume_unwind(p),
+    };
     report(&args.out, &result)
 }
 
-/// Writes `out/viscosity.json` and prints per-k η, the fit, the checks and η₀.
+/// Writes `out/viscosity.json` and prints per-k η, the fit, the checks and η₀, holding
+/// stdout's lock so that two measurements finishing at once print their lines apart.
 fn report(out: &Path, result: &study::ViscosityResult) -> Result<ExitCode, Failure> {
+    let _lines = std::io::stdout().lock();
     std::fs::create_dir_all(out).map_err(|e| Failure(1, format!("{}: {e}", out.display())))?;
     let path = out.join("viscosity.json");
     result.write(&path).map_err(|e| Failure(1, e))?;
