@@ -435,12 +435,7 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
     }
     // Into the measurements' steps (a progress report comes every few hundred steps).
     std::thread::sleep(std::time::Duration::from_secs(3));
-    let status = Command::new("kill")
-        .arg("-TERM")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    sigterm(child.id());
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(143), "{err}");
@@ -454,6 +449,16 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
         .filter(|p| p.file_name().is_some_and(|n| n == "viscosity.json"))
         .collect();
     assert!(written.is_empty(), "{written:?}");
+}
+
+/// Sends SIGTERM to process `pid`.
+fn sigterm(pid: u32) {
+    let status = Command::new("kill")
+        .arg("-TERM")
+        .arg(pid.to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
 }
 
 /// Every file under `d`.
@@ -503,12 +508,7 @@ fn sigterm_leaves_readable_frames_and_a_resumable_checkpoint() {
         assert!(t0.elapsed().as_secs() < 60, "run did not start");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    let status = Command::new("kill")
-        .arg("-TERM")
-        .arg(child.id().to_string())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    sigterm(child.id());
     let out = child.wait_with_output().unwrap();
     assert_eq!(
         out.status.code(),
