@@ -397,24 +397,37 @@ fn a_closed_pipe_on_stdout_ends_quietly() {
 /// only when it has finished, so the same command measures both again).
 #[test]
 fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
-    use std::io::BufRead;
+    use std::io::{BufRead, Read};
+    /// Kills the study if the test fails before it has ended, so that no run is left behind.
+    struct Reap(std::process::Child);
+    impl Drop for Reap {
+        fn drop(&mut self) {
+            if matches!(self.0.try_wait(), Ok(None)) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+            }
+        }
+    }
     let d = tmp("dilute-sigterm");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
-        .args([
-            "validate",
-            "--suspensions",
-            "--checks",
-            "dilute_viscosity",
-            "--jobs",
-            "2",
-        ])
-        .arg("--out")
-        .arg(&d)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = child.stdout.take().unwrap();
+    let mut child = Reap(
+        Command::new(env!("CARGO_BIN_EXE_marble"))
+            .args([
+                "validate",
+                "--suspensions",
+                "--checks",
+                "dilute_viscosity",
+                "--jobs",
+                "2",
+            ])
+            .arg("--out")
+            .arg(&d)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let stdout = child.0.stdout.take().unwrap();
+    let mut stderr = child.0.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         for line in std::io::BufReader::new(stdout)
@@ -424,21 +437,34 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
             let _ = tx.send(line);
         }
     });
+    let err_text = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = stderr.read_to_string(&mut s);
+        s
+    });
+    // Both runs have started (each checks for a stop at every progress report, every 100
+    // steps, so the signal stops both wherever they are).
     let mut started = 0;
     while started < 2 {
         let line = rx
-            .recv_timeout(std::time::Duration::from_secs(60))
+            .recv_timeout(std::time::Duration::from_secs(120))
             .expect("both runs start");
         if line.contains("dilute_viscosity: run ") {
             started += 1;
         }
     }
-    // Into the measurements' steps (a progress report comes every few hundred steps).
-    std::thread::sleep(std::time::Duration::from_secs(3));
-    sigterm(child.id());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(143), "{err}");
+    sigterm(child.0.id());
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed().as_secs() < 300, "the runs did not stop");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let err = err_text.join().unwrap();
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert_eq!(err.matches("interrupted").count(), 1, "{err}");
     assert!(
         err.contains("interrupted; the runs in progress were not written"),
         "{err}"
@@ -449,6 +475,7 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
         .filter(|p| p.file_name().is_some_and(|n| n == "viscosity.json"))
         .collect();
     assert!(written.is_empty(), "{written:?}");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Sends SIGTERM to process `pid`.
