@@ -379,13 +379,16 @@ fn the_default_thread_count_follows_the_cpu_affinity_mask() {
 /// with the shell's SIGPIPE status 141, not with an internal-error line.
 #[test]
 fn a_closed_pipe_on_stdout_ends_quietly() {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_marble"))
+    // The reading end is closed before marble starts, so its first write meets a closed pipe
+    // whatever the timing (closing it after the spawn raced with marble's write).
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let child = Command::new(env!("CARGO_BIN_EXE_marble"))
         .arg("scene")
-        .stdout(std::process::Stdio::piped())
+        .stdout(writer)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(141), "{stderr}");
