@@ -87,6 +87,16 @@ pub fn scene_difference(dir: &Path, scene: &Scene) -> Option<(String, String, St
     Some((key, x, y))
 }
 
+/// How `runs` runs share this process's cores: `jobs` at a time (default one per core, never
+/// more than there are runs) with `threads` each (the cores over the jobs, at least one).
+pub fn share_cores(jobs: Option<usize>, runs: usize) -> (usize, usize) {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let jobs = jobs.unwrap_or(cores).clamp(1, runs.max(1));
+    (jobs, (cores / jobs).max(1))
+}
+
 /// Runs every scene of several plans, each under its own `out/runs/`, `jobs` at a time with
 /// `threads` each, as one queue: the runs start longest first (beads × steps; ties in the
 /// plans' order), so that the cores are not left idle beside one long run at the end.
@@ -117,11 +127,7 @@ pub fn run_plans(
         scenes.push(sc);
     }
     let order = longest_first(&scenes);
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let jobs = jobs.unwrap_or(cores).clamp(1, runs.len().max(1));
-    let threads = (cores / jobs).max(1);
+    let (jobs, threads) = share_cores(jobs, runs.len());
     // On a terminal: an overall bar and one per running run; otherwise plain lines for both.
     let terminal = !quiet && std::io::stderr().is_terminal();
     let mp = MultiProgress::with_draw_target(if terminal {

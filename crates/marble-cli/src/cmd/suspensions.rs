@@ -89,11 +89,7 @@ fn run_dilute(
                 .is_file()
         })
         .collect();
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let jobs = jobs.unwrap_or(cores).clamp(1, todo.len().max(1));
-    let threads = (cores / jobs).max(1);
+    let (jobs, threads) = crate::sweep::share_cores(jobs, todo.len());
     let next = AtomicUsize::new(0);
     let completed = AtomicUsize::new(0);
     let failure: Mutex<Option<Failure>> = Mutex::new(None);
