@@ -171,6 +171,9 @@ pub struct Simulation {
     perm: Vec<u32>,
     scratch_f: [Vec<f64>; 6],
     scratch_u: Vec<u32>,
+    /// cos(k z_i) of every bead at the last force evaluation, k the shear's wavenumber (empty
+    /// without a shear force): see [`Simulation::shear_cosines`].
+    shear_cos: Vec<f64>,
     /// Steps whose parallel region was called off ([`Simulation::region_fallbacks`]).
     region_fallbacks: u64,
     /// Team or one thread, step by step ([`team::Pacer`]).
@@ -306,6 +309,7 @@ impl Simulation {
             perm: Vec::new(),
             scratch_f: Default::default(),
             scratch_u: Vec::new(),
+            shear_cos: Vec::new(),
             region_fallbacks: 0,
             pacer: team::Pacer::default(),
             serial_colloids: false,
@@ -327,6 +331,14 @@ impl Simulation {
             vz: &self.vz,
             id: &self.id,
         }
+    }
+
+    /// cos(k z_i) of every bead at the positions of the last force evaluation (as the forces
+    /// are: after [`Simulation::step`] or [`Simulation::compute_forces`], the current
+    /// positions unless they were changed since), k = [`Scene::shear_wavenumber`]; empty when
+    /// the scene has no shear force. The values of `(k * z[i]).cos()`, bit for bit.
+    pub fn shear_cosines(&self) -> &[f64] {
+        &self.shear_cos
     }
 
     /// Number of solvent beads.
@@ -416,15 +428,22 @@ impl Simulation {
         if self.scene.shear_force != 0.0 {
             // Sinusoidal body force A cos(kz) x̂ for the periodic-shear viscosity method; a
             // separate pass, paid only by scenes that ask for it.
+            // The cosines are kept for the flow's mode amplitude after the step.
             let (a, k) = (self.scene.shear_force, self.scene.shear_wavenumber());
             let n = self.fx.len();
-            let (fx, z) = (Shared::new(&mut self.fx), &self.z);
+            self.shear_cos.resize(n, 0.0);
+            let (fx, cs, z) = (
+                Shared::new(&mut self.fx),
+                Shared::new(&mut self.shear_cos),
+                &self.z,
+            );
             team::for_each(n.div_ceil(CHUNK), |c| {
                 let r = team::chunk_range(c, CHUNK, n);
                 // SAFETY: chunk c runs once and touches only its own range r.
-                let (f, z) = (unsafe { fx.slice(r.clone()) }, &z[r]);
+                let (f, cs, z) = unsafe { (fx.slice(r.clone()), cs.slice(r.clone()), &z[r]) };
                 for i in 0..f.len() {
-                    f[i] += a * (k * z[i]).cos();
+                    cs[i] = (k * z[i]).cos();
+                    f[i] += a * cs[i];
                 }
             });
         }

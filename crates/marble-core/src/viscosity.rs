@@ -36,6 +36,27 @@ pub fn system_mode_amplitude(sim: &Simulation, k: f64) -> f64 {
         .zip(&sim.z)
         .map(|(v, z)| v * (k * z).cos())
         .sum();
+    with_colloids(sim, k, beads)
+}
+
+/// [`system_mode_amplitude`] right after a step of a sheared scene at k = the scene's shear
+/// wavenumber, from the cosines the step's shear force computed
+/// ([`Simulation::shear_cosines`]) instead of computing them again: the same value, bit for
+/// bit (the same products summed in the same order), without N cosines on one thread.
+fn mode_after_step(sim: &Simulation, k: f64) -> f64 {
+    let cos = sim.shear_cosines();
+    if cos.len() != sim.vx.len() || k != sim.scene.shear_wavenumber() {
+        return system_mode_amplitude(sim, k);
+    }
+    let beads: f64 = sim.vx.iter().zip(cos).map(|(v, c)| v * c).sum();
+    if sim.colloids.is_empty() {
+        return 2.0 / sim.vx.len().max(1) as f64 * beads;
+    }
+    with_colloids(sim, k, beads)
+}
+
+/// The system's mode amplitude from the beads' Σ v_x cos(k z) and the colloids' momenta.
+fn with_colloids(sim: &Simulation, k: f64, beads: f64) -> f64 {
     let (mut p, mut mass) = (beads, sim.vx.len() as f64);
     for (j, c) in sim.colloids.iter().enumerate() {
         let m = sim.scene.colloid_spec(j).mass;
@@ -76,7 +97,7 @@ pub fn shear_profile_amplitude(
     for s in 0..total {
         sim.step(false)?;
         if s >= scene.equilibration {
-            out.push(system_mode_amplitude(&sim, k));
+            out.push(mode_after_step(&sim, k));
         }
         report_steps(s, total, progress);
     }
@@ -123,6 +144,49 @@ fn report_steps(s: u64, total: u64, progress: &mut dyn FnMut(u64)) {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    /// The mode amplitude from the step's cached cosines is the one computed afresh, bit for
+    /// bit, for the solvent alone and for a sheared suspension; a scene without shear keeps
+    /// no cosines.
+    #[test]
+    fn mode_amplitude_from_the_steps_cosines_is_bit_identical() {
+        let cases: [&[&str]; 2] = [
+            &["colloid.enabled=false", "box.length=6.0"],
+            &[
+                "colloid.enabled=true",
+                "box.length=11.0",
+                "solvent.shear_colloids=true",
+            ],
+        ];
+        for sets in cases {
+            let mut all: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            all.push("solvent.shear_force=0.05".into());
+            all.push("run.integrator=\"shardlow\"".into());
+            let scene = Scene::builtin().with_overrides(&all).unwrap();
+            let mut sim = Simulation::new(&scene).unwrap();
+            let k = scene.shear_wavenumber();
+            for _ in 0..20 {
+                sim.step(false).unwrap();
+                let cos: Vec<f64> = sim.z.iter().map(|z| (k * z).cos()).collect();
+                assert_eq!(sim.shear_cosines(), &cos[..], "{sets:?}");
+                let (a, b) = (mode_after_step(&sim, k), system_mode_amplitude(&sim, k));
+                assert_eq!(a.to_bits(), b.to_bits(), "{sets:?}: {a} against {b}");
+            }
+        }
+        let scene = Scene::builtin()
+            .with_overrides(&["colloid.enabled=false".into(), "box.length=6.0".into()])
+            .unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        sim.step(false).unwrap();
+        assert!(sim.shear_cosines().is_empty());
+        let k = 2.0 * std::f64::consts::PI / 6.0;
+        assert_eq!(
+            mode_after_step(&sim, k).to_bits(),
+            system_mode_amplitude(&sim, k).to_bits()
+        );
+    }
+
     /// The progress reports of a run add up to its steps, whatever their count.
     #[test]
     fn progress_reports_add_up_to_the_steps() {
