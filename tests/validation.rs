@@ -21,7 +21,7 @@ fn viscosity_methods_agree_at_k_to_zero() {
         DEFAULT_GK_STEPS,
     )
     .unwrap();
-    let r = plan.measure(&mut |_| {}).unwrap();
+    let r = plan.measure(None, &mut |_| {}).unwrap();
     for w in &r.wavelengths {
         println!(
             "k = {:.3}: η(k) = {} ± {:?}, linear response z = {:?}",

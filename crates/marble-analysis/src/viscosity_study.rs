@@ -305,6 +305,16 @@ pub fn plan(
     })
 }
 
+/// Steps between a run's checkpoints: the scene's `output.checkpoint_every`, or
+/// [`CHECKPOINT_EVERY`].
+fn restart_every(scene: &Scene) -> u64 {
+    if scene.checkpoint_every > 0 {
+        scene.checkpoint_every
+    } else {
+        CHECKPOINT_EVERY
+    }
+}
+
 /// Why a measurement stopped.
 #[derive(Debug)]
 pub enum MeasureError {
@@ -312,7 +322,26 @@ pub enum MeasureError {
     Scene(String),
     /// A run failed.
     Step(StepError),
+    /// A run's restart files cannot be written or read, or are of another scene (one line).
+    Restart(String),
 }
+
+impl From<marble_core::viscosity::RunFailure> for MeasureError {
+    fn from(e: marble_core::viscosity::RunFailure) -> Self {
+        match e {
+            marble_core::viscosity::RunFailure::Step(e) => MeasureError::Step(e),
+            marble_core::viscosity::RunFailure::Restart(e) => MeasureError::Restart(e),
+        }
+    }
+}
+
+/// Steps between a measurement run's checkpoints when the scene's `output.checkpoint_every`
+/// is 0: 300 τ at dt = 0.03, a few minutes of a 50 000-bead box on one core.
+pub const CHECKPOINT_EVERY: u64 = 10_000;
+
+/// The subdirectory of `restart` where a measurement keeps its runs' restart files
+/// ([`ViscosityPlan::measure`]).
+pub const RESTART_DIR: &str = "restart";
 
 /// The measured series of the runs: the shear profile amplitude u₀ per production step of each
 /// shear run (in the plan's order), and of the equilibrium run the three off-diagonal
@@ -340,27 +369,44 @@ impl ViscosityPlan {
     }
 
     /// Runs every scene with marble-core (on the current rayon pool), reporting finished steps
-    /// to `progress`, and evaluates them.
+    /// to `progress`, and evaluates them. With `restart`, each run keeps restart files in a
+    /// directory of its own under `restart/`[`RESTART_DIR`] (`shear-1`, `shear-2`, … in the
+    /// plan's order, `equilibrium`), checkpointing every `output.checkpoint_every` steps
+    /// ([`CHECKPOINT_EVERY`] if 0), and a run stopped part-way continues from its last
+    /// checkpoint when the same plan is measured again: the same result, bit for bit.
     ///
     /// # Errors
-    /// A run fails.
-    pub fn measure(&self, progress: &mut dyn FnMut(u64)) -> Result<ViscosityResult, MeasureError> {
+    /// A run fails, or its restart files.
+    pub fn measure(
+        &self,
+        restart: Option<&Path>,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<ViscosityResult, MeasureError> {
+        let dirs = restart.map(|d| d.join(RESTART_DIR));
+        let at = |scene: &Scene, name: String| {
+            dirs.as_ref().map(|d| (d.join(name), restart_every(scene)))
+        };
         let mut shear_profiles = Vec::new();
-        for r in &self.shear {
-            shear_profiles.push(
-                marble_core::viscosity::shear_profile_amplitude(
-                    &r.scene,
-                    r.start_profile,
-                    progress,
-                )
-                .map_err(MeasureError::Step)?,
-            );
+        for (i, r) in self.shear.iter().enumerate() {
+            let dir = at(&r.scene, format!("shear-{}", i + 1));
+            let restart = dir
+                .as_ref()
+                .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });
+            shear_profiles.push(marble_core::viscosity::shear_profile_amplitude(
+                &r.scene,
+                r.start_profile,
+                restart,
+                progress,
+            )?);
         }
         let (pressure, equilibrium_mode) = if self.scene.steps == 0 {
             (Default::default(), Vec::new())
         } else {
-            marble_core::viscosity::equilibrium_series(&self.scene, progress)
-                .map_err(MeasureError::Step)?
+            let dir = at(&self.scene, "equilibrium".into());
+            let restart = dir
+                .as_ref()
+                .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });
+            marble_core::viscosity::equilibrium_series(&self.scene, restart, progress)?
         };
         Ok(self.evaluate(&Series {
             shear_profiles,
@@ -1089,7 +1135,8 @@ mod tests {
         for (wave, steps, beads) in [("5:1", 20000, 375), ("4x4x8:1", 40000, 384)] {
             let w: Wave = wave.parse().unwrap();
             let p = small(&["run.seed=11"], &[w], &[0.1], steps);
-            let (_, u) = marble_core::viscosity::equilibrium_series(&p.scene, &mut |_| {}).unwrap();
+            let (_, u) =
+                marble_core::viscosity::equilibrium_series(&p.scene, None, &mut |_| {}).unwrap();
             let sc = &p.scene;
             let n = sc.n_solvent();
             assert_eq!(n, beads);
@@ -1126,7 +1173,7 @@ mod tests {
     #[test]
     fn shear_at_two_amplitudes_gives_the_same_viscosity() {
         let p = small(&["run.steps=10000"], &[W6], &DEFAULT_SHEAR_RATES, 200);
-        let r = p.measure(&mut |_| {}).unwrap();
+        let r = p.measure(None, &mut |_| {}).unwrap();
         let w = &r.wavelengths[0];
         assert_eq!(w.amplitudes.len(), 2);
         let (a, b) = (&w.amplitudes[0].eta, &w.amplitudes[1].eta);

@@ -469,7 +469,7 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
     assert_eq!(status.code(), Some(143), "{err}");
     assert_eq!(err.matches("interrupted").count(), 1, "{err}");
     assert!(
-        err.contains("interrupted; the runs in progress were not written"),
+        err.contains("interrupted; the runs in progress were not finished"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
@@ -478,6 +478,74 @@ fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
         .filter(|p| p.file_name().is_some_and(|n| n == "viscosity.json"))
         .collect();
     assert!(written.is_empty(), "{written:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `marble viscosity` stopped by SIGTERM part-way keeps its runs' checkpoints under
+/// OUT/restart and no viscosity.json, says how to continue, and the same command then
+/// finishes with the viscosity.json of an uninterrupted measurement, byte for byte, and
+/// removes the checkpoints.
+#[test]
+fn a_stopped_viscosity_measurement_continues_from_its_checkpoints() {
+    let d = tmp("visc-restart");
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "viscosity",
+            "--quiet",
+            "--threads",
+            "1",
+            "--waves",
+            "6:1",
+            "--gk-steps",
+            "0",
+            "--set",
+            "run.steps=20000",
+            "--set",
+            "run.equilibration=100",
+            "--set",
+            "output.checkpoint_every=200",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+    };
+    let whole = d.join("whole");
+    let a: Vec<String> = args(&whole);
+    let (code, _, stderr) = marble(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{stderr}");
+    let part = d.join("part");
+    let child = Command::new(env!("CARGO_BIN_EXE_marble"))
+        .args(args(&part))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let checkpoint = part.join("restart/shear-1/checkpoint.bin");
+    let t0 = std::time::Instant::now();
+    while !checkpoint.exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no checkpoint written");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    sigterm(child.id());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(
+        err.contains("was not written; the same command continues from the last checkpoints"),
+        "{err}"
+    );
+    assert!(!part.join("viscosity.json").exists());
+    assert!(checkpoint.exists());
+    let b: Vec<String> = args(&part);
+    let (code, _, stderr) = marble(&b.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        std::fs::read(part.join("viscosity.json")).unwrap(),
+        std::fs::read(whole.join("viscosity.json")).unwrap()
+    );
+    assert!(!part.join("restart").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -66,72 +66,252 @@ fn with_colloids(sim: &Simulation, k: f64, beads: f64) -> f64 {
     2.0 * p / mass
 }
 
+/// Where a measurement run keeps what it needs to continue after it was stopped: a directory
+/// of its own (created if missing) and the steps between checkpoints. The directory holds the
+/// run's scene (`scene.toml`), the restart checkpoint of marble-core (`checkpoint.bin`) and the
+/// samples so far (`series.f64`, little-endian f64, a whole step's values at a time, appended
+/// before each checkpoint). A run continued from it gives the series of an uninterrupted run,
+/// bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub struct Restart<'a> {
+    pub dir: &'a std::path::Path,
+    pub every: u64,
+}
+
+/// File of a restartable run's samples so far.
+pub const SERIES_FILE: &str = "series.f64";
+/// File of a restartable run's scene.
+pub const SCENE_FILE: &str = "scene.toml";
+
+/// Why a measurement run stopped.
+#[derive(Debug)]
+pub enum RunFailure {
+    /// A step failed.
+    Step(StepError),
+    /// Its restart files cannot be written or read, or belong to another scene (one line
+    /// naming the file).
+    Restart(String),
+}
+
+impl std::fmt::Display for RunFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunFailure::Step(e) => write!(f, "{e}"),
+            RunFailure::Restart(e) => f.write_str(e),
+        }
+    }
+}
+
+impl From<StepError> for RunFailure {
+    fn from(e: StepError) -> Self {
+        RunFailure::Step(e)
+    }
+}
+
 /// u₀(t) at the scene's shear wavenumber ([`Scene::shear_wavenumber`]) after `equilibration`
 /// steps, one value per step, for the scene's `solvent.shear_force`. `start_profile` (σ/τ) is
 /// added to the initial velocities as `start_profile · cos(kz)` (a start near the steady
-/// profile shortens the transient); 0 starts from rest.
+/// profile shortens the transient); 0 starts from rest. With `restart`, the run continues from
+/// the directory's checkpoint if it has one, and checkpoints there as it goes.
 ///
 /// # Errors
-/// A step fails.
+/// A step fails, or the restart files (see [`Restart`]).
 pub fn shear_profile_amplitude(
     scene: &Scene,
     start_profile: f64,
+    restart: Option<Restart>,
     progress: &mut dyn FnMut(u64),
-) -> Result<Vec<f64>, StepError> {
-    let mut sim = Simulation::new(scene)?;
+) -> Result<Vec<f64>, RunFailure> {
     let k = scene.shear_wavenumber();
-    if start_profile != 0.0 {
-        for (v, z) in sim.vx.iter_mut().zip(&sim.z) {
-            *v += start_profile * (k * z).cos();
-        }
-        // The colloids of a sheared suspension start in the profile too (no net momentum
-        // from the start beyond the beads' own).
-        if scene.shear_colloids {
-            for c in &mut sim.colloids {
-                c.velocity[0] += start_profile * (k * c.position[2]).cos();
+    let start = |sim: &mut Simulation| {
+        if start_profile != 0.0 {
+            for (v, z) in sim.vx.iter_mut().zip(&sim.z) {
+                *v += start_profile * (k * z).cos();
+            }
+            // The colloids of a sheared suspension start in the profile too (no net momentum
+            // from the start beyond the beads' own).
+            if scene.shear_colloids {
+                for c in &mut sim.colloids {
+                    c.velocity[0] += start_profile * (k * c.position[2]).cos();
+                }
             }
         }
+    };
+    drive(scene, restart, 1, false, start, progress, |sim, out| {
+        out.push(mode_after_step(sim, k));
+    })
+}
+
+/// The equilibrium run: P_xy, P_xz, P_yz (ε/σ³) and the mode amplitude u₀ at the scene's shear
+/// wavenumber (whose thermal fluctuation the shear error bars are checked against), every
+/// production step. With `restart` as for [`shear_profile_amplitude`].
+///
+/// # Errors
+/// A step fails, or the restart files.
+pub fn equilibrium_series(
+    scene: &Scene,
+    restart: Option<Restart>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<([Vec<f64>; 3], Vec<f64>), RunFailure> {
+    let k = scene.shear_wavenumber();
+    let flat = drive(
+        scene,
+        restart,
+        4,
+        true,
+        |_| {},
+        progress,
+        |sim, out| {
+            let p = sim.observables().pressure;
+            out.extend_from_slice(&[p[3], p[4], p[5], system_mode_amplitude(sim, k)]);
+        },
+    )?;
+    let mut out: [Vec<f64>; 3] = Default::default();
+    let mut mode = Vec::with_capacity(flat.len() / 4);
+    for v in flat.chunks_exact(4) {
+        for a in 0..3 {
+            out[a].push(v[a]);
+        }
+        mode.push(v[3]);
     }
-    let mut out = Vec::with_capacity(scene.steps as usize);
+    Ok((out, mode))
+}
+
+/// Runs the scene's equilibration and production, `sample` appending `width` values after
+/// every production step (with the step's virial if `virial`), from a fresh simulation
+/// (`start` applied) or from the restart directory's checkpoint.
+fn drive(
+    scene: &Scene,
+    restart: Option<Restart>,
+    width: usize,
+    virial: bool,
+    start: impl FnOnce(&mut Simulation),
+    progress: &mut dyn FnMut(u64),
+    mut sample: impl FnMut(&Simulation, &mut Vec<f64>),
+) -> Result<Vec<f64>, RunFailure> {
+    let mut sim = Simulation::new(scene)?;
     let total = scene.equilibration + scene.steps;
-    for s in 0..total {
-        sim.step(false)?;
-        if s >= scene.equilibration {
-            out.push(mode_after_step(&sim, k));
+    let production = |done: u64| done.saturating_sub(scene.equilibration) as usize * width;
+    let mut out = Vec::with_capacity(production(total));
+    let mut files = match restart {
+        Some(r) => Some(RestartFiles::open(
+            r, scene, &mut sim, &mut out, production,
+        )?),
+        None => None,
+    };
+    if sim.step == 0 {
+        start(&mut sim);
+    } else {
+        // The steps before the last report due (every 100 steps, report_steps) are done.
+        progress(sim.step - sim.step % 100);
+    }
+    let mut kept = out.len();
+    for s in sim.step..total {
+        let sampled = s >= scene.equilibration;
+        sim.step(sampled && virial)?;
+        if sampled {
+            sample(&sim, &mut out);
+        }
+        if let Some(f) = &mut files {
+            if (s + 1).is_multiple_of(f.every) && s + 1 < total {
+                f.save(&sim, &out[kept..])?;
+                kept = out.len();
+            }
         }
         report_steps(s, total, progress);
     }
     Ok(out)
 }
 
-/// The equilibrium run: P_xy, P_xz, P_yz (ε/σ³) and the mode amplitude u₀ at the scene's shear
-/// wavenumber (whose thermal fluctuation the shear error bars are checked against), every
-/// production step.
-///
-/// # Errors
-/// A step fails.
-pub fn equilibrium_series(
-    scene: &Scene,
-    progress: &mut dyn FnMut(u64),
-) -> Result<([Vec<f64>; 3], Vec<f64>), StepError> {
-    let mut sim = Simulation::new(scene)?;
-    let k = scene.shear_wavenumber();
-    let mut out: [Vec<f64>; 3] = Default::default();
-    let mut mode = Vec::with_capacity(scene.steps as usize);
-    let total = scene.equilibration + scene.steps;
-    for s in 0..total {
-        let production = s >= scene.equilibration;
-        sim.step(production)?;
-        if production {
-            let p = sim.observables().pressure;
-            out[0].push(p[3]);
-            out[1].push(p[4]);
-            out[2].push(p[5]);
-            mode.push(system_mode_amplitude(&sim, k));
+/// The open restart files of one run.
+struct RestartFiles {
+    dir: std::path::PathBuf,
+    every: u64,
+}
+
+impl RestartFiles {
+    /// Prepares `r.dir`: a fresh run writes its scene there; a run with a checkpoint of the
+    /// same scene continues from it (its samples so far into `out`).
+    fn open(
+        r: Restart,
+        scene: &Scene,
+        sim: &mut Simulation,
+        out: &mut Vec<f64>,
+        production: impl Fn(u64) -> usize,
+    ) -> Result<RestartFiles, RunFailure> {
+        use crate::checkpoint::{self, CHECKPOINT_FILE};
+        let dir = r.dir.to_path_buf();
+        let fail = |p: &std::path::Path, e: std::io::Error| {
+            RunFailure::Restart(format!("{}: {e}", p.display()))
+        };
+        std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e))?;
+        let scene_path = dir.join(SCENE_FILE);
+        let series_path = dir.join(SERIES_FILE);
+        let resolved = scene.to_resolved_toml();
+        if dir.join(CHECKPOINT_FILE).exists() {
+            let saved = std::fs::read_to_string(&scene_path).map_err(|e| fail(&scene_path, e))?;
+            if saved != resolved {
+                return Err(RunFailure::Restart(format!(
+                    "{}: the checkpoint there is of another scene; remove the directory to start this run afresh, or run the command that made it",
+                    dir.display()
+                )));
+            }
+            checkpoint::read(&dir, sim).map_err(RunFailure::Restart)?;
+            let bytes = std::fs::read(&series_path).map_err(|e| fail(&series_path, e))?;
+            // Samples appended after the checkpoint's step (a run stopped between the two
+            // writes) are cut off: the checkpoint's step decides.
+            let need = production(sim.step);
+            if bytes.len() < 8 * need {
+                return Err(RunFailure::Restart(format!(
+                    "{}: holds {} samples, the checkpoint at step {} needs {need}; remove the directory to start this run afresh",
+                    series_path.display(),
+                    bytes.len() / 8,
+                    sim.step
+                )));
+            }
+            out.extend(
+                bytes[..8 * need]
+                    .chunks_exact(8)
+                    .map(|b| f64::from_le_bytes(b.try_into().unwrap())),
+            );
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&series_path)
+                .map_err(|e| fail(&series_path, e))?;
+            f.set_len(8 * need as u64)
+                .map_err(|e| fail(&series_path, e))?;
+        } else {
+            write_atomically(&scene_path, resolved.as_bytes()).map_err(|e| fail(&scene_path, e))?;
+            std::fs::File::create(&series_path).map_err(|e| fail(&series_path, e))?;
         }
-        report_steps(s, total, progress);
+        Ok(RestartFiles {
+            dir,
+            every: r.every.max(1),
+        })
     }
-    Ok((out, mode))
+
+    /// Appends the samples since the last checkpoint, then checkpoints the simulation.
+    fn save(&mut self, sim: &Simulation, new: &[f64]) -> Result<(), RunFailure> {
+        use std::io::Write;
+        let path = self.dir.join(SERIES_FILE);
+        let fail = |e: std::io::Error| RunFailure::Restart(format!("{}: {e}", path.display()));
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(fail)?;
+        let bytes: Vec<u8> = new.iter().flat_map(|v| v.to_le_bytes()).collect();
+        f.write_all(&bytes).map_err(fail)?;
+        f.sync_all().map_err(fail)?;
+        crate::checkpoint::write(&self.dir, sim, &crate::checkpoint::RunState::default())
+            .map_err(RunFailure::Restart)
+    }
+}
+
+/// Writes a file through a temporary one renamed over it.
+fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
 }
 
 /// After step `s` (from 0) of `total`: reports the steps finished since the last report, every
@@ -185,6 +365,94 @@ mod tests {
             mode_after_step(&sim, k).to_bits(),
             system_mode_amplitude(&sim, k).to_bits()
         );
+    }
+
+    /// A sheared suspension's run and an equilibrium run, stopped part-way (by a progress
+    /// callback that unwinds, as a signal stops them) and continued from their restart
+    /// directories, give the series of uninterrupted runs bit for bit; the progress reports
+    /// of the two parts add up to the steps; a restart directory of another scene is refused
+    /// in one line naming it.
+    #[test]
+    fn a_stopped_run_continues_from_its_checkpoint_bit_for_bit() {
+        let base = std::env::temp_dir().join(format!("marble-restart-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let sets = |extra: &[&str]| {
+            let mut all: Vec<String> = [
+                "colloid.enabled=true",
+                "box.length=11.0",
+                "solvent.shear_colloids=true",
+                "run.integrator=\"shardlow\"",
+                "run.dt=0.03",
+                "run.equilibration=30",
+                "run.steps=370",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+            all.extend(extra.iter().map(|s| s.to_string()));
+            Scene::builtin().with_overrides(&all).unwrap()
+        };
+        let sheared = sets(&["solvent.shear_force=0.05"]);
+        let still = sets(&["colloid.enabled=false"]);
+        let whole = shear_profile_amplitude(&sheared, 0.3, None, &mut |_| {}).unwrap();
+        let (p_whole, m_whole) = equilibrium_series(&still, None, &mut |_| {}).unwrap();
+        assert_eq!(whole.len(), 370);
+        // Stopped at the progress report after step 200 of 400, checkpoints every 30 steps:
+        // the last at step 180.
+        let stop_at = |limit: u64| {
+            let mut done = 0;
+            move |n: u64| {
+                done += n;
+                if done >= limit {
+                    std::panic::resume_unwind(Box::new("stop"));
+                }
+            }
+        };
+        let (dir_s, dir_e) = (base.join("shear"), base.join("equilibrium"));
+        let r = |dir| Some(Restart { dir, every: 30 });
+        let mut stop = stop_at(200);
+        let stopped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut stop)
+        }));
+        assert!(stopped.is_err());
+        let ckpt = |d: &std::path::Path| {
+            let mut sim = Simulation::new(&sheared).unwrap();
+            crate::checkpoint::read(d, &mut sim).unwrap();
+            sim.step
+        };
+        assert_eq!(ckpt(&dir_s), 180);
+        let mut stop = stop_at(200);
+        let stopped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            equilibrium_series(&still, r(&dir_e), &mut stop)
+        }));
+        assert!(stopped.is_err());
+        // A torn append after the checkpoint is cut off.
+        {
+            use std::io::Write;
+            let mut f = std::fs::OpenOptions::new()
+                .append(true)
+                .open(dir_s.join(SERIES_FILE))
+                .unwrap();
+            f.write_all(&[1, 2, 3]).unwrap();
+        }
+        let mut reported = 0;
+        let again =
+            shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut |n| reported += n).unwrap();
+        assert_eq!(reported, 400);
+        let (p_again, m_again) = equilibrium_series(&still, r(&dir_e), &mut |_| {}).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&again), bits(&whole));
+        assert_eq!(bits(&m_again), bits(&m_whole));
+        for a in 0..3 {
+            assert_eq!(bits(&p_again[a]), bits(&p_whole[a]));
+        }
+        // The shear run's directory holds a checkpoint of the sheared scene: the still one is
+        // refused there.
+        let e = equilibrium_series(&still, r(&dir_s), &mut |_| {}).unwrap_err();
+        let e = e.to_string();
+        assert!(e.contains("of another scene") && e.contains("shear"), "{e}");
+        assert_eq!(e.lines().count(), 1);
+        let _ = std::fs::remove_dir_all(&base);
     }
 
     /// The progress reports of a run add up to its steps, whatever their count.

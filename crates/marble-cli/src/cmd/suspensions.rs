@@ -147,7 +147,7 @@ fn run_dilute(
         return Err(Failure(
             signals.exit_code(),
             format!(
-                "interrupted; the runs in progress were not written; run the same command again to continue ({})",
+                "interrupted; the runs in progress were not finished; the same command continues them from their last checkpoints ({})",
                 out.display()
             ),
         ));

@@ -74,8 +74,9 @@ pub fn with_error(value: f64, stderr: Option<f64>) -> String {
     }
 }
 
+/// The measurement, stopped by SIGINT or SIGTERM at its next progress report ([`run_until`]).
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
-    run_until(args, None)
+    run_until(args, Some(&Signals::register()))
 }
 
 /// Unwinds a measurement out of its progress callback when a signal has asked to stop
@@ -83,10 +84,12 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
 struct Interrupted;
 
 /// [`run`], ending with `signals`' exit code and the line "interrupted; OUT/viscosity.json was
-/// not written …" at the first progress report after SIGINT or SIGTERM. The measurement writes
-/// nothing before it has finished, so a stopped run leaves no file behind; a resumable caller
-/// runs it again. Several measurements may run at once on threads of one process: each one
-/// stops and returns its own error.
+/// not written …" at the first progress report after SIGINT or SIGTERM. viscosity.json is
+/// written only when every run has finished; until then each run checkpoints under
+/// OUT/restart/ (`ViscosityPlan::measure`), so the same command continues a stopped
+/// measurement from its last checkpoints, and removes them once viscosity.json is written.
+/// Several measurements may run at once on threads of one process: each one stops and returns
+/// its own error.
 pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Failure> {
     if !args.combine.is_empty() {
         let parts = args
@@ -118,7 +121,7 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
     );
     let measured = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         pool.install(|| {
-            plan.measure(&mut |d| {
+            plan.measure(Some(&args.out), &mut |d| {
                 if signals.is_some_and(|s| s.stop.load(std::sync::atomic::Ordering::Relaxed)) {
                     std::panic::resume_unwind(Box::new(Interrupted));
                 }
@@ -131,20 +134,29 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
         Ok(r) => r.map_err(|e| match e {
             MeasureError::Scene(e) => bad_input(e),
             MeasureError::Step(e) => Failure(1, e.to_string()),
+            MeasureError::Restart(e) => Failure(1, e),
         })?,
         Err(p) if p.is::<Interrupted>() => {
             let code = signals.map_or(130, |s| s.exit_code());
             return Err(Failure(
                 code,
                 format!(
-                    "interrupted; {} was not written (run the same command again to measure it)",
-                    args.out.join("viscosity.json").display()
+                    "interrupted; {} was not written; the same command continues from the last checkpoints in {}",
+                    args.out.join("viscosity.json").display(),
+                    args.out.join(study::RESTART_DIR).display()
                 ),
             ));
         }
         Err(p) => std::panic::resume_unwind(p),
     };
-    report(&args.out, &result)
+    let code = report(&args.out, &result)?;
+    // The result is written: the runs' restart files are not needed any more.
+    let restart = args.out.join(study::RESTART_DIR);
+    if restart.exists() {
+        std::fs::remove_dir_all(&restart)
+            .map_err(|e| Failure(1, format!("{}: {e}", restart.display())))?;
+    }
+    Ok(code)
 }
 
 /// Writes `out/viscosity.json` and prints per-k η, the fit, the checks and η₀, holding
