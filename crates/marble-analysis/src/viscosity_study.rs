@@ -322,8 +322,10 @@ pub enum MeasureError {
     Scene(String),
     /// A run failed.
     Step(StepError),
-    /// A run's restart files cannot be written or read, or are of another scene (one line).
+    /// A run's restart files cannot be written or read (one line naming the file).
     Restart(String),
+    /// A run's restart directory is of another scene, corrupt, or in use (bad input, one line).
+    Refused(String),
 }
 
 impl From<marble_core::viscosity::RunFailure> for MeasureError {
@@ -331,6 +333,7 @@ impl From<marble_core::viscosity::RunFailure> for MeasureError {
         match e {
             marble_core::viscosity::RunFailure::Step(e) => MeasureError::Step(e),
             marble_core::viscosity::RunFailure::Restart(e) => MeasureError::Restart(e),
+            marble_core::viscosity::RunFailure::Refused(e) => MeasureError::Refused(e),
         }
     }
 }
@@ -368,6 +371,32 @@ impl ViscosityPlan {
             + gk
     }
 
+    /// The restart directories of the runs under `restart/`[`RESTART_DIR`], in the order they
+    /// run.
+    fn restart_dirs(&self, restart: &Path) -> Vec<std::path::PathBuf> {
+        let root = restart.join(RESTART_DIR);
+        let mut dirs: Vec<_> = (1..=self.shear.len())
+            .map(|i| root.join(format!("shear-{i}")))
+            .collect();
+        dirs.push(root.join("equilibrium"));
+        dirs
+    }
+
+    /// Removes the restart files [`ViscosityPlan::measure`] kept under `restart`, and the
+    /// directories that held nothing else.
+    ///
+    /// # Errors
+    /// A file cannot be removed (one line naming it).
+    pub fn remove_restart(&self, restart: &Path) -> Result<(), String> {
+        for d in self.restart_dirs(restart) {
+            marble_core::viscosity::remove_restart(&d)
+                .map_err(|e| format!("{}: {e}", d.display()))?;
+        }
+        let root = restart.join(RESTART_DIR);
+        marble_core::viscosity::remove_if_empty(&root)
+            .map_err(|e| format!("{}: {e}", root.display()))
+    }
+
     /// Runs every scene with marble-core (on the current rayon pool), reporting finished steps
     /// to `progress`, and evaluates them. With `restart`, each run keeps restart files in a
     /// directory of its own under `restart/`[`RESTART_DIR`] (`shear-1`, `shear-2`, … in the
@@ -382,13 +411,12 @@ impl ViscosityPlan {
         restart: Option<&Path>,
         progress: &mut dyn FnMut(u64),
     ) -> Result<ViscosityResult, MeasureError> {
-        let dirs = restart.map(|d| d.join(RESTART_DIR));
-        let at = |scene: &Scene, name: String| {
-            dirs.as_ref().map(|d| (d.join(name), restart_every(scene)))
-        };
+        let dirs = restart.map(|d| self.restart_dirs(d));
+        let at =
+            |scene: &Scene, i: usize| dirs.as_ref().map(|d| (d[i].clone(), restart_every(scene)));
         let mut shear_profiles = Vec::new();
         for (i, r) in self.shear.iter().enumerate() {
-            let dir = at(&r.scene, format!("shear-{}", i + 1));
+            let dir = at(&r.scene, i);
             let restart = dir
                 .as_ref()
                 .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });
@@ -402,7 +430,7 @@ impl ViscosityPlan {
         let (pressure, equilibrium_mode) = if self.scene.steps == 0 {
             (Default::default(), Vec::new())
         } else {
-            let dir = at(&self.scene, "equilibrium".into());
+            let dir = at(&self.scene, self.shear.len());
             let restart = dir
                 .as_ref()
                 .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });

@@ -397,20 +397,10 @@ fn a_closed_pipe_on_stdout_ends_quietly() {
 
 /// SIGTERM while two dilute-viscosity runs measure side by side (`--jobs 2`): both stop, one
 /// line says so, the exit code is 143, and neither leaves a viscosity.json (a run is written
-/// only when it has finished, so the same command measures both again).
+/// only when it has finished; the same command continues both from their checkpoints).
 #[test]
 fn sigterm_stops_the_dilute_viscosity_runs_in_progress_without_a_file() {
     use std::io::{BufRead, Read};
-    /// Kills the study if the test fails before it has ended, so that no run is left behind.
-    struct Reap(std::process::Child);
-    impl Drop for Reap {
-        fn drop(&mut self) {
-            if matches!(self.0.try_wait(), Ok(None)) {
-                let _ = self.0.kill();
-                let _ = self.0.wait();
-            }
-        }
-    }
     let d = tmp("dilute-sigterm");
     let mut child = Reap(
         Command::new(env!("CARGO_BIN_EXE_marble"))
@@ -516,28 +506,51 @@ fn a_stopped_viscosity_measurement_continues_from_its_checkpoints() {
     let (code, _, stderr) = marble(&a.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(code, 0, "{stderr}");
     let part = d.join("part");
-    let child = Command::new(env!("CARGO_BIN_EXE_marble"))
-        .args(args(&part))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let checkpoint = part.join("restart/shear-1/checkpoint.bin");
+    let mut child = Reap(
+        Command::new(env!("CARGO_BIN_EXE_marble"))
+            .args(args(&part))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    // Stopped once the checkpoints hold production samples.
+    let series = part.join("restart/shear-1/series.f64");
     let t0 = std::time::Instant::now();
-    while !checkpoint.exists() {
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint written");
+    while std::fs::metadata(&series).map_or(0, |m| m.len()) == 0 {
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "no production checkpoint written"
+        );
+        assert!(matches!(child.0.try_wait(), Ok(None)), "marble ended");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    sigterm(child.id());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(143), "{err}");
+    sigterm(child.0.id());
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.0.stderr.take().unwrap(), &mut err).unwrap();
+    let status = child.0.wait().unwrap();
+    assert_eq!(status.code(), Some(143), "{err}");
     assert!(
-        err.contains("was not written; the same command continues from the last checkpoints"),
+        err.contains("was not written; the same command continues the runs from their checkpoints"),
         "{err}"
     );
     assert!(!part.join("viscosity.json").exists());
-    assert!(checkpoint.exists());
+    // A copy whose first kept sample is changed: its result differs, so the continued run
+    // does use the samples kept before the stop.
+    let changed = d.join("changed");
+    std::fs::create_dir_all(changed.join("restart/shear-1")).unwrap();
+    for e in std::fs::read_dir(part.join("restart/shear-1")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(
+            e.path(),
+            changed.join("restart/shear-1").join(e.file_name()),
+        )
+        .unwrap();
+    }
+    let kept = changed.join("restart/shear-1/series.f64");
+    let mut bytes = std::fs::read(&kept).unwrap();
+    bytes[..8].copy_from_slice(&1.0e3f64.to_le_bytes());
+    std::fs::write(&kept, bytes).unwrap();
     let b: Vec<String> = args(&part);
     let (code, _, stderr) = marble(&b.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(code, 0, "{stderr}");
@@ -545,8 +558,27 @@ fn a_stopped_viscosity_measurement_continues_from_its_checkpoints() {
         std::fs::read(part.join("viscosity.json")).unwrap(),
         std::fs::read(whole.join("viscosity.json")).unwrap()
     );
+    let c: Vec<String> = args(&changed);
+    let (code, _, stderr) = marble(&c.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{stderr}");
+    assert_ne!(
+        std::fs::read(changed.join("viscosity.json")).unwrap(),
+        std::fs::read(whole.join("viscosity.json")).unwrap()
+    );
     assert!(!part.join("restart").exists());
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A child marble, killed if a test fails before it has ended, so that no run is left behind.
+struct Reap(std::process::Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
 }
 
 /// Sends SIGTERM to process `pid`.

@@ -336,7 +336,8 @@ impl Simulation {
     /// cos(k z_i) of every bead at the positions of the last force evaluation (as the forces
     /// are: after [`Simulation::step`] or [`Simulation::compute_forces`], the current
     /// positions unless they were changed since), k = [`Scene::shear_wavenumber`]; empty when
-    /// the scene has no shear force. The values of `(k * z[i]).cos()`, bit for bit.
+    /// the scene has no shear force, and after a checkpoint is restored until the next force
+    /// evaluation. The values of `(k * z[i]).cos()`, bit for bit.
     pub fn shear_cosines(&self) -> &[f64] {
         &self.shear_cos
     }
@@ -347,9 +348,12 @@ impl Simulation {
     }
 
     /// Rebuilds the cell list of restored arrays (already in sorted order, so the stable sort
-    /// is the identity and the state is unchanged bit for bit).
+    /// is the identity and the state is unchanged bit for bit), and forgets the shear
+    /// cosines of the positions before ([`Simulation::shear_cosines`] is empty until the next
+    /// force evaluation).
     pub fn rebuild_cells(&mut self) {
         self.sort();
+        self.shear_cos.clear();
     }
 
     /// Sorts the beads by cell (spatial locality; contiguous cells for the pair loop).

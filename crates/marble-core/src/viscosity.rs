@@ -68,10 +68,14 @@ fn with_colloids(sim: &Simulation, k: f64, beads: f64) -> f64 {
 
 /// Where a measurement run keeps what it needs to continue after it was stopped: a directory
 /// of its own (created if missing) and the steps between checkpoints. The directory holds the
-/// run's scene (`scene.toml`), the restart checkpoint of marble-core (`checkpoint.bin`) and the
-/// samples so far (`series.f64`, little-endian f64, a whole step's values at a time, appended
-/// before each checkpoint). A run continued from it gives the series of an uninterrupted run,
-/// bit for bit.
+/// run's scene (`scene.toml`), the restart checkpoint of marble-core (`checkpoint.bin`, every
+/// `every` steps and at the end), the samples so far (`series.f64`, little-endian f64, a whole
+/// step's values at a time, appended before each checkpoint) and a lock (`lock`, held while
+/// the run is going). A run continued from it gives the series of an uninterrupted run, bit
+/// for bit; a finished one is read back without a step. The scenes must agree but for their
+/// `[output]` table (how often to write or checkpoint changes no result).
+///
+/// [`remove_restart`] removes these files.
 #[derive(Clone, Copy, Debug)]
 pub struct Restart<'a> {
     pub dir: &'a std::path::Path,
@@ -82,22 +86,66 @@ pub struct Restart<'a> {
 pub const SERIES_FILE: &str = "series.f64";
 /// File of a restartable run's scene.
 pub const SCENE_FILE: &str = "scene.toml";
+/// Lock file of a restartable run.
+pub const LOCK_FILE: &str = "lock";
+
+/// Removes the restart files of [`Restart`] from `dir`, and `dir` itself if nothing else is
+/// left in it (a missing `dir` is no error).
+///
+/// # Errors
+/// A file or the directory cannot be removed.
+pub fn remove_restart(dir: &std::path::Path) -> std::io::Result<()> {
+    use crate::checkpoint::CHECKPOINT_FILE;
+    if !dir.exists() {
+        return Ok(());
+    }
+    let tmp = format!("{CHECKPOINT_FILE}.tmp");
+    for f in [
+        SCENE_FILE,
+        SERIES_FILE,
+        CHECKPOINT_FILE,
+        &tmp,
+        "scene.tmp",
+        LOCK_FILE,
+    ] {
+        match std::fs::remove_file(dir.join(f)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+    }
+    remove_if_empty(dir)
+}
+
+/// Removes `dir` if it is empty.
+///
+/// # Errors
+/// `dir` is empty and cannot be removed.
+pub fn remove_if_empty(dir: &std::path::Path) -> std::io::Result<()> {
+    let empty = std::fs::read_dir(dir).is_ok_and(|mut it| it.next().is_none());
+    if empty {
+        std::fs::remove_dir(dir)
+    } else {
+        Ok(())
+    }
+}
 
 /// Why a measurement run stopped.
 #[derive(Debug)]
 pub enum RunFailure {
     /// A step failed.
     Step(StepError),
-    /// Its restart files cannot be written or read, or belong to another scene (one line
-    /// naming the file).
+    /// Its restart files cannot be written or read (one line naming the file).
     Restart(String),
+    /// Its restart directory belongs to another scene, holds corrupt files, or is in use by
+    /// another process (one line naming it): bad input.
+    Refused(String),
 }
 
 impl std::fmt::Display for RunFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RunFailure::Step(e) => write!(f, "{e}"),
-            RunFailure::Restart(e) => f.write_str(e),
+            RunFailure::Restart(e) | RunFailure::Refused(e) => f.write_str(e),
         }
     }
 }
@@ -195,12 +243,14 @@ fn drive(
     let mut out = Vec::with_capacity(production(total));
     let mut files = match restart {
         Some(r) => Some(RestartFiles::open(
-            r, scene, &mut sim, &mut out, production,
+            r, scene, &mut sim, &mut out, total, production,
         )?),
         None => None,
     };
     if sim.step == 0 {
         start(&mut sim);
+    } else if sim.step == total {
+        progress(total);
     } else {
         // The steps before the last report due (every 100 steps, report_steps) are done.
         progress(sim.step - sim.step % 100);
@@ -213,7 +263,8 @@ fn drive(
             sample(&sim, &mut out);
         }
         if let Some(f) = &mut files {
-            if (s + 1).is_multiple_of(f.every) && s + 1 < total {
+            // At the end too, so that a measurement continued later reads a finished run back.
+            if (s + 1).is_multiple_of(f.every) || s + 1 == total {
                 f.save(&sim, &out[kept..])?;
                 kept = out.len();
             }
@@ -227,6 +278,15 @@ fn drive(
 struct RestartFiles {
     dir: std::path::PathBuf,
     every: u64,
+    /// Held (an advisory lock, released when the process ends) while the run goes.
+    _lock: std::fs::File,
+}
+
+/// A scene's resolved TOML without its `[output]` table, for comparing two scenes' physics.
+fn physics_of(toml_text: &str) -> Option<toml::Table> {
+    let mut t: toml::Table = toml::from_str(toml_text).ok()?;
+    t.remove("output");
+    Some(t)
 }
 
 impl RestartFiles {
@@ -237,6 +297,7 @@ impl RestartFiles {
         scene: &Scene,
         sim: &mut Simulation,
         out: &mut Vec<f64>,
+        total: u64,
         production: impl Fn(u64) -> usize,
     ) -> Result<RestartFiles, RunFailure> {
         use crate::checkpoint::{self, CHECKPOINT_FILE};
@@ -244,27 +305,47 @@ impl RestartFiles {
         let fail = |p: &std::path::Path, e: std::io::Error| {
             RunFailure::Restart(format!("{}: {e}", p.display()))
         };
+        let refuse = |what: String| {
+            RunFailure::Refused(format!(
+                "{}: {what}; remove the directory to start this run afresh",
+                dir.display()
+            ))
+        };
         std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e))?;
+        let lock_path = dir.join(LOCK_FILE);
+        let lock = std::fs::File::create(&lock_path).map_err(|e| fail(&lock_path, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => return Err(RunFailure::Refused(format!(
+                "{}: another marble is measuring this run now; wait for it, or give another --out",
+                dir.display()
+            ))),
+            Err(std::fs::TryLockError::Error(e)) => return Err(fail(&lock_path, e)),
+        }
         let scene_path = dir.join(SCENE_FILE);
         let series_path = dir.join(SERIES_FILE);
         let resolved = scene.to_resolved_toml();
         if dir.join(CHECKPOINT_FILE).exists() {
             let saved = std::fs::read_to_string(&scene_path).map_err(|e| fail(&scene_path, e))?;
-            if saved != resolved {
-                return Err(RunFailure::Restart(format!(
-                    "{}: the checkpoint there is of another scene; remove the directory to start this run afresh, or run the command that made it",
-                    dir.display()
+            match (physics_of(&saved), physics_of(&resolved)) {
+                (Some(a), Some(b)) if a == b => {}
+                (None, _) => return Err(refuse(format!("{SCENE_FILE} is not a scene"))),
+                _ => return Err(refuse("the checkpoint there is of another scene".into())),
+            }
+            checkpoint::read(&dir, sim).map_err(RunFailure::Refused)?;
+            if sim.step > total {
+                return Err(refuse(format!(
+                    "the checkpoint is at step {}, beyond the run's {total} steps",
+                    sim.step
                 )));
             }
-            checkpoint::read(&dir, sim).map_err(RunFailure::Restart)?;
             let bytes = std::fs::read(&series_path).map_err(|e| fail(&series_path, e))?;
             // Samples appended after the checkpoint's step (a run stopped between the two
             // writes) are cut off: the checkpoint's step decides.
             let need = production(sim.step);
-            if bytes.len() < 8 * need {
-                return Err(RunFailure::Restart(format!(
-                    "{}: holds {} samples, the checkpoint at step {} needs {need}; remove the directory to start this run afresh",
-                    series_path.display(),
+            if bytes.len() / 8 < need {
+                return Err(refuse(format!(
+                    "{SERIES_FILE} holds {} samples, the checkpoint at step {} needs {need}",
                     bytes.len() / 8,
                     sim.step
                 )));
@@ -287,6 +368,7 @@ impl RestartFiles {
         Ok(RestartFiles {
             dir,
             every: r.every.max(1),
+            _lock: lock,
         })
     }
 
@@ -367,11 +449,13 @@ mod tests {
         );
     }
 
-    /// A sheared suspension's run and an equilibrium run, stopped part-way (by a progress
-    /// callback that unwinds, as a signal stops them) and continued from their restart
-    /// directories, give the series of uninterrupted runs bit for bit; the progress reports
-    /// of the two parts add up to the steps; a restart directory of another scene is refused
-    /// in one line naming it.
+    /// A sheared suspension's run and an equilibrium run, stopped part-way on two threads (by
+    /// a progress callback that unwinds, as a signal stops them; the equilibrium run's last
+    /// checkpoint in its equilibration) and continued on one from their restart directories,
+    /// give the series of uninterrupted runs bit for bit, whatever was appended after the
+    /// checkpoint; the progress reports of the two parts add up to the steps; a finished run
+    /// is read back without a step; a directory in use, or of another scene, is refused in one
+    /// line; removing the restart files leaves a user's own files.
     #[test]
     fn a_stopped_run_continues_from_its_checkpoint_bit_for_bit() {
         let base = std::env::temp_dir().join(format!("marble-restart-{}", std::process::id()));
@@ -393,12 +477,24 @@ mod tests {
             Scene::builtin().with_overrides(&all).unwrap()
         };
         let sheared = sets(&["solvent.shear_force=0.05"]);
-        let still = sets(&["colloid.enabled=false"]);
-        let whole = shear_profile_amplitude(&sheared, 0.3, None, &mut |_| {}).unwrap();
-        let (p_whole, m_whole) = equilibrium_series(&still, None, &mut |_| {}).unwrap();
-        assert_eq!(whole.len(), 370);
-        // Stopped at the progress report after step 200 of 400, checkpoints every 30 steps:
-        // the last at step 180.
+        // The equilibrium run's last checkpoint before the stop falls in its equilibration.
+        let still = sets(&["colloid.enabled=false", "run.equilibration=150"]);
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let whole = two.install(|| shear_profile_amplitude(&sheared, 0.3, None, &mut |_| {}));
+        let whole = whole.unwrap();
+        let (p_whole, m_whole) = two
+            .install(|| equilibrium_series(&still, None, &mut |_| {}))
+            .unwrap();
+        assert_eq!((whole.len(), m_whole.len()), (370, 370));
+        // Stopped at the progress report after step 200 (of 400 and 520), checkpoints every
+        // 30 steps: the last at step 180. Run on two threads, continued on one.
         let stop_at = |limit: u64| {
             let mut done = 0;
             move |n: u64| {
@@ -412,46 +508,79 @@ mod tests {
         let r = |dir| Some(Restart { dir, every: 30 });
         let mut stop = stop_at(200);
         let stopped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut stop)
+            two.install(|| shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut stop))
         }));
         assert!(stopped.is_err());
-        let ckpt = |d: &std::path::Path| {
-            let mut sim = Simulation::new(&sheared).unwrap();
+        let ckpt = |d: &std::path::Path, sc: &Scene| {
+            let mut sim = Simulation::new(sc).unwrap();
             crate::checkpoint::read(d, &mut sim).unwrap();
+            assert!(sim.shear_cosines().is_empty());
             sim.step
         };
-        assert_eq!(ckpt(&dir_s), 180);
-        let mut stop = stop_at(200);
+        assert_eq!(ckpt(&dir_s, &sheared), 180);
+        let mut stop = stop_at(100);
         let stopped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            equilibrium_series(&still, r(&dir_e), &mut stop)
+            two.install(|| equilibrium_series(&still, r(&dir_e), &mut stop))
         }));
         assert!(stopped.is_err());
-        // A torn append after the checkpoint is cut off.
+        assert_eq!(ckpt(&dir_e, &still), 90);
+        // While a run holds its directory, a second one there is refused.
+        let held = std::fs::File::open(dir_s.join(LOCK_FILE)).unwrap();
+        held.lock().unwrap();
+        let e = shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("another marble is measuring"), "{e}");
+        drop(held);
+        // Samples appended after the checkpoint (whole ones and a torn one) are cut off.
         {
             use std::io::Write;
             let mut f = std::fs::OpenOptions::new()
                 .append(true)
                 .open(dir_s.join(SERIES_FILE))
                 .unwrap();
+            f.write_all(&[7.0f64.to_le_bytes(), 8.0f64.to_le_bytes()].concat())
+                .unwrap();
             f.write_all(&[1, 2, 3]).unwrap();
         }
+        // How often to checkpoint is no part of the comparison of scenes.
+        let later = sheared
+            .with_overrides(&["output.checkpoint_every=7".into()])
+            .unwrap();
         let mut reported = 0;
-        let again =
-            shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut |n| reported += n).unwrap();
+        let again = one
+            .install(|| shear_profile_amplitude(&later, 0.3, r(&dir_s), &mut |n| reported += n))
+            .unwrap();
         assert_eq!(reported, 400);
-        let (p_again, m_again) = equilibrium_series(&still, r(&dir_e), &mut |_| {}).unwrap();
+        let (p_again, m_again) = one
+            .install(|| equilibrium_series(&still, r(&dir_e), &mut |_| {}))
+            .unwrap();
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&again), bits(&whole));
         assert_eq!(bits(&m_again), bits(&m_whole));
         for a in 0..3 {
             assert_eq!(bits(&p_again[a]), bits(&p_whole[a]));
         }
+        // A finished run is read back without a step: one report of all its steps.
+        let mut reports = Vec::new();
+        let read = shear_profile_amplitude(&sheared, 0.3, r(&dir_s), &mut |n| reports.push(n));
+        assert_eq!(bits(&read.unwrap()), bits(&whole));
+        assert_eq!(reports, [400]);
         // The shear run's directory holds a checkpoint of the sheared scene: the still one is
-        // refused there.
+        // refused there, in one line naming it.
         let e = equilibrium_series(&still, r(&dir_s), &mut |_| {}).unwrap_err();
+        assert!(matches!(e, RunFailure::Refused(_)));
         let e = e.to_string();
         assert!(e.contains("of another scene") && e.contains("shear"), "{e}");
         assert_eq!(e.lines().count(), 1);
+        // Removing the restart files leaves nothing else behind.
+        std::fs::write(dir_e.join("notes.txt"), "mine").unwrap();
+        remove_restart(&dir_s).unwrap();
+        remove_restart(&dir_e).unwrap();
+        assert!(!dir_s.exists());
+        let left: Vec<_> = std::fs::read_dir(&dir_e)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left, ["notes.txt"]);
         let _ = std::fs::remove_dir_all(&base);
     }
 

@@ -71,8 +71,8 @@ fn select(names: &[String]) -> Result<(Vec<Check>, bool), Failure> {
 /// per core) with the cores shared out, as the sweeps run theirs: a run's result does not
 /// depend on its thread count, and in `marble bench` two 1-thread runs at once made 11 % and
 /// 14 % more particle-steps per second than one 2-thread run on the study's two larger boxes
-/// (about as many on the smallest). A signal stops every run in progress; none of them writes
-/// a file.
+/// (about as many on the smallest). A signal stops every run in progress before it writes its
+/// viscosity.json; each continues from its checkpoints (`marble viscosity`) the next time.
 fn run_dilute(
     out: &Path,
     jobs: Option<usize>,

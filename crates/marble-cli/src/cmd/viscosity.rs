@@ -135,13 +135,14 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
             MeasureError::Scene(e) => bad_input(e),
             MeasureError::Step(e) => Failure(1, e.to_string()),
             MeasureError::Restart(e) => Failure(1, e),
+            MeasureError::Refused(e) => bad_input(e),
         })?,
         Err(p) if p.is::<Interrupted>() => {
             let code = signals.map_or(130, |s| s.exit_code());
             return Err(Failure(
                 code,
                 format!(
-                    "interrupted; {} was not written; the same command continues from the last checkpoints in {}",
+                    "interrupted; {} was not written; the same command continues the runs from their checkpoints in {}",
                     args.out.join("viscosity.json").display(),
                     args.out.join(study::RESTART_DIR).display()
                 ),
@@ -150,11 +151,12 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
         Err(p) => std::panic::resume_unwind(p),
     };
     let code = report(&args.out, &result)?;
-    // The result is written: the runs' restart files are not needed any more.
-    let restart = args.out.join(study::RESTART_DIR);
-    if restart.exists() {
-        std::fs::remove_dir_all(&restart)
-            .map_err(|e| Failure(1, format!("{}: {e}", restart.display())))?;
+    // The result is written: the runs' restart files are not needed any more (a file that
+    // cannot be removed is only worth a warning now).
+    if let Err(e) = plan.remove_restart(&args.out) {
+        eprintln!(
+            "warning: {e} (the restart files of a finished measurement; remove them by hand)"
+        );
     }
     Ok(code)
 }
