@@ -71,9 +71,10 @@ fn with_colloids(sim: &Simulation, k: f64, beads: f64) -> f64 {
 /// run's scene (`scene.toml`), the restart checkpoint of marble-core (`checkpoint.bin`, every
 /// `every` steps and at the end), the samples so far (`series.f64`, little-endian f64, a whole
 /// step's values at a time, appended before each checkpoint) and a lock (`lock`, held while
-/// the run is going). A run continued from it gives the series of an uninterrupted run, bit
-/// for bit; a finished one is read back without a step. The scenes must agree but for their
-/// `[output]` table (how often to write or checkpoint changes no result).
+/// the run is going, where the file system has locks). A run continued from it gives the
+/// series of an uninterrupted run, bit for bit; a finished one is read back without a step.
+/// The scenes must agree but for their `[output]` table (how often to write or checkpoint
+/// changes no result).
 ///
 /// [`remove_restart`] removes these files.
 #[derive(Clone, Copy, Debug)]
@@ -316,11 +317,14 @@ impl RestartFiles {
         let lock = std::fs::File::create(&lock_path).map_err(|e| fail(&lock_path, e))?;
         match lock.try_lock() {
             Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => return Err(RunFailure::Refused(format!(
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(RunFailure::Refused(format!(
                 "{}: another marble is measuring this run now; wait for it, or give another --out",
                 dir.display()
-            ))),
-            Err(std::fs::TryLockError::Error(e)) => return Err(fail(&lock_path, e)),
+            )))
+            }
+            // A file system without locks (some network ones): the run goes unlocked.
+            Err(std::fs::TryLockError::Error(_)) => {}
         }
         let scene_path = dir.join(SCENE_FILE);
         let series_path = dir.join(SERIES_FILE);
