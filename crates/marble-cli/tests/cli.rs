@@ -501,10 +501,14 @@ fn a_stopped_viscosity_measurement_continues_from_its_checkpoints() {
         .chain([out.display().to_string()])
         .collect()
     };
-    let whole = d.join("whole");
-    let a: Vec<String> = args(&whole);
-    let (code, _, stderr) = marble(&a.iter().map(String::as_str).collect::<Vec<_>>());
-    assert_eq!(code, 0, "{stderr}");
+    // Measures into `out` to the end; its viscosity.json.
+    let measure = |out: &std::path::Path| {
+        let a = args(out);
+        let (code, _, stderr) = marble(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(code, 0, "{stderr}");
+        std::fs::read(out.join("viscosity.json")).unwrap()
+    };
+    let whole = measure(&d.join("whole"));
     let part = d.join("part");
     let mut child = Reap(
         Command::new(env!("CARGO_BIN_EXE_marble"))
@@ -551,20 +555,8 @@ fn a_stopped_viscosity_measurement_continues_from_its_checkpoints() {
     let mut bytes = std::fs::read(&kept).unwrap();
     bytes[..8].copy_from_slice(&1.0e3f64.to_le_bytes());
     std::fs::write(&kept, bytes).unwrap();
-    let b: Vec<String> = args(&part);
-    let (code, _, stderr) = marble(&b.iter().map(String::as_str).collect::<Vec<_>>());
-    assert_eq!(code, 0, "{stderr}");
-    assert_eq!(
-        std::fs::read(part.join("viscosity.json")).unwrap(),
-        std::fs::read(whole.join("viscosity.json")).unwrap()
-    );
-    let c: Vec<String> = args(&changed);
-    let (code, _, stderr) = marble(&c.iter().map(String::as_str).collect::<Vec<_>>());
-    assert_eq!(code, 0, "{stderr}");
-    assert_ne!(
-        std::fs::read(changed.join("viscosity.json")).unwrap(),
-        std::fs::read(whole.join("viscosity.json")).unwrap()
-    );
+    assert_eq!(measure(&part), whole);
+    assert_ne!(measure(&changed), whole);
     assert!(!part.join("restart").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
