@@ -91,7 +91,7 @@ pub const SCENE_FILE: &str = "scene.toml";
 pub const LOCK_FILE: &str = "lock";
 
 /// Removes the restart files of [`Restart`] from `dir`, and `dir` itself if nothing else is
-/// left in it (a missing `dir` is no error).
+/// left in it (a missing `dir`, or one whose run another process holds, is left alone).
 ///
 /// # Errors
 /// A file or the directory cannot be removed.
@@ -99,6 +99,12 @@ pub fn remove_restart(dir: &std::path::Path) -> std::io::Result<()> {
     use crate::checkpoint::CHECKPOINT_FILE;
     if !dir.exists() {
         return Ok(());
+    }
+    // A run that another marble is measuring now keeps its files.
+    if let Ok(f) = std::fs::File::open(dir.join(LOCK_FILE)) {
+        if let Err(std::fs::TryLockError::WouldBlock) = f.try_lock() {
+            return Ok(());
+        }
     }
     let tmp = format!("{CHECKPOINT_FILE}.tmp");
     for f in [
@@ -330,13 +336,20 @@ impl RestartFiles {
         let series_path = dir.join(SERIES_FILE);
         let resolved = scene.to_resolved_toml();
         if dir.join(CHECKPOINT_FILE).exists() {
-            let saved = std::fs::read_to_string(&scene_path).map_err(|e| fail(&scene_path, e))?;
+            let saved = std::fs::read_to_string(&scene_path).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::NotFound {
+                    refuse(format!("a checkpoint without its {SCENE_FILE}"))
+                } else {
+                    fail(&scene_path, e)
+                }
+            })?;
             match (physics_of(&saved), physics_of(&resolved)) {
                 (Some(a), Some(b)) if a == b => {}
                 (None, _) => return Err(refuse(format!("{SCENE_FILE} is not a scene"))),
                 _ => return Err(refuse("the checkpoint there is of another scene".into())),
             }
             checkpoint::read(&dir, sim).map_err(RunFailure::Refused)?;
+            // Only a damaged directory gets here: the scenes, hence the steps, agree.
             if sim.step > total {
                 return Err(refuse(format!(
                     "the checkpoint is at step {}, beyond the run's {total} steps",

@@ -42,6 +42,8 @@ struct Plain {
     pos: u64,
     next_percent: u64,
     start: Instant,
+    /// The count at `start` (work done before this process, for a continued measurement).
+    base: u64,
 }
 
 impl Meter {
@@ -78,6 +80,19 @@ impl Meter {
         }
     }
 
+    /// Adds `delta` to the count as work done before (e.g. by the earlier invocation of a
+    /// measurement continued from its checkpoints): the rate and ETA count from here on.
+    pub fn skip(&self, delta: u64) {
+        self.bar.inc(delta);
+        self.bar.reset_eta();
+        if let Some(p) = &self.plain {
+            let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+            p.pos += delta;
+            p.base = p.pos;
+            p.start = Instant::now();
+        }
+    }
+
     /// Removes the bar (the plain form has printed its lines already).
     pub fn finish_and_clear(&self) {
         self.bar.finish_and_clear();
@@ -93,7 +108,7 @@ impl Plain {
         let percent = (self.pos.saturating_mul(100) / self.total).min(100);
         self.next_percent = (percent / 5 + 1) * 5;
         let elapsed = self.start.elapsed().as_secs_f64();
-        let rate = self.pos as f64 / elapsed.max(1e-9);
+        let rate = self.pos.saturating_sub(self.base) as f64 / elapsed.max(1e-9);
         let left = self.total.saturating_sub(self.pos) as f64 / rate.max(1e-300);
         eprintln!(
             "marble: {}{}/{} {} ({percent} %), {} {}/s, ETA {}",
@@ -162,6 +177,7 @@ pub fn progress_meter(
                 pos: 0,
                 next_percent: 5,
                 start: Instant::now(),
+                base: 0,
             })),
         };
     }

@@ -132,7 +132,13 @@ fn run_dilute(
                     Err(_) if signals.stop.load(Ordering::Relaxed) => return,
                     Err(Failure(c, e)) => {
                         let mut f = failure.lock().unwrap_or_else(|e| e.into_inner());
-                        f.get_or_insert(Failure(c, format!("{}: {e}", dir.display())));
+                        // Named once: a run's own errors may begin with its directory.
+                        let e = if e.starts_with(&dir.display().to_string()) {
+                            e
+                        } else {
+                            format!("{}: {e}", dir.display())
+                        };
+                        f.get_or_insert(Failure(c, e));
                         return;
                     }
                 }

@@ -121,11 +121,18 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
     );
     let measured = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         pool.install(|| {
+            let mut first = true;
             plan.measure(Some(&args.out), &mut |d| {
                 if signals.is_some_and(|s| s.stop.load(std::sync::atomic::Ordering::Relaxed)) {
                     std::panic::resume_unwind(Box::new(Interrupted));
                 }
-                bar.inc(d)
+                // The first report of a continued measurement holds the steps done before
+                // (of a fresh one, its first 100): the rate and ETA count from there.
+                if std::mem::take(&mut first) {
+                    bar.skip(d);
+                } else {
+                    bar.inc(d);
+                }
             })
         })
     }));
@@ -135,7 +142,10 @@ pub fn run_until(args: Args, signals: Option<&Signals>) -> Result<ExitCode, Fail
             MeasureError::Scene(e) => bad_input(e),
             MeasureError::Step(e) => Failure(1, e.to_string()),
             MeasureError::Restart(e) => Failure(1, e),
-            MeasureError::Refused(e) => bad_input(e),
+            MeasureError::Refused(e) => bad_input(format!(
+                "{e} (or remove {} to start the whole measurement afresh)",
+                args.out.join(study::RESTART_DIR).display()
+            )),
         })?,
         Err(p) if p.is::<Interrupted>() => {
             let code = signals.map_or(130, |s| s.exit_code());
