@@ -164,8 +164,23 @@ impl RunSummary {
         let path = dir.join(SUMMARY_FILE);
         let text = serde_json::to_string_pretty(self)
             .map_err(|e| RunError::Io(format!("{}: {e}", path.display())))?;
-        std::fs::write(&path, text + "\n").map_err(|e| io(&path, e))
+        write_atomically(&path, (text + "\n").as_bytes()).map_err(|e| io(&path, e))
     }
+}
+
+/// Writes a file through a temporary one beside it (`.tmp`), synced and renamed over it, so
+/// that a process killed at any moment leaves the old file or the new one, never a part.
+///
+/// # Errors
+/// The temporary file cannot be written or renamed.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    drop(f);
+    std::fs::rename(&tmp, path)
 }
 
 /// How far the run in a directory has got, judged from its files alone (for "start or
@@ -265,6 +280,14 @@ pub fn resume_scene(dir: &Path, sets: &[String]) -> Result<Scene, RunError> {
             dir.display()
         ))
     })?;
+    if text.trim().is_empty() {
+        // Not the built-in scene: a run's scene file is never empty.
+        return Err(RunError::Input(format!(
+            "{}: empty (not a run's scene; write the run's scene there, or remove {} to start it afresh)",
+            sp.display(),
+            dir.display()
+        )));
+    }
     Scene::from_toml_str(&text)
         .map_err(|e| RunError::Input(format!("{}: {e}", sp.display())))?
         .with_overrides(sets)
@@ -389,14 +412,19 @@ fn drive(
                 state.snapshots_written,
             )?;
         }
-        std::fs::write(dir.join("scene.toml"), &resolved).map_err(|e| io(dir, e))?;
+        // Atomically: a run killed here must not leave a part of its scene (an empty
+        // scene.toml would read as the built-in one).
+        let sp = dir.join("scene.toml");
+        if std::fs::read_to_string(&sp).ok().as_deref() != Some(resolved.as_str()) {
+            write_atomically(&sp, resolved.as_bytes()).map_err(|e| io(&sp, e))?;
+        }
     }
     let writer = match &cfg.out_dir {
         Some(dir) => {
             std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
             if !resuming {
                 let sp = dir.join("scene.toml");
-                std::fs::write(&sp, &resolved).map_err(|e| io(&sp, e))?;
+                write_atomically(&sp, resolved.as_bytes()).map_err(|e| io(&sp, e))?;
                 let _ = std::fs::remove_file(dir.join(checkpoint::CHECKPOINT_FILE));
             }
             let mut files = vec![(dir.join(FRAMES_FILE), frames_header.clone(), resuming)];
@@ -720,5 +748,29 @@ mod tests {
                 && e.to_string()
                     .contains("is /nonexistent-run a run directory?")
         );
+    }
+
+    /// An empty scene.toml (a write cut short) is refused, not read as the built-in scene;
+    /// the scene and summary are written whole through a renamed temporary file.
+    #[test]
+    fn an_empty_scene_file_is_not_the_built_in_scene() {
+        let d = std::env::temp_dir().join(format!("marble-empty-scene-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("scene.toml"), "").unwrap();
+        let e = resume_scene(&d, &[]).unwrap_err();
+        assert!(
+            e.is_input() && e.to_string().contains("scene.toml: empty"),
+            "{e}"
+        );
+        write_atomically(&d.join("scene.toml"), b"[run]\nsteps = 3\n").unwrap();
+        assert_eq!(resume_scene(&d, &[]).unwrap().steps, 3);
+        summary(false).write(&d).unwrap();
+        let mut names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["scene.toml", "summary.json"]);
+        let _ = std::fs::remove_dir_all(&d);
     }
 }

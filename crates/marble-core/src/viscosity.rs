@@ -379,7 +379,8 @@ impl RestartFiles {
             f.set_len(8 * need as u64)
                 .map_err(|e| fail(&series_path, e))?;
         } else {
-            write_atomically(&scene_path, resolved.as_bytes()).map_err(|e| fail(&scene_path, e))?;
+            crate::run::write_atomically(&scene_path, resolved.as_bytes())
+                .map_err(|e| fail(&scene_path, e))?;
             std::fs::File::create(&series_path).map_err(|e| fail(&series_path, e))?;
         }
         Ok(RestartFiles {
@@ -404,13 +405,6 @@ impl RestartFiles {
         crate::checkpoint::write(&self.dir, sim, &crate::checkpoint::RunState::default())
             .map_err(RunFailure::Restart)
     }
-}
-
-/// Writes a file through a temporary one renamed over it.
-fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
 }
 
 /// After step `s` (from 0) of `total`: reports the steps finished since the last report, every

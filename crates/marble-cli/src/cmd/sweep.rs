@@ -277,7 +277,7 @@ pub fn run_and_analyze(
 }
 
 /// [`crate::sweep::run_plans`] with the CLI's failures: bad input exits 2, a failed run 1, and
-/// a signal 130 with how to continue the study in `study`.
+/// a signal 130 (SIGINT) or 143 (SIGTERM) with how to continue the study in `study`.
 ///
 /// # Errors
 /// As above.
@@ -292,7 +292,7 @@ pub fn run_queue(
         crate::sweep::run_plans(queue, jobs, quiet, signals.stop.clone()).map_err(sweep_failure)?;
     if interrupted {
         return Err(Failure(
-            130,
+            signals.exit_code(),
             format!(
                 "interrupted; run the same command again to continue ({})",
                 study.display()
