@@ -412,28 +412,26 @@ impl ViscosityPlan {
         progress: &mut dyn FnMut(u64),
     ) -> Result<ViscosityResult, MeasureError> {
         let dirs = restart.map(|d| self.restart_dirs(d));
-        let at =
-            |scene: &Scene, i: usize| dirs.as_ref().map(|d| (d[i].clone(), restart_every(scene)));
+        // Run i's restart files (the shear runs in order, then the equilibrium run).
+        let at = |scene: &Scene, i: usize| {
+            dirs.as_ref().map(|d| marble_core::viscosity::Restart {
+                dir: &d[i],
+                every: restart_every(scene),
+            })
+        };
         let mut shear_profiles = Vec::new();
         for (i, r) in self.shear.iter().enumerate() {
-            let dir = at(&r.scene, i);
-            let restart = dir
-                .as_ref()
-                .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });
             shear_profiles.push(marble_core::viscosity::shear_profile_amplitude(
                 &r.scene,
                 r.start_profile,
-                restart,
+                at(&r.scene, i),
                 progress,
             )?);
         }
         let (pressure, equilibrium_mode) = if self.scene.steps == 0 {
             (Default::default(), Vec::new())
         } else {
-            let dir = at(&self.scene, self.shear.len());
-            let restart = dir
-                .as_ref()
-                .map(|(dir, every)| marble_core::viscosity::Restart { dir, every: *every });
+            let restart = at(&self.scene, self.shear.len());
             marble_core::viscosity::equilibrium_series(&self.scene, restart, progress)?
         };
         Ok(self.evaluate(&Series {

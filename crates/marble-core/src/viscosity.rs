@@ -27,16 +27,13 @@ pub fn mode_amplitude(vx: &[f64], z: &[f64], k: f64) -> f64 {
 /// the flow of a suspension driven by the shear's force per unit mass; without colloids exactly
 /// [`mode_amplitude`]. In equilibrium ⟨u₀²⟩ = 2kT/M_total.
 pub fn system_mode_amplitude(sim: &Simulation, k: f64) -> f64 {
-    if sim.colloids.is_empty() {
-        return mode_amplitude(&sim.vx, &sim.z, k);
-    }
     let beads: f64 = sim
         .vx
         .iter()
         .zip(&sim.z)
         .map(|(v, z)| v * (k * z).cos())
         .sum();
-    with_colloids(sim, k, beads)
+    from_bead_sum(sim, k, beads)
 }
 
 /// [`system_mode_amplitude`] right after a step of a sheared scene at k = the scene's shear
@@ -48,15 +45,15 @@ fn mode_after_step(sim: &Simulation, k: f64) -> f64 {
     if cos.len() != sim.vx.len() || k != sim.scene.shear_wavenumber() {
         return system_mode_amplitude(sim, k);
     }
-    let beads: f64 = sim.vx.iter().zip(cos).map(|(v, c)| v * c).sum();
+    from_bead_sum(sim, k, sim.vx.iter().zip(cos).map(|(v, c)| v * c).sum())
+}
+
+/// The system's mode amplitude from the beads' Σ v_x cos(k z) and the colloids' momenta
+/// (without colloids [`mode_amplitude`]'s (2/N) Σ, in its order of operations).
+fn from_bead_sum(sim: &Simulation, k: f64, beads: f64) -> f64 {
     if sim.colloids.is_empty() {
         return 2.0 / sim.vx.len().max(1) as f64 * beads;
     }
-    with_colloids(sim, k, beads)
-}
-
-/// The system's mode amplitude from the beads' Σ v_x cos(k z) and the colloids' momenta.
-fn with_colloids(sim: &Simulation, k: f64, beads: f64) -> f64 {
     let (mut p, mut mass) = (beads, sim.vx.len() as f64);
     for (j, c) in sim.colloids.iter().enumerate() {
         let m = sim.scene.colloid_spec(j).mass;
@@ -106,16 +103,15 @@ pub fn remove_restart(dir: &std::path::Path) -> std::io::Result<()> {
             return Ok(());
         }
     }
-    let tmp = format!("{CHECKPOINT_FILE}.tmp");
-    for f in [
-        SCENE_FILE,
-        SERIES_FILE,
-        CHECKPOINT_FILE,
-        &tmp,
-        "scene.tmp",
-        LOCK_FILE,
-    ] {
-        match std::fs::remove_file(dir.join(f)) {
+    // With the temporary files of a write cut short (checkpoint::write, run::write_atomically).
+    let checkpoint_tmp = dir.join(format!("{CHECKPOINT_FILE}.tmp"));
+    let scene_tmp = dir.join(SCENE_FILE).with_extension("tmp");
+    for f in [SCENE_FILE, SERIES_FILE, CHECKPOINT_FILE, LOCK_FILE]
+        .map(|f| dir.join(f))
+        .into_iter()
+        .chain([checkpoint_tmp, scene_tmp])
+    {
+        match std::fs::remove_file(&f) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
             _ => {}
         }
