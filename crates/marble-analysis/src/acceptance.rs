@@ -253,7 +253,7 @@ pub struct Acceptance {
 /// A group's colloid temperatures: the inverse-variance mean over its runs, (value, stderr)
 /// in ε. The translational one is that of the colloid's motion relative to the solvent about
 /// its drift ([`temperature_about_drift`]), which equipartition puts at kT.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GroupTemperatures {
     pub gamma: f64,
     pub box_length: f64,

@@ -1464,7 +1464,9 @@ pub fn analyze(
         },
     )?;
     let theory_curves = groups.iter().all(|g| g.hasimoto.is_some());
-    figures_across_groups(out, &summaries, trajectories, theory_curves.then_some(eta))?;
+    if let Some(g) = groups.first() {
+        figures_across_groups(out, &summaries, &g.params, theory_curves.then_some(eta))?;
+    }
     let rotation_outputs: Vec<(String, Option<&rotation::GroupRotation>)> = rotations
         .iter()
         .map(|(l, r)| (l.clone(), r.as_ref()))
@@ -1490,6 +1492,42 @@ pub fn analyze(
     Ok(result)
 }
 
+/// The figures across the groups of an analysis result, into `out`: D against γ (paper Fig. 4)
+/// and against 1/L (Fig. 5), with Hasimoto's curves at the result's η when every group has its
+/// theory — for a result merged from parts ([`AnalysisResult::merge`]), whose own analyses
+/// each drew only their groups. Nothing is drawn without groups.
+///
+/// # Errors
+/// A figure cannot be written.
+pub fn figures_of(out: &Path, a: &AnalysisResult) -> Result<(), String> {
+    let Some(first) = a.groups.first() else {
+        return Ok(());
+    };
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let estimate = |m: &result::MethodEstimate| Estimate {
+        value: m.value,
+        stderr: m.stderr,
+    };
+    let summaries: Vec<GroupSummary> = a
+        .groups
+        .iter()
+        .map(|g| GroupSummary {
+            gamma: g.params.gamma,
+            box_length: g.params.box_length,
+            gk: estimate(&g.diffusion.green_kubo),
+            msd: estimate(&g.diffusion.msd),
+            drag: g.diffusion.drag.as_ref().map(estimate),
+        })
+        .collect();
+    let theory = a.groups.iter().all(|g| g.hasimoto.is_some());
+    figures_across_groups(
+        out,
+        &summaries,
+        &first.params,
+        theory.then_some(a.settings.eta),
+    )
+}
+
 /// A method's D at each x, with its error, in the method's style, shifted `dx` pixels.
 fn method_series(m: Method, label: &str, pts: Vec<(f64, Estimate)>, dx: i32) -> plot::Curve {
     let pts: Vec<(f64, f64, f64)> = pts
@@ -1509,10 +1547,9 @@ const DRAG_LABEL: &str = "constant force (drag)";
 fn figures_across_groups(
     out: &Path,
     s: &[GroupSummary],
-    trs: &[Trajectory],
+    p: &GroupParams,
     eta: Option<f64>,
 ) -> Result<(), String> {
-    let p = &trs[0].params;
     let mut gammas: Vec<f64> = s.iter().map(|g| g.gamma).collect();
     gammas.sort_by(f64::total_cmp);
     gammas.dedup();
@@ -1707,6 +1744,50 @@ mod tests {
     use super::*;
     use crate::diffusion::tests::ou;
     use crate::input::{Collective, Params};
+
+    /// The figures across groups of a merged result: D against γ from the groups in the
+    /// main box, D against 1/L from the boxes at one γ, each with a marker per group and
+    /// method, drawn from the result alone (no trajectory).
+    #[test]
+    fn figures_of_a_merged_result_show_every_group() {
+        use crate::result::tests::{group, settings};
+        let out = std::env::temp_dir().join(format!("marble-figures-of-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let parts: Vec<AnalysisResult> = [(0.0, 20.0), (5.0, 20.0), (20.0, 20.0), (5.0, 11.0)]
+            .iter()
+            .map(|&(g, l)| AnalysisResult {
+                groups: vec![group(
+                    g,
+                    l,
+                    (0.02, 0.001),
+                    (0.021, 0.001),
+                    Some((0.019, 0.001)),
+                )],
+                settings: settings(),
+            })
+            .collect();
+        let merged = AnalysisResult::merge(&parts).unwrap();
+        figures_of(&out, &merged).unwrap();
+        let gamma = std::fs::read_to_string(out.join("diffusion_vs_gamma.svg")).unwrap();
+        let boxes = std::fs::read_to_string(out.join("diffusion_vs_box.svg")).unwrap();
+        assert!(
+            gamma.contains("Hasimoto"),
+            "theory curves with the result's η"
+        );
+        assert!(boxes.contains("Hasimoto"));
+        // Nothing to draw without groups.
+        let empty = out.join("empty");
+        figures_of(
+            &empty,
+            &AnalysisResult {
+                groups: Vec::new(),
+                settings: settings(),
+            },
+        )
+        .unwrap();
+        assert!(!empty.join("diffusion_vs_gamma.svg").exists());
+        std::fs::remove_dir_all(&out).unwrap();
+    }
 
     /// A run of `n` colloids of one mass whose velocities are v_k = c + w_k: c an
     /// Ornstein–Uhlenbeck velocity common to all (D_c = s_c τ) and w_k independent ones

@@ -3,7 +3,7 @@
 
 use crate::acceptance::{Acceptance, Further, TimeStepPoint, TIME_STEP_QUANTITIES};
 use crate::result::{AnalysisResult, GroupResult, Method, MethodEstimate, SlipLength};
-use crate::study::{reproduce_plan, Profile, ReproducePlan, ValidatePlan};
+use crate::study::{reproduce_plan, Point, PointRecord, Profile, ReproducePlan, ValidatePlan};
 use crate::theory;
 use marble_core::scene::Scene;
 use std::f64::consts::PI;
@@ -128,6 +128,43 @@ pub struct WallTimes {
     pub runs: f64,
 }
 
+/// The points section of REPORT.md for a study run point by point: each point's status, its
+/// runs' wall time and core-hours, and where its own figures are.
+pub fn points_markdown(points: &[(&Point, Option<&PointRecord>)]) -> String {
+    let done = points.iter().filter(|p| p.1.is_some()).count();
+    let mut s = format!(
+        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables) and kept with its record `points/<point>/point.json` (its plan, the marble version, its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile paper --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures |\n|---|---|---|---|---|---|---|---|\n",
+        points.len()
+    );
+    let mut core_hours = 0.0;
+    for (p, r) in points {
+        let (status, wall, ch, figures) = match r {
+            Some(r) => {
+                let ch = r.core_seconds / 3600.0;
+                core_hours += ch;
+                (
+                    "finished",
+                    format!("{:.0}", r.wall_seconds),
+                    format!("{ch:.2}"),
+                    format!(
+                        "[vacf](points/{n}/analysis/vacf.svg), [msd](points/{n}/analysis/msd.svg), [windows](points/{n}/analysis/windows.svg)",
+                        n = p.name
+                    ),
+                )
+            }
+            None => ("pending", "–".into(), "–".into(), "–".into()),
+        };
+        s.push_str(&format!(
+            "| {} | {:?} | {:?} | {:?} | {status} | {wall} | {ch} | {figures} |\n",
+            p.name, p.gamma, p.box_length, p.force
+        ));
+    }
+    s.push_str(&format!(
+        "\nCore-hours of the finished points' runs: {core_hours:.1} (a run's wall time × its threads; a run continued from a checkpoint counts its last invocation only).\n"
+    ));
+    s
+}
+
 /// The text of `REPORT.md`: the plan, the table of D by method against theory per group,
 /// sentences comparing them, and the scales the comparison rests on. `scene` is the study's
 /// scene (its colloid and solvent).
@@ -167,7 +204,9 @@ pub fn reproduce_markdown(
         plan.integrator,
         s.seeds,
         s.force,
-        if plan.profile == Profile::Quick {
+        if plan.profile == Profile::Smoke {
+            " The smoke profile runs the paper profile's pipeline in a small box for a few minutes of simulated time: it checks that a machine runs it, and its numbers are not measurements.".to_string()
+        } else if plan.profile == Profile::Quick {
             format!(
                 " The quick profile uses a smaller box and {}× less run time per point than the paper profile (L = {} σ, {} seeds × {:.0} τ): error bars are about {}× larger.",
                 ratio((more * 10.0).round() / 10.0),
@@ -363,7 +402,11 @@ pub fn reproduce_markdown(
             ));
         }
     }
-    r.push_str("\n\n## Figures (analysis/)\n- `vacf` (Fig. 2), `msd` (Fig. 3), `diffusion_vs_gamma` (Fig. 4), `diffusion_vs_box` (Fig. 5), `windows` (both estimators against their window), `rotation` (rotational diffusion), each as `.svg`, `.png` and `.pdf`; tables `summary`, `vacf`, `msd`, `green_kubo`, `windows`, `rotation` (`.csv` and `.parquet`).\n");
+    if plan.by_point {
+        r.push_str("\n\n## Figures\n- In `analysis/`, across the finished points: `diffusion_vs_gamma` (Fig. 4), `diffusion_vs_box` (Fig. 5), each as `.svg`, `.png` and `.pdf`, with the merged `analysis.json`.\n- In each point's `points/<point>/analysis/` (below): `vacf` (Fig. 2), `msd` (Fig. 3), `windows` (both estimators against their window), `rotation` (rotational diffusion); tables `summary`, `vacf`, `msd`, `green_kubo`, `windows`, `rotation` (`.csv` and `.parquet`).\n");
+    } else {
+        r.push_str("\n\n## Figures (analysis/)\n- `vacf` (Fig. 2), `msd` (Fig. 3), `diffusion_vs_gamma` (Fig. 4), `diffusion_vs_box` (Fig. 5), `windows` (both estimators against their window), `rotation` (rotational diffusion), each as `.svg`, `.png` and `.pdf`; tables `summary`, `vacf`, `msd`, `green_kubo`, `windows`, `rotation` (`.csv` and `.parquet`).\n");
+    }
     r
 }
 

@@ -471,6 +471,45 @@ impl AnalysisResult {
             .find(|g| g.params.gamma == gamma && g.params.box_length == box_length)
     }
 
+    /// The groups of several analyses made with the same settings as one result: the points of
+    /// a study analysed one by one (`marble reproduce --profile paper`), in the order given.
+    ///
+    /// # Errors
+    /// No parts, parts made with other settings than the first, or one group (γ, L, F) in
+    /// two parts.
+    pub fn merge(parts: &[AnalysisResult]) -> Result<AnalysisResult, String> {
+        let first = parts.first().ok_or("no analysis to merge")?;
+        let mut groups: Vec<GroupResult> = Vec::new();
+        for (k, p) in parts.iter().enumerate() {
+            if p.settings != first.settings {
+                return Err(format!(
+                    "analysis {} of {} was made with other settings than the first ({:?} against {:?})",
+                    k + 1,
+                    parts.len(),
+                    p.settings,
+                    first.settings
+                ));
+            }
+            for g in &p.groups {
+                let same = |h: &GroupResult| {
+                    (h.params.gamma, h.params.box_length, h.params.external_force)
+                        == (g.params.gamma, g.params.box_length, g.params.external_force)
+                };
+                if groups.iter().any(same) {
+                    return Err(format!(
+                        "the group γ = {}, L = {}, F = {:?} is in two of the analyses merged",
+                        g.params.gamma, g.params.box_length, g.params.external_force
+                    ));
+                }
+                groups.push(g.clone());
+            }
+        }
+        Ok(AnalysisResult {
+            groups,
+            settings: first.settings.clone(),
+        })
+    }
+
     /// Pretty JSON with a final newline.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("an analysis result serialises") + "\n"
@@ -585,6 +624,42 @@ pub(crate) mod tests {
             collective_msd: None,
             warnings: Vec::new(),
         }
+    }
+
+    /// Points analysed one by one merge into one result in their order; parts made with other
+    /// settings, or one group in two parts, are refused, naming the difference.
+    #[test]
+    fn analyses_of_separate_points_merge_into_one_result() {
+        let part = |gamma: f64, l: f64| AnalysisResult {
+            groups: vec![group(
+                gamma,
+                l,
+                (0.02, 0.001),
+                (0.021, 0.001),
+                Some((0.019, 0.001)),
+            )],
+            settings: settings(),
+        };
+        let (a, b, c) = (part(0.0, 20.0), part(5.0, 20.0), part(5.0, 11.0));
+        let m = AnalysisResult::merge(&[a.clone(), b.clone(), c.clone()]).unwrap();
+        assert_eq!(m.settings, settings());
+        let keys: Vec<(f64, f64)> = m
+            .groups
+            .iter()
+            .map(|g| (g.params.gamma, g.params.box_length))
+            .collect();
+        assert_eq!(keys, [(0.0, 20.0), (5.0, 20.0), (5.0, 11.0)]);
+        assert_eq!(m.group(5.0, 11.0), Some(&c.groups[0]));
+        let e = AnalysisResult::merge(&[a.clone(), b.clone(), a.clone()]).unwrap_err();
+        assert!(e.contains("γ = 0, L = 20") && e.contains("two"), "{e}");
+        let mut other = b.clone();
+        other.settings.gk_cutoff = 10.0;
+        let e = AnalysisResult::merge(&[a, other]).unwrap_err();
+        assert!(
+            e.contains("analysis 2 of 2") && e.contains("other settings"),
+            "{e}"
+        );
+        assert!(AnalysisResult::merge(&[]).is_err());
     }
 
     pub(crate) fn settings() -> AnalysisSettings {

@@ -9,7 +9,8 @@
 
 use crate::viscosity_study::Wave;
 use marble_core::scene::Scene;
-use std::path::Path;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 
 /// Base overrides and grid axes (key, values as TOML text).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -215,27 +216,57 @@ impl DragStudy {
         vec![by_gamma, by_box]
     }
 
-    /// The plans of one seed: those of [`DragStudy::plans`] with `run.seed` as their first
-    /// axis and that one value (directories `run.seed=<s>__…`).
-    pub fn plans_of_seed(&self, seed: usize) -> Vec<Plan> {
-        self.plans()
-            .into_iter()
-            .map(|mut p| {
-                p.grid.retain(|(k, _)| k != "run.seed");
-                p.grid
-                    .insert(0, ("run.seed".into(), vec![seed.to_string()]));
-                p
+    /// The study's points, each with all its seeds, run into `dir`: the γ series in the main
+    /// box, then the further boxes at `box_gamma`. A point's runs are named as in
+    /// [`DragStudy::plans`] with `run.seed` first (`run.seed=<s>__colloid.gamma=<γ>`,
+    /// `run.seed=<s>__box.length=<L>`).
+    pub fn points(&self, dir: &str) -> Vec<Point> {
+        let seeds = ("run.seed".to_string(), self.seed_values());
+        let point = |name: String, gamma: f64, l: f64, key: &str, value: f64, fixed: String| {
+            let mut base = self.base();
+            base.push(fixed);
+            Point {
+                dir: dir.to_string(),
+                name,
+                gamma,
+                box_length: l,
+                force: self.force,
+                plan: Plan {
+                    base,
+                    grid: vec![seeds.clone(), (key.into(), vec![format!("{value:?}")])],
+                },
+            }
+        };
+        let suffix = if dir.is_empty() {
+            String::new()
+        } else {
+            format!("_F={:?}", self.force)
+        };
+        let mut out: Vec<Point> = self
+            .gammas
+            .iter()
+            .map(|&g| {
+                point(
+                    format!("gamma={g:?}_L={:?}{suffix}", self.box_length),
+                    g,
+                    self.box_length,
+                    "colloid.gamma",
+                    g,
+                    format!("box.length={:?}", self.box_length),
+                )
             })
-            .collect()
-    }
-
-    /// [`DragStudy::plans_of_seed`] for seeds 1, 2, …: run in this order, every point's
-    /// statistics grow together, and a study stopped part-way has each point at the seeds
-    /// finished so far instead of some points complete and others not started.
-    pub fn plans_by_seed(&self) -> Vec<Plan> {
-        (1..=self.seeds)
-            .flat_map(|s| self.plans_of_seed(s))
-            .collect()
+            .collect();
+        out.extend(self.boxes.iter().map(|&l| {
+            point(
+                format!("gamma={:?}_L={l:?}{suffix}", self.box_gamma),
+                self.box_gamma,
+                l,
+                "box.length",
+                l,
+                format!("colloid.gamma={:?}", self.box_gamma),
+            )
+        }));
+        out
     }
 
     /// Every box of the L series (the main box included), ascending.
@@ -272,8 +303,12 @@ pub enum Profile {
     /// L = 14 (and 11, 18), 3 seeds × 1000 τ per point, Shardlow at dt = 0.03, F = 3.
     Quick,
     /// L = 20 (and 11, 14, 30), 8 seeds × 3000 τ per point, Shardlow at dt = 0.03, F = 6,
-    /// the seeds run one after another; F = 3 at γ = 0 beside it (linear response).
+    /// run point by point; F = 3 at γ = 0 beside it (linear response).
     Paper,
+    /// The paper profile's pipeline in about a minute: L = 11 (and 12), γ = 0, 5, 20,
+    /// 2 seeds × 90 τ, point by point with F = 3 at γ = 0 beside it; a check that a machine
+    /// runs it, not a measurement.
+    Smoke,
 }
 
 impl Profile {
@@ -282,6 +317,7 @@ impl Profile {
         match name {
             "quick" => Some(Profile::Quick),
             "paper" => Some(Profile::Paper),
+            "smoke" => Some(Profile::Smoke),
             _ => None,
         }
     }
@@ -290,6 +326,7 @@ impl Profile {
         match self {
             Profile::Quick => "quick",
             Profile::Paper => "paper",
+            Profile::Smoke => "smoke",
         }
     }
 }
@@ -314,9 +351,12 @@ pub struct ReproducePlan {
     /// 18 000 τ (docs/viscosity.md).
     pub viscosity_gk_steps: u64,
     pub study: DragStudy,
-    /// Run the study seed by seed ([`DragStudy::plans_by_seed`]), so that a study accumulated
-    /// over several invocations has every point at the same number of seeds.
-    pub by_seed: bool,
+    /// Run the study point by point ([`ReproducePlan::points`]), each point analysed on its
+    /// own as soon as its seeds are finished: a finished point is kept as its analysis
+    /// (`points/<name>/`, small enough to keep with a report) without its runs, so that a
+    /// study accumulates over several invocations on machines whose run directories do not
+    /// survive between them.
+    pub by_point: bool,
     /// (F, its study: the main box at γ = 0, where the drift is fastest), in the directory
     /// `force-<F>`: the linear-response check beside the study's force.
     pub linear_response: Vec<(f64, DragStudy)>,
@@ -329,6 +369,74 @@ pub struct Round {
     pub plans: Vec<Plan>,
 }
 
+/// One point of a study run point by point: a (γ, L, F) with all its seeds, its runs in
+/// `dir` (relative to the study's directory: `""`, or `force-<F>` for a further force).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    pub dir: String,
+    /// `gamma=<γ>_L=<L>`, with `_F=<F>` for a further force: its directory under `points/`.
+    pub name: String,
+    pub gamma: f64,
+    pub box_length: f64,
+    pub force: f64,
+    /// Its runs, one per seed.
+    pub plan: Plan,
+}
+
+/// What `points/<name>/point.json` keeps of a finished point beside its analysis
+/// (`points/<name>/analysis/`): what it ran, the colloid temperatures of its group, and the
+/// runs' own wall time. A point is finished when this file exists; a record whose plan is
+/// not the study's is refused, not merged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointRecord {
+    pub name: String,
+    pub profile: String,
+    /// The plan its runs were made from (scene overrides shared by every run, and the grid).
+    pub base: Vec<String>,
+    pub grid: Vec<(String, Vec<String>)>,
+    /// The marble version that ran it.
+    pub marble: String,
+    /// The runs' own wall times added up (s), and each times its threads (core-seconds);
+    /// a run continued from a checkpoint counts its last invocation only.
+    pub wall_seconds: f64,
+    pub core_seconds: f64,
+    pub temperatures: Vec<crate::acceptance::GroupTemperatures>,
+}
+
+impl PointRecord {
+    /// The directory of a point under a study's directory: its record and its analysis.
+    pub fn dir(study: &Path, point: &Point) -> PathBuf {
+        study.join("points").join(&point.name)
+    }
+
+    /// The record of `point` if the study has it: Ok(None) when the point is not finished.
+    ///
+    /// # Errors
+    /// The file cannot be read, is not a point record, or records another plan.
+    pub fn read(study: &Path, point: &Point) -> Result<Option<PointRecord>, String> {
+        let path = Self::dir(study, point).join("point.json");
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let r: PointRecord = serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a marble point record: {e}", path.display()))?;
+        if r.base != point.plan.base || r.grid != point.plan.grid {
+            return Err(format!(
+                "{}: made by another plan than this study's point {} (its runs: {:?} over {:?}; the study's: {:?} over {:?}); remove its directory to run the point again",
+                path.display(),
+                point.name,
+                r.base,
+                r.grid,
+                point.plan.base,
+                point.plan.grid
+            ));
+        }
+        Ok(Some(r))
+    }
+}
+
 impl ReproducePlan {
     /// Overrides of the viscosity runs (the defaults of `marble viscosity` otherwise).
     pub fn viscosity_overrides(&self) -> Vec<String> {
@@ -339,8 +447,12 @@ impl ReproducePlan {
 
     /// The plans of the main study (in the study's directory), in the order they run.
     pub fn plans(&self) -> Vec<Plan> {
-        if self.by_seed {
-            self.study.plans_by_seed()
+        if self.by_point {
+            self.points()
+                .into_iter()
+                .filter(|p| p.dir.is_empty())
+                .map(|p| p.plan)
+                .collect()
         } else {
             self.study.plans()
         }
@@ -351,21 +463,30 @@ impl ReproducePlan {
         format!("force-{force}")
     }
 
-    /// Everything the study runs, in order: seed by seed (the main study's runs of that seed,
-    /// then the further forces' of that seed) or, without `by_seed`, the main study and then
-    /// each further force. Consecutive rounds into the same directory are merged.
+    /// Every point of the study, the main study's and each further force's, cheapest first
+    /// (the box volume; the order of [`DragStudy::points`] among equal ones), so that a study
+    /// accumulated over several invocations finishes points as early as it can.
+    pub fn points(&self) -> Vec<Point> {
+        let mut out = self.study.points("");
+        for (f, st) in &self.linear_response {
+            out.extend(st.points(&Self::force_dir(*f)));
+        }
+        out.sort_by(|a, b| a.box_length.total_cmp(&b.box_length));
+        out
+    }
+
+    /// Everything the study runs, in order: point by point with `by_point`, else the main
+    /// study and then each further force. Consecutive rounds into the same directory are
+    /// merged.
     pub fn rounds(&self) -> Vec<Round> {
         let mut out: Vec<Round> = Vec::new();
         let mut push = |dir: String, plans: Vec<Plan>| match out.last_mut() {
             Some(r) if r.dir == dir => r.plans.extend(plans),
             _ => out.push(Round { dir, plans }),
         };
-        if self.by_seed {
-            for s in 1..=self.study.seeds {
-                push(String::new(), self.study.plans_of_seed(s));
-                for (f, st) in &self.linear_response {
-                    push(Self::force_dir(*f), st.plans_of_seed(s));
-                }
+        if self.by_point {
+            for p in self.points() {
+                push(p.dir, vec![p.plan]);
             }
         } else {
             push(String::new(), self.study.plans());
@@ -377,7 +498,7 @@ impl ReproducePlan {
     }
 
     /// The same study cut to its first `seeds` seeds (the main study and every further force):
-    /// what a study run seed by seed holds after `seeds` of them.
+    /// what a study holds after the runs of those seeds.
     pub fn at_seeds(&self, seeds: usize) -> ReproducePlan {
         let mut p = self.clone();
         p.study.seeds = seeds;
@@ -387,25 +508,19 @@ impl ReproducePlan {
         p
     }
 
-    /// The rounds in the batches that run as one queue each: seed by seed (that seed's rounds
-    /// in every directory) with `by_seed`, else all of them at once.
+    /// The rounds in the batches that run as one queue each: point by point with
+    /// `by_point`, else all of them at once.
     pub fn batches(&self) -> Vec<Vec<Round>> {
-        if !self.by_seed {
+        if !self.by_point {
             return vec![self.rounds()];
         }
-        (1..=self.study.seeds)
-            .map(|s| {
-                let mut batch = vec![Round {
-                    dir: String::new(),
-                    plans: self.study.plans_of_seed(s),
-                }];
-                for (f, st) in &self.linear_response {
-                    batch.push(Round {
-                        dir: Self::force_dir(*f),
-                        plans: st.plans_of_seed(s),
-                    });
-                }
-                batch
+        self.points()
+            .into_iter()
+            .map(|p| {
+                vec![Round {
+                    dir: p.dir,
+                    plans: vec![p.plan],
+                }]
             })
             .collect()
     }
@@ -460,6 +575,11 @@ pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
             (20.0, 100_000, vec![11.0, 14.0, 30.0], 6.0, 8, 10_000)
         }
         Profile::Quick => (14.0, 33_334, vec![11.0, 18.0], 3.0, 3, 5_000),
+        Profile::Smoke => {
+            // Checkpoints within a run, as the paper profile's.
+            overrides.push("output.checkpoint_every=1000".into());
+            (11.0, 3_000, vec![12.0], 6.0, 2, 1_000)
+        }
     };
     // quick: k σ = 0.45, 0.63 and 1.26 in boxes of 14 and 10 (an eighth of the default study's
     // particle-steps: the L = 20 runs are most of its cost) and 600 τ of Green–Kubo; paper:
@@ -477,6 +597,7 @@ pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
             (w, 600_000)
         }
         Profile::Quick => (small.to_vec(), 20_000),
+        Profile::Smoke => (vec![Wave::cube(10.0, 1)], 2_000),
     };
     let study = DragStudy {
         overrides,
@@ -484,13 +605,16 @@ pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
         steps,
         force,
         box_length,
-        gammas: PAPER_GAMMAS.to_vec(),
+        gammas: match profile {
+            Profile::Smoke => vec![0.0, 5.0, 20.0],
+            _ => PAPER_GAMMAS.to_vec(),
+        },
         boxes,
         box_gamma: 5.0,
         seeds,
     };
     let linear_response = match profile {
-        Profile::Paper => vec![(
+        Profile::Paper | Profile::Smoke => vec![(
             3.0,
             DragStudy {
                 force: 3.0,
@@ -507,7 +631,7 @@ pub fn reproduce_plan(profile: Profile) -> ReproducePlan {
         viscosity_steps,
         viscosity_waves,
         viscosity_gk_steps,
-        by_seed: profile == Profile::Paper,
+        by_point: profile != Profile::Quick,
         linear_response,
         study,
     }
@@ -791,22 +915,71 @@ mod tests {
     }
 
     #[test]
-    fn reproduce_paper_runs_the_papers_boxes_seed_by_seed() {
+    fn reproduce_paper_runs_the_papers_boxes_point_by_point() {
         let p = reproduce_plan(Profile::Paper);
         let lengths: Vec<f64> = p.viscosity_waves.iter().map(|w| w.length).collect();
         assert_eq!(lengths, [20.0, 14.0, 10.0, 10.0]);
         assert_eq!(p.viscosity_gk_steps, 600_000);
+        // Eleven points: the seven γ and three further boxes of the study, and F = 3 at γ = 0,
+        // cheapest (smallest box) first, each with its eight seeds.
+        let points = p.points();
+        let pn: Vec<&str> = points.iter().map(|x| x.name.as_str()).collect();
+        assert_eq!(
+            pn,
+            [
+                "gamma=5.0_L=11.0",
+                "gamma=5.0_L=14.0",
+                "gamma=0.0_L=20.0",
+                "gamma=0.5_L=20.0",
+                "gamma=1.0_L=20.0",
+                "gamma=2.0_L=20.0",
+                "gamma=5.0_L=20.0",
+                "gamma=10.0_L=20.0",
+                "gamma=20.0_L=20.0",
+                "gamma=0.0_L=20.0_F=3.0",
+                "gamma=5.0_L=30.0",
+            ]
+        );
+        assert_eq!(points[9].dir, "force-3");
+        assert_eq!(points[9].force, 3.0);
+        assert_eq!((points[0].gamma, points[0].box_length), (5.0, 11.0));
+        assert_eq!(
+            names(&[points[0].plan.clone()]),
+            (1..=8)
+                .map(|s| format!("run.seed={s}__box.length=11.0"))
+                .collect::<Vec<_>>()
+        );
         let n = names(&p.plans());
         assert_eq!(n.len(), (7 + 3) * 8);
-        // Seed by seed: the first seed's γ series and boxes, then the second seed's.
-        assert_eq!(n[0], "run.seed=1__colloid.gamma=0.0");
-        assert_eq!(n[9], "run.seed=1__box.length=30.0");
-        assert_eq!(n[10], "run.seed=2__colloid.gamma=0.0");
+        assert_eq!(n[0], "run.seed=1__box.length=11.0");
+        assert_eq!(n[8], "run.seed=1__box.length=14.0");
+        assert_eq!(n[16], "run.seed=1__colloid.gamma=0.0");
         assert_eq!(n.last().unwrap(), "run.seed=8__box.length=30.0");
         let mut unique = n.clone();
         unique.sort();
         unique.dedup();
         assert_eq!(unique.len(), n.len());
+        // The same runs, scene for scene, as the study's plans: a point's plan only regroups them.
+        let mut by_point: Vec<(String, Vec<String>)> = p.plans().iter().flat_map(expand).collect();
+        let mut by_study: Vec<(String, Vec<String>)> = p
+            .study
+            .plans()
+            .iter()
+            .flat_map(expand)
+            .map(|(name, sets)| {
+                // The study's plans name their runs γ (or L) first.
+                let (a, b) = name.split_once("__").unwrap();
+                (format!("{b}__{a}"), sets)
+            })
+            .collect();
+        let scene_of = |sets: &[String]| Scene::builtin().with_overrides(sets).unwrap();
+        by_point.sort_by(|x, y| x.0.cmp(&y.0));
+        by_study.sort_by(|x, y| x.0.cmp(&y.0));
+        assert_eq!(by_point.len(), by_study.len());
+        for (x, y) in by_point.iter().zip(&by_study) {
+            assert_eq!(x.0, y.0);
+            assert_eq!(scene_of(&x.1), scene_of(&y.1), "{}", x.0);
+        }
         let base = &p.plans()[0].base;
         for k in [
             "run.steps=100000",
@@ -816,19 +989,25 @@ mod tests {
             "run.dt=0.03",
             "output.checkpoint_every=10000",
             "colloid.external_force=[6.0, 0.0, 0.0]",
-            "box.length=20.0",
+            "colloid.gamma=5.0",
         ] {
             assert!(base.contains(&k.to_string()), "{k}: {base:?}");
         }
         assert_eq!(p.study.all_boxes(), vec![11.0, 14.0, 20.0, 30.0]);
         assert_eq!(p.study.production_time(), 3000.0);
-        // The rounds alternate between the study and the further force, seed by seed, and
-        // hold every run once.
+        // The rounds follow the points, consecutive ones into one directory merged: the main
+        // study up to the further force's point, that point, then the largest box.
         let rounds = p.rounds();
-        assert_eq!(rounds.len(), 16);
+        assert_eq!(rounds.len(), 3);
         assert_eq!(rounds[0].dir, "");
+        assert_eq!(rounds[0].plans.len(), 9);
         assert_eq!(rounds[1].dir, "force-3");
-        assert_eq!(names(&rounds[1].plans), ["run.seed=1__colloid.gamma=0.0"]);
+        assert_eq!(
+            names(&rounds[1].plans),
+            (1..=8)
+                .map(|s| format!("run.seed={s}__colloid.gamma=0.0"))
+                .collect::<Vec<_>>()
+        );
         assert!(rounds[1].plans[0]
             .base
             .contains(&"colloid.external_force=[3.0, 0.0, 0.0]".to_string()));
@@ -841,19 +1020,64 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{name}: {e}"));
             }
         }
-        // One batch per seed: the main study's round and the further force's.
+        // One batch per point.
         let batches = p.batches();
-        assert_eq!(batches.len(), 8);
-        assert_eq!(batches[1], rounds[2..4].to_vec());
+        assert_eq!(batches.len(), 11);
+        assert_eq!(batches[9], vec![rounds[1].clone()]);
         assert_eq!(q_batches(), 1);
-        // Cut to its first two seeds: the first four rounds, in the same directories.
-        let two = p.at_seeds(2);
-        assert_eq!(two.rounds(), rounds[..4].to_vec());
-        assert_eq!(names(&two.plans_in("")), n[..20].to_vec());
         // The quick profile runs its study in one round, point by point.
         let q = reproduce_plan(Profile::Quick);
+        assert!(!q.by_point);
         assert_eq!(q.rounds().len(), 1);
         assert_eq!(names(&q.plans())[0], "colloid.gamma=0.0__run.seed=1");
+    }
+
+    /// A kept point is read back when its record's plan is the point's, refused when it is
+    /// another's, and absent before it is written.
+    #[test]
+    fn a_point_record_is_read_back_only_for_its_own_plan() {
+        let dir = std::env::temp_dir().join(format!("marble-point-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let p = reproduce_plan(Profile::Paper);
+        let points = p.points();
+        let point = &points[0];
+        assert_eq!(PointRecord::read(&dir, point).unwrap(), None);
+        let record = PointRecord {
+            name: point.name.clone(),
+            profile: "paper".into(),
+            base: point.plan.base.clone(),
+            grid: point.plan.grid.clone(),
+            marble: "0.1.0".into(),
+            wall_seconds: 12.5,
+            core_seconds: 12.5,
+            temperatures: vec![crate::acceptance::GroupTemperatures {
+                gamma: 5.0,
+                box_length: 11.0,
+                kt: 1.0,
+                translational: Some((1.01, 0.02)),
+                rotational: None,
+                rotation_free: false,
+            }],
+        };
+        let path = PointRecord::dir(&dir, point).join("point.json");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, serde_json::to_string_pretty(&record).unwrap()).unwrap();
+        assert_eq!(
+            PointRecord::read(&dir, point).unwrap(),
+            Some(record.clone())
+        );
+        // The same record under another point's plan (other steps) is refused, naming it.
+        let mut other = point.clone();
+        other.plan.base[0] = "run.steps=50000".into();
+        let e = PointRecord::read(&dir, &other).unwrap_err();
+        assert!(
+            e.contains("point.json") && e.contains("another plan"),
+            "{e}"
+        );
+        std::fs::write(&path, "{").unwrap();
+        let e = PointRecord::read(&dir, point).unwrap_err();
+        assert!(e.contains("not a marble point record"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

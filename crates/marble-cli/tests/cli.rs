@@ -63,7 +63,7 @@ fn bad_input_gives_one_line_and_exit_code_2() {
         (vec!["bench", "--accuracy", "--tau-temperature=-1"], "--tau-temperature -1: must be a finite number > 0"),
         (vec!["simulate", "--set", "run.integrator=leapfrog"], "scene key `run.integrator` = \"leapfrog\": must be one of"),
         (vec!["validate", "--seeds", "1"], "--seeds 1: must be at least 2"),
-        (vec!["reproduce", "--profile", "paper", "--out", st, "--report-only"], "paper has no seed with every run finished yet (run `marble reproduce --profile paper` to start or continue it)"),
+        (vec!["reproduce", "--profile", "paper", "--out", st, "--report-only"], "paper has no finished point of the study yet (run `marble reproduce --profile paper --out"),
         (vec!["validate", "--tau", "0"], "--tau 0: must be a finite number > 0"),
         (vec!["validate", "--eta", "-1"], "--eta -1: must be a finite number > 0"),
         (vec!["validate", "--integrator", "leapfrog"], "--integrator \"leapfrog\": must be one of \"velocity-verlet\", \"shardlow\""),
@@ -1627,4 +1627,106 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
         "the negative C_v is not shown as |C_v|"
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `marble reproduce --profile smoke` (the paper profile's pipeline in small): every point is
+/// run and kept (`points/<point>/point.json` and its analysis), the merged report and the
+/// figures across points are written and the acceptance is judged; a copy of the study
+/// without its runs reports the same table and, run again, runs nothing; a point record
+/// from another plan is refused with one line naming the file.
+#[test]
+fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
+    let d = tmp("reproduce-points");
+    let study = d.join("study");
+    let s = study.to_str().unwrap();
+    let (code, stdout, stderr) =
+        marble(&["reproduce", "--profile", "smoke", "--out", s, "--quiet"]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let points = [
+        "gamma=0.0_L=11.0",
+        "gamma=5.0_L=11.0",
+        "gamma=20.0_L=11.0",
+        "gamma=0.0_L=11.0_F=3.0",
+        "gamma=5.0_L=12.0",
+    ];
+    for p in points {
+        let pdir = study.join("points").join(p);
+        assert!(pdir.join("point.json").is_file(), "{p}");
+        assert!(pdir.join("analysis/analysis.json").is_file(), "{p}");
+        assert!(pdir.join("analysis/vacf.svg").is_file(), "{p}");
+    }
+    for f in [
+        "analysis/diffusion_vs_gamma.svg",
+        "analysis/diffusion_vs_box.svg",
+        "acceptance.json",
+    ] {
+        assert!(study.join(f).is_file(), "{f}");
+    }
+    let merged: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(study.join("analysis/analysis.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        merged["groups"].as_array().unwrap().len(),
+        4,
+        "the main study's four points"
+    );
+    let report = std::fs::read_to_string(study.join("REPORT.md")).unwrap();
+    assert!(report.contains("5 of 5 points are finished"), "{report}");
+    assert!(report.contains("## Acceptance"), "{report}");
+    // Keep only what a report directory keeps: the viscosity, the points and the report.
+    let copy = d.join("copy");
+    std::fs::create_dir_all(copy.join("viscosity")).unwrap();
+    std::fs::copy(
+        study.join("viscosity/viscosity.json"),
+        copy.join("viscosity/viscosity.json"),
+    )
+    .unwrap();
+    for p in points {
+        let (from, to) = (study.join("points").join(p), copy.join("points").join(p));
+        std::fs::create_dir_all(to.join("analysis")).unwrap();
+        std::fs::copy(from.join("point.json"), to.join("point.json")).unwrap();
+        std::fs::copy(
+            from.join("analysis/analysis.json"),
+            to.join("analysis/analysis.json"),
+        )
+        .unwrap();
+    }
+    let c = copy.to_str().unwrap();
+    let (code, stdout, stderr) =
+        marble(&["reproduce", "--profile", "smoke", "--out", c, "--quiet"]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(!copy.join("runs").exists(), "nothing was run again");
+    let again = std::fs::read_to_string(copy.join("REPORT.md")).unwrap();
+    let table = |r: &str| -> Vec<String> {
+        r.lines()
+            .filter(|l| {
+                l.starts_with("| 0.0 |") || l.starts_with("| 5.0 |") || l.starts_with("| 20.0 |")
+            })
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(table(&again), table(&report));
+    assert_eq!(table(&report).len(), 4, "{report}");
+    // One point made by another plan: refused, naming its file.
+    let record = copy.join("points/gamma=5.0_L=12.0/point.json");
+    let text = std::fs::read_to_string(&record)
+        .unwrap()
+        .replace("run.steps=3000", "run.steps=2000");
+    std::fs::write(&record, text).unwrap();
+    let (code, _, stderr) = marble(&[
+        "reproduce",
+        "--profile",
+        "smoke",
+        "--out",
+        c,
+        "--report-only",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("point.json") && stderr.contains("another plan"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
 }

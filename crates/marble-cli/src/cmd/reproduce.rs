@@ -4,8 +4,11 @@
 use super::common::{bad_input, read_viscosity, Failure, Signals};
 use super::{sweep, viscosity};
 use marble_analysis::acceptance::{self, Criteria};
-use marble_analysis::report::{reproduce_markdown, WallTimes};
-use marble_analysis::study::{expand, reproduce_plan, Plan, Profile, ReproducePlan};
+use marble_analysis::report::{points_markdown, reproduce_markdown, WallTimes};
+use marble_analysis::result::AnalysisResult;
+use marble_analysis::study::{
+    expand, reproduce_plan, Plan, Point, PointRecord, Profile, ReproducePlan,
+};
 use marble_core::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -14,18 +17,20 @@ use std::process::ExitCode;
 pub struct Args {
     /// quick: L = 14 (and 11, 18), 3 seeds × 1000 τ per point, 17–34 min on 2 cores;
     /// paper: L = 20 (and 11, 14, 30), 8 seeds × 3000 τ per point, F = 6 (and F = 3 at
-    /// γ = 0), for errors ≤ 5 %: 2.3·10¹¹ particle-steps, about 14 h on 2 cores, run seed by
-    /// seed so that it can be stopped (Ctrl-C) and continued over several days. Both Shardlow
-    /// at dt = 0.03.
-    #[arg(long, default_value = "quick", value_parser = ["quick", "paper"])]
+    /// γ = 0), for errors ≤ 5 %: 2.3·10¹¹ particle-steps, about 14 h on 2 cores, run point
+    /// by point, each point analysed into OUT/points/<point>/ when its seeds finish, so that
+    /// it can be stopped (Ctrl-C) and continued over several days, also on another machine
+    /// from a copy of OUT without its runs; smoke: the paper profile's pipeline at L = 11
+    /// (and 12), γ = 0, 5, 20, 2 seeds × 90 τ, in about a minute: a check that a machine runs
+    /// it, not a measurement. All Shardlow at dt = 0.03.
+    #[arg(long, default_value = "quick", value_parser = ["quick", "paper", "smoke"])]
     pub profile: String,
     /// Output directory.
     #[arg(long, default_value = "marble-reproduce")]
     pub out: PathBuf,
-    /// Run nothing: analyse the seeds finished so far (every run of seeds 1…k, in the main
-    /// study and at every further force) and write REPORT.md for them. The paper profile runs
-    /// seed by seed, so a study stopped part-way can be reported at any time; its acceptance
-    /// verdict is the one at all its seeds.
+    /// Run nothing: write REPORT.md for what is finished so far. quick: the seeds finished
+    /// (every run of seeds 1…k); paper: the points finished (OUT/points/), its acceptance
+    /// verdict once every point is.
     #[arg(long)]
     pub report_only: bool,
     /// No progress bars.
@@ -63,20 +68,34 @@ fn finished_seeds(plan: &ReproducePlan, out: &Path) -> Result<usize, Failure> {
     Ok(plan.study.seeds)
 }
 
-/// Runs every round of the plan on this machine's cores, a batch at a time (a seed, in every
-/// directory, in the paper profile), each batch's runs longest first; finished runs are
-/// skipped, interrupted ones continue from their checkpoints.
-fn run_rounds(plan: &ReproducePlan, out: &Path, quiet: bool) -> Result<(), Failure> {
+/// Every directory's plan, so that `marble sweep --status` shows the whole study.
+fn write_plans(plan: &ReproducePlan, out: &Path) -> Result<(), Failure> {
     let rounds = plan.rounds();
     let mut dirs: Vec<&str> = rounds.iter().map(|r| r.dir.as_str()).collect();
-    dirs.dedup();
     dirs.sort();
     dirs.dedup();
-    // Every directory's plan first, so that `marble sweep --status` shows the whole study.
     for d in &dirs {
         crate::plan::write_plan(&plan.plans_in(d), &out.join(d), None)
             .map_err(|e| bad_input(e.to_string()))?;
     }
+    Ok(())
+}
+
+/// Writes OUT/acceptance.json.
+fn write_acceptance(out: &Path, acc: &acceptance::Acceptance) -> Result<(), Failure> {
+    let json = out.join("acceptance.json");
+    std::fs::write(
+        &json,
+        serde_json::to_string_pretty(acc).unwrap_or_default() + "\n",
+    )
+    .map_err(|e| Failure(1, format!("{}: {e}", json.display())))
+}
+
+/// Runs every round of the plan on this machine's cores, a batch at a time (a seed, in every
+/// directory, in the paper profile), each batch's runs longest first; finished runs are
+/// skipped, interrupted ones continue from their checkpoints.
+fn run_rounds(plan: &ReproducePlan, out: &Path, quiet: bool) -> Result<(), Failure> {
+    write_plans(plan, out)?;
     let signals = Signals::register();
     for batch in plan.batches() {
         // One queue per batch (a seed of the paper profile, in every directory), longest first.
@@ -106,7 +125,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     let started = std::time::Instant::now();
     let profile = Profile::from_name(&args.profile).ok_or_else(|| {
         bad_input(format!(
-            "--profile {}: must be quick or paper",
+            "--profile {}: must be quick, paper or smoke",
             args.profile
         ))
     })?;
@@ -122,10 +141,17 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         viscosity::run(v)?;
     }
     let eta = read_viscosity(&vdir.join("viscosity.json"))?;
-    // 2. The drag study (and the further forces), round by round, then its analysis: the
-    // paper profile with the acceptance file's estimators (its checks are judged on it), the
-    // quick one with `marble analyze`'s defaults.
-    let full = plan.study.seeds;
+    let crit = Criteria::committed();
+    let options = match profile {
+        Profile::Paper | Profile::Smoke => super::validate::analysis_options(&crit)?,
+        Profile::Quick => marble_analysis::diffusion::Options::default(),
+    };
+    if plan.by_point {
+        return by_point(&plan, out, &args, eta, options, &crit, started);
+    }
+    // 2. The drag study (and the further forces), round by round, then its analysis with
+    // `marble analyze`'s defaults (the quick profile; the paper profile runs point by point,
+    // with the acceptance file's estimators, and its checks are judged on it).
     let plan = if args.report_only {
         let k = finished_seeds(&plan, out)?;
         if k == 0 {
@@ -140,67 +166,26 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         run_rounds(&plan, out, args.quiet)?;
         plan
     };
-    let crit = Criteria::committed();
-    let options = match profile {
-        Profile::Paper => super::validate::analysis_options(&crit)?,
-        Profile::Quick => marble_analysis::diffusion::Options::default(),
-    };
     let analyse = |dir: &str| -> Result<_, Failure> {
         let d = out.join(dir);
         let dirs: Vec<PathBuf> = run_dirs(&plan.plans_in(dir), &d)?
             .into_iter()
             .map(|x| x.0)
             .collect();
-        let r = sweep::analyze_dirs(&dirs, &d, Some(eta.clone()), options)?;
-        Ok((r, dirs))
+        sweep::analyze_dirs(&dirs, &d, Some(eta.clone()), options)
     };
     let mut further = Vec::new();
     for (f, _) in &plan.linear_response {
-        further.push((*f, analyse(&ReproducePlan::force_dir(*f))?.0));
+        further.push((*f, analyse(&ReproducePlan::force_dir(*f))?));
     }
-    let (result, dirs) = analyse("")?;
+    let result = analyse("")?;
     let scene = plan.study.scene().map_err(bad_input)?;
-    // The acceptance file's checks, judged on the paper study (at the seeds finished).
-    let acceptance = if profile == Profile::Paper {
-        let temperatures = super::validate::group_temperatures(&dirs, &result)?;
-        let more = acceptance::Further {
-            linear_response: further.clone(),
-            linear_response_gamma: crit.paper.forces_gamma,
-            ..Default::default()
-        };
-        let surface_range = scene.colloid.as_ref().map_or(0.0, |c| c.coupling_cutoff);
-        let acc = acceptance::evaluate(
-            &result,
-            &plan.study,
-            surface_range,
-            &crit,
-            &temperatures,
-            &more,
-            &[],
-        )
-        .map_err(|e| Failure(1, e))?;
-        let json = out.join("acceptance.json");
-        std::fs::write(
-            &json,
-            serde_json::to_string_pretty(&acc).unwrap_or_default() + "\n",
-        )
-        .map_err(|e| Failure(1, format!("{}: {e}", json.display())))?;
-        println!(
-            "acceptance at {} of {full} seeds: {} of {} checks failed",
-            plan.study.seeds,
-            acc.failed(),
-            acc.checks.len()
-        );
-        Some(acc)
-    } else {
-        None
-    };
     let report = reproduce_markdown(
         &plan,
         &scene,
         &result,
         &further,
-        acceptance.as_ref().map(|a| (a, full)),
+        None,
         WallTimes {
             invocation: started.elapsed().as_secs_f64(),
             // A re-invocation that only re-analyses finished runs is fast.
@@ -212,6 +197,249 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
                     .sum::<f64>(),
         },
     );
+    let path = out.join("REPORT.md");
+    std::fs::write(&path, report).map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
+    println!("report: {}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A finished point of a study run point by point: its record and its analysis.
+struct Kept {
+    point: Point,
+    record: PointRecord,
+    analysis: AnalysisResult,
+}
+
+/// The points of `plan` finished under `out`, in the plan's order.
+fn kept_points(plan: &ReproducePlan, out: &Path) -> Result<Vec<Kept>, Failure> {
+    let mut kept = Vec::new();
+    for point in plan.points() {
+        let Some(record) = PointRecord::read(out, &point).map_err(|e| Failure(1, e))? else {
+            continue;
+        };
+        let path = PointRecord::dir(out, &point)
+            .join("analysis")
+            .join("analysis.json");
+        let analysis = AnalysisResult::read(&path).map_err(|e| Failure(1, e))?;
+        kept.push(Kept {
+            point,
+            record,
+            analysis,
+        });
+    }
+    Ok(kept)
+}
+
+/// Runs a point's unfinished runs (finished ones are skipped, interrupted ones continue from
+/// their checkpoints), then keeps the point: its analysis in `OUT/points/<point>/analysis/`
+/// and its record `point.json`, written last and atomically (a point is finished when its
+/// record exists).
+fn run_point(
+    point: &Point,
+    profile: Profile,
+    out: &Path,
+    quiet: bool,
+    signals: &Signals,
+    eta: &(f64, String),
+    options: marble_analysis::diffusion::Options,
+) -> Result<(), Failure> {
+    let runs = out.join(&point.dir);
+    let dirs = sweep::run_queue(&[(&point.plan, runs.as_path())], None, quiet, signals, out)?;
+    let pdir = PointRecord::dir(out, point);
+    let analysis = sweep::analyze_into(&dirs, &pdir.join("analysis"), Some(eta.clone()), options)?;
+    sweep::print_warnings(&analysis);
+    let temperatures = super::validate::group_temperatures(&dirs, &analysis)?;
+    let summaries: Vec<_> = dirs
+        .iter()
+        .filter_map(|d| marble_core::run::RunSummary::read(d).ok())
+        .collect();
+    let record = PointRecord {
+        name: point.name.clone(),
+        profile: profile.name().into(),
+        base: point.plan.base.clone(),
+        grid: point.plan.grid.clone(),
+        marble: env!("CARGO_PKG_VERSION").into(),
+        wall_seconds: summaries.iter().map(|s| s.wall_seconds).sum(),
+        core_seconds: summaries
+            .iter()
+            .map(|s| s.wall_seconds * s.threads as f64)
+            .sum(),
+        temperatures,
+    };
+    let path = pdir.join("point.json");
+    let json = serde_json::to_string_pretty(&record).unwrap_or_default() + "\n";
+    marble_core::run::write_atomically(&path, json.as_bytes())
+        .map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
+    if !quiet {
+        println!(
+            "point {} finished: {} runs, {:.0} s of runs; kept in {}",
+            point.name,
+            dirs.len(),
+            record.wall_seconds,
+            pdir.display()
+        );
+    }
+    Ok(())
+}
+
+/// `marble reproduce` of a plan run point by point (the paper profile): every unfinished point
+/// is run and kept in turn, then the kept points are merged into one result (OUT/analysis/:
+/// analysis.json and the figures across points), judged by the acceptance file once every
+/// point is finished, and reported in OUT/REPORT.md.
+fn by_point(
+    plan: &ReproducePlan,
+    out: &Path,
+    args: &Args,
+    eta: (f64, String),
+    options: marble_analysis::diffusion::Options,
+    crit: &Criteria,
+    started: std::time::Instant,
+) -> Result<ExitCode, Failure> {
+    let points = plan.points();
+    if !args.report_only {
+        let mut pending = Vec::new();
+        for (k, point) in points.iter().enumerate() {
+            if PointRecord::read(out, point)
+                .map_err(|e| Failure(1, e))?
+                .is_none()
+            {
+                pending.push((k, point));
+            }
+        }
+        // The pending points' plans, so that `marble sweep --status` shows what is left (a
+        // kept point has no runs here).
+        let mut dirs: Vec<&str> = pending.iter().map(|(_, p)| p.dir.as_str()).collect();
+        dirs.sort();
+        dirs.dedup();
+        for d in dirs {
+            let plans: Vec<Plan> = pending
+                .iter()
+                .filter(|(_, p)| p.dir == d)
+                .map(|(_, p)| p.plan.clone())
+                .collect();
+            crate::plan::write_plan(&plans, &out.join(d), None)
+                .map_err(|e| bad_input(e.to_string()))?;
+        }
+        let signals = Signals::register();
+        for (k, point) in pending {
+            if !args.quiet {
+                println!(
+                    "point {} of {}: {} ({} runs)",
+                    k + 1,
+                    points.len(),
+                    point.name,
+                    plan.study.seeds
+                );
+            }
+            run_point(
+                point,
+                plan.profile,
+                out,
+                args.quiet,
+                &signals,
+                &eta,
+                options,
+            )?;
+        }
+    }
+    let kept = kept_points(plan, out)?;
+    let main: Vec<AnalysisResult> = kept
+        .iter()
+        .filter(|k| k.point.dir.is_empty())
+        .map(|k| k.analysis.clone())
+        .collect();
+    if main.is_empty() {
+        return Err(bad_input(format!(
+            "--report-only: {} has no finished point of the study yet (run `marble reproduce --profile {} --out {}` to start or continue it)",
+            out.display(),
+            plan.profile.name(),
+            out.display()
+        )));
+    }
+    let merge = |parts: &[AnalysisResult]| {
+        AnalysisResult::merge(parts)
+            .map_err(|e| Failure(1, format!("{}: {e}", out.join("points").display())))
+    };
+    let result = merge(&main)?;
+    let mut further = Vec::new();
+    for (f, _) in &plan.linear_response {
+        let dir = ReproducePlan::force_dir(*f);
+        let parts: Vec<AnalysisResult> = kept
+            .iter()
+            .filter(|k| k.point.dir == dir)
+            .map(|k| k.analysis.clone())
+            .collect();
+        if !parts.is_empty() {
+            further.push((*f, merge(&parts)?));
+        }
+    }
+    let adir = out.join("analysis");
+    std::fs::create_dir_all(&adir).map_err(|e| Failure(1, format!("{}: {e}", adir.display())))?;
+    result
+        .write(&adir.join("analysis.json"))
+        .map_err(|e| Failure(1, e))?;
+    marble_analysis::figures_of(&adir, &result).map_err(|e| Failure(1, e))?;
+    let scene = plan.study.scene().map_err(bad_input)?;
+    let acceptance = if kept.len() == points.len() {
+        let temperatures: Vec<_> = kept
+            .iter()
+            .filter(|k| k.point.dir.is_empty())
+            .flat_map(|k| k.record.temperatures.iter().cloned())
+            .collect();
+        let more = acceptance::Further {
+            linear_response: further.clone(),
+            linear_response_gamma: crit.paper.forces_gamma,
+            ..Default::default()
+        };
+        let surface_range = scene.colloid.as_ref().map_or(0.0, |c| c.coupling_cutoff);
+        let acc = acceptance::evaluate(
+            &result,
+            &plan.study,
+            surface_range,
+            crit,
+            &temperatures,
+            &more,
+            &[],
+        )
+        .map_err(|e| Failure(1, e))?;
+        write_acceptance(out, &acc)?;
+        println!(
+            "acceptance: {} of {} checks failed",
+            acc.failed(),
+            acc.checks.len()
+        );
+        Some(acc)
+    } else {
+        println!(
+            "acceptance: judged when every point is finished ({} of {} are)",
+            kept.len(),
+            points.len()
+        );
+        None
+    };
+    let mut report = reproduce_markdown(
+        plan,
+        &scene,
+        &result,
+        &further,
+        acceptance.as_ref().map(|a| (a, plan.study.seeds)),
+        WallTimes {
+            invocation: started.elapsed().as_secs_f64(),
+            runs: kept.iter().map(|k| k.record.wall_seconds).sum(),
+        },
+    );
+    let finished: Vec<(&Point, Option<&PointRecord>)> = points
+        .iter()
+        .map(|p| {
+            (
+                p,
+                kept.iter()
+                    .find(|k| k.point.name == p.name)
+                    .map(|k| &k.record),
+            )
+        })
+        .collect();
+    report.push_str(&points_markdown(&finished));
     let path = out.join("REPORT.md");
     std::fs::write(&path, report).map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
     println!("report: {}", path.display());

@@ -313,6 +313,28 @@ pub fn analyze_dirs(
     eta: Option<(f64, String)>,
     options: marble_analysis::diffusion::Options,
 ) -> Result<AnalysisResult, Failure> {
+    let adir = out.join("analysis");
+    let result = analyze_into(dirs, &adir, eta, options)?;
+    println!(
+        "{} runs in {}; analysis in {}",
+        dirs.len(),
+        out.join("runs").display(),
+        adir.display()
+    );
+    print_warnings(&result);
+    Ok(result)
+}
+
+/// Analyses finished run directories into `adir` (η from `eta` when given), printing nothing.
+///
+/// # Errors
+/// A run directory cannot be read, or the analysis fails.
+pub fn analyze_into(
+    dirs: &[PathBuf],
+    adir: &Path,
+    eta: Option<(f64, String)>,
+    options: marble_analysis::diffusion::Options,
+) -> Result<AnalysisResult, Failure> {
     let mut settings = marble_analysis::Settings {
         options,
         ..Default::default()
@@ -329,14 +351,11 @@ pub fn analyze_dirs(
         let foreign = marble_analysis::input::Foreign::default();
         trs.extend(marble_analysis::input::load_all(d, &[], &foreign).map_err(|e| Failure(1, e))?);
     }
-    let adir = out.join("analysis");
-    let result = marble_analysis::analyze(&trs, &settings, &adir).map_err(|e| Failure(1, e))?;
-    println!(
-        "{} runs in {}; analysis in {}",
-        dirs.len(),
-        out.join("runs").display(),
-        adir.display()
-    );
+    marble_analysis::analyze(&trs, &settings, adir).map_err(|e| Failure(1, e))
+}
+
+/// Each group's warnings, one line each on stderr.
+pub fn print_warnings(result: &AnalysisResult) {
     for g in &result.groups {
         for w in &g.warnings {
             let box_ = match g.params.box_lengths {
@@ -346,5 +365,4 @@ pub fn analyze_dirs(
             eprintln!("marble: warning: γ = {}, {box_}: {w}", g.params.gamma);
         }
     }
-    Ok(result)
 }
