@@ -128,13 +128,15 @@ pub struct WallTimes {
     pub runs: f64,
 }
 
-/// The points section of REPORT.md for a study run point by point: each point's status, its
-/// runs' wall time and core-hours, and where its own figures are.
-pub fn points_markdown(points: &[(&Point, Option<&PointRecord>)]) -> String {
+/// The points section of REPORT.md for a study run point by point (`marble reproduce
+/// --profile <profile>`): each point's status, its runs' wall time and core-hours, and where
+/// its own figures are.
+pub fn points_markdown(profile: Profile, points: &[(&Point, Option<&PointRecord>)]) -> String {
     let done = points.iter().filter(|p| p.1.is_some()).count();
     let mut s = format!(
-        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables) and kept with its record `points/<point>/point.json` (its plan, the marble version, its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile paper --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures |\n|---|---|---|---|---|---|---|---|\n",
-        points.len()
+        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables) and kept with its record `points/<point>/point.json` (its plan, the marble version, its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile {} --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures |\n|---|---|---|---|---|---|---|---|\n",
+        points.len(),
+        profile.name()
     );
     let mut core_hours = 0.0;
     for (p, r) in points {
@@ -173,7 +175,7 @@ pub fn reproduce_markdown(
     scene: &Scene,
     a: &AnalysisResult,
     further: &[(f64, AnalysisResult)],
-    acceptance: Option<(&Acceptance, usize)>,
+    acceptance: Option<&Acceptance>,
     times: WallTimes,
 ) -> String {
     let s = &plan.study;
@@ -196,7 +198,7 @@ pub fn reproduce_markdown(
     let more =
         paper.production_time() * paper.seeds as f64 / (s.production_time() * s.seeds as f64);
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = {radius}, {coupling}) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {} σ, {} production steps of {} τ ({:.0} τ) per run with the {} integrator, {} seeds per point, constant force F = {} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s (runs share the cores in parallel jobs; an invocation that finds its runs finished only re-analyses them, and the viscosity step is not counted).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | drag vs Hasimoto | Hasimoto ÷ (1 − φ)² | drag vs it | perfect slip | slip length b (σ; D ∓ its error) | no-slip R_h, marble's frame (GK / MSD / drag) (σ) | D_r Green–Kubo (τ⁻¹) | D_r no slip (τ⁻¹) | b from rotation (σ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = {radius}, {coupling}) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {} σ, {} production steps of {} τ ({:.0} τ) per run with the {} integrator, {} seeds per point, constant force F = {} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s ({}).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | drag vs Hasimoto | Hasimoto ÷ (1 − φ)² | drag vs it | perfect slip | slip length b (σ; D ∓ its error) | no-slip R_h, marble's frame (GK / MSD / drag) (σ) | D_r Green–Kubo (τ⁻¹) | D_r no slip (τ⁻¹) | b from rotation (σ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         s.box_length,
         s.steps,
         s.dt,
@@ -205,7 +207,10 @@ pub fn reproduce_markdown(
         s.seeds,
         s.force,
         if plan.profile == Profile::Smoke {
-            " The smoke profile runs the paper profile's pipeline in a small box for a few minutes of simulated time: it checks that a machine runs it, and its numbers are not measurements.".to_string()
+            format!(
+                " The smoke profile runs the paper profile's pipeline in small boxes for {:.0} τ per run: it checks that a machine runs it, and its numbers are not measurements.",
+                s.production_time()
+            )
         } else if plan.profile == Profile::Quick {
             format!(
                 " The quick profile uses a smaller box and {}× less run time per point than the paper profile (L = {} σ, {} seeds × {:.0} τ): error bars are about {}× larger.",
@@ -220,6 +225,11 @@ pub fn reproduce_markdown(
         },
         times.invocation,
         times.runs,
+        if plan.by_point {
+            "of the points kept so far, whenever they ran; runs share the cores in parallel jobs, and the viscosity step is not counted"
+        } else {
+            "runs share the cores in parallel jobs; an invocation that finds its runs finished only re-analyses them, and the viscosity step is not counted"
+        },
         a.settings.eta_source
     );
     let mut sentences = Vec::new();
@@ -370,17 +380,9 @@ pub fn reproduce_markdown(
             }
         }
     }
-    if let Some((acc, full)) = acceptance {
-        let partial = if s.seeds < full {
-            format!(
-                " Part-way: {} of the study's {full} seeds have finished; the criteria were sized for all {full}, and the verdict is the one at {full}.",
-                s.seeds
-            )
-        } else {
-            String::new()
-        };
+    if let Some(acc) = acceptance {
         r.push_str(&format!(
-            "\n## Acceptance\n\nThe checks of data/acceptance.toml (written {}), judged on this study at {} seeds per point with the estimators of its [analysis] table.{partial}\n\n{}\n\n{} of {} checks failed.\n",
+            "\n## Acceptance\n\nThe checks of data/acceptance.toml (written {}), judged on this study at {} seeds per point with the estimators of its [analysis] table.\n\n{}\n\n{} of {} checks failed.\n",
             acc.criteria_written,
             s.seeds,
             acc.checks
@@ -662,8 +664,8 @@ mod tests {
     /// A paper study reported part-way lists its checks, says how many seeds have finished
     /// and that the verdict is the one at all of them.
     #[test]
-    fn a_partial_paper_report_lists_the_checks_at_the_seeds_finished() {
-        let plan = reproduce_plan(Profile::Paper).at_seeds(2);
+    fn a_paper_report_lists_the_checks_and_the_points() {
+        let plan = reproduce_plan(Profile::Paper);
         let scene = plan.study.scene().unwrap();
         let check = crate::acceptance::Check {
             name: "perfect_slip(γ=0, L=20)".into(),
@@ -685,19 +687,54 @@ mod tests {
             invocation: 1.0,
             runs: 2.0,
         };
-        let text = reproduce_markdown(&plan, &scene, &result(), &[], Some((&acc, 8)), times);
-        assert!(text.contains("2 seeds per point"), "{text}");
+        let text = reproduce_markdown(&plan, &scene, &result(), &[], Some(&acc), times);
+        assert!(text.contains("8 seeds per point"), "{text}");
         assert!(
-            text.contains("judged on this study at 2 seeds per point"),
+            text.contains("judged on this study at 8 seeds per point"),
             "{text}"
         );
-        assert!(text.contains("Part-way: 2 of the study's 8 seeds have finished"));
+        assert!(
+            text.contains("In each point's `points/<point>/analysis/`"),
+            "{text}"
+        );
         assert!(text.contains("- PASS γ = 0, L = 20: drag D within 0.4σ of perfect slip\n"));
         assert!(text.contains("0 of 1 checks failed."));
         assert!(text.contains("- dt_convergence: no time-step study"));
-        let done = reproduce_plan(Profile::Paper);
-        let text = reproduce_markdown(&done, &scene, &result(), &[], Some((&acc, 8)), times);
-        assert!(!text.contains("Part-way"), "{text}");
+        // Without a verdict (points pending) no acceptance section.
+        let text = reproduce_markdown(&plan, &scene, &result(), &[], None, times);
+        assert!(!text.contains("## Acceptance"), "{text}");
+        // The points' table: a finished point's wall time and core-hours and its figures, a
+        // pending one's dashes, and the count.
+        let points = plan.points();
+        let record = PointRecord {
+            name: points[0].name.clone(),
+            profile: "paper".into(),
+            base: points[0].plan.base.clone(),
+            grid: points[0].plan.grid.clone(),
+            marble: "0.1.0".into(),
+            wall_seconds: 3600.0,
+            core_seconds: 7200.0,
+            temperatures: Vec::new(),
+        };
+        let rows: Vec<(&Point, Option<&PointRecord>)> = points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p, (k == 0).then_some(&record)))
+            .collect();
+        let t = points_markdown(Profile::Paper, &rows);
+        assert!(t.contains("1 of 11 points are finished"), "{t}");
+        assert!(
+            t.contains("| gamma=5.0_L=11.0 | 5.0 | 11.0 | 6.0 | finished | 3600 | 2.00 | [vacf](points/gamma=5.0_L=11.0/analysis/vacf.svg)"),
+            "{t}"
+        );
+        assert!(
+            t.contains("| gamma=5.0_L=30.0 | 5.0 | 30.0 | 6.0 | pending | – | – | – |"),
+            "{t}"
+        );
+        assert!(
+            t.contains("Core-hours of the finished points' runs: 2.0"),
+            "{t}"
+        );
     }
 
     #[test]

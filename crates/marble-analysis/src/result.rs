@@ -473,6 +473,8 @@ impl AnalysisResult {
 
     /// The groups of several analyses made with the same settings as one result: the points of
     /// a study analysed one by one (`marble reproduce --profile paper`), in the order given.
+    /// η's source may differ (the same viscosity.json read from another directory); the
+    /// result keeps the first's.
     ///
     /// # Errors
     /// No parts, parts made with other settings than the first, or one group (γ, L, F) in
@@ -481,7 +483,11 @@ impl AnalysisResult {
         let first = parts.first().ok_or("no analysis to merge")?;
         let mut groups: Vec<GroupResult> = Vec::new();
         for (k, p) in parts.iter().enumerate() {
-            if p.settings != first.settings {
+            let same = AnalysisSettings {
+                eta_source: first.settings.eta_source.clone(),
+                ..p.settings.clone()
+            };
+            if same != first.settings {
                 return Err(format!(
                     "analysis {} of {} was made with other settings than the first ({:?} against {:?})",
                     k + 1,
@@ -652,6 +658,11 @@ pub(crate) mod tests {
         assert_eq!(m.group(5.0, 11.0), Some(&c.groups[0]));
         let e = AnalysisResult::merge(&[a.clone(), b.clone(), a.clone()]).unwrap_err();
         assert!(e.contains("γ = 0, L = 20") && e.contains("two"), "{e}");
+        // The same η read from another path merges.
+        let mut moved = b.clone();
+        moved.settings.eta_source = "elsewhere/viscosity.json".into();
+        let m = AnalysisResult::merge(&[a.clone(), moved]).unwrap();
+        assert_eq!(m.settings, a.settings);
         let mut other = b.clone();
         other.settings.gk_cutoff = 10.0;
         let e = AnalysisResult::merge(&[a, other]).unwrap_err();

@@ -305,7 +305,7 @@ pub enum Profile {
     /// L = 20 (and 11, 14, 30), 8 seeds × 3000 τ per point, Shardlow at dt = 0.03, F = 6,
     /// run point by point; F = 3 at γ = 0 beside it (linear response).
     Paper,
-    /// The paper profile's pipeline in about a minute: L = 11 (and 12), γ = 0, 5, 20,
+    /// The paper profile's pipeline in half a minute on 2 cores: L = 11 (and 12), γ = 0, 5, 20,
     /// 2 seeds × 90 τ, point by point with F = 3 at γ = 0 beside it; a check that a machine
     /// runs it, not a measurement.
     Smoke,
@@ -508,23 +508,6 @@ impl ReproducePlan {
         p
     }
 
-    /// The rounds in the batches that run as one queue each: point by point with
-    /// `by_point`, else all of them at once.
-    pub fn batches(&self) -> Vec<Vec<Round>> {
-        if !self.by_point {
-            return vec![self.rounds()];
-        }
-        self.points()
-            .into_iter()
-            .map(|p| {
-                vec![Round {
-                    dir: p.dir,
-                    plans: vec![p.plan],
-                }]
-            })
-            .collect()
-    }
-
     /// The plans that run into `dir` (all of them, in order): what `marble sweep --status`
     /// of that directory lists.
     pub fn plans_in(&self, dir: &str) -> Vec<Plan> {
@@ -546,7 +529,7 @@ pub const PAPER_CHECKPOINT_EVERY: u64 = 10_000;
 
 /// The plan of `marble reproduce --profile <profile>`.
 ///
-/// Both profiles run the Shardlow integrator at dt = 0.03 (its temperature does not drift with
+/// Every profile runs the Shardlow integrator at dt = 0.03 (its temperature does not drift with
 /// dt, the surface friction is inside its sweep, and D and the colloid temperatures are flat in
 /// dt up to 0.04 at γ = 0–100: `marble validate`'s time-step study; the paper itself ran
 /// velocity Verlet at dt = 0.01).
@@ -908,12 +891,6 @@ mod tests {
         }
     }
 
-    fn q_batches() -> usize {
-        let q = reproduce_plan(Profile::Quick).batches();
-        assert_eq!(q[0], reproduce_plan(Profile::Quick).rounds());
-        q.len()
-    }
-
     #[test]
     fn reproduce_paper_runs_the_papers_boxes_point_by_point() {
         let p = reproduce_plan(Profile::Paper);
@@ -1020,11 +997,6 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{name}: {e}"));
             }
         }
-        // One batch per point.
-        let batches = p.batches();
-        assert_eq!(batches.len(), 11);
-        assert_eq!(batches[9], vec![rounds[1].clone()]);
-        assert_eq!(q_batches(), 1);
         // The quick profile runs its study in one round, point by point.
         let q = reproduce_plan(Profile::Quick);
         assert!(!q.by_point);

@@ -1632,8 +1632,8 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
 /// `marble reproduce --profile smoke` (the paper profile's pipeline in small): every point is
 /// run and kept (`points/<point>/point.json` and its analysis), the merged report and the
 /// figures across points are written and the acceptance is judged; a copy of the study
-/// without its runs reports the same table and, run again, runs nothing; a point record
-/// from another plan is refused with one line naming the file.
+/// without its runs and without one point runs only that point and reports the same table;
+/// a point record from another plan is refused with one line naming the file.
 #[test]
 fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
     let d = tmp("reproduce-points");
@@ -1682,7 +1682,10 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
         copy.join("viscosity/viscosity.json"),
     )
     .unwrap();
-    for p in points {
+    // One point not kept: the copy runs it again (the same runs, bit for bit) and merges it
+    // with the others, analysed under another directory.
+    let rerun = "gamma=0.0_L=11.0";
+    for p in points.iter().filter(|p| **p != rerun) {
         let (from, to) = (study.join("points").join(p), copy.join("points").join(p));
         std::fs::create_dir_all(to.join("analysis")).unwrap();
         std::fs::copy(from.join("point.json"), to.join("point.json")).unwrap();
@@ -1696,7 +1699,20 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
     let (code, stdout, stderr) =
         marble(&["reproduce", "--profile", "smoke", "--out", c, "--quiet"]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
-    assert!(!copy.join("runs").exists(), "nothing was run again");
+    let mut ran: Vec<String> = std::fs::read_dir(copy.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    ran.sort();
+    assert_eq!(
+        ran,
+        [
+            "run.seed=1__colloid.gamma=0.0",
+            "run.seed=2__colloid.gamma=0.0"
+        ],
+        "only the point not kept was run"
+    );
+    assert!(!copy.join("force-3/runs").exists());
     let again = std::fs::read_to_string(copy.join("REPORT.md")).unwrap();
     let table = |r: &str| -> Vec<String> {
         r.lines()
@@ -1722,7 +1738,7 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
         c,
         "--report-only",
     ]);
-    assert_eq!(code, 1, "{stderr}");
+    assert_eq!(code, 2, "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(
         stderr.contains("point.json") && stderr.contains("another plan"),

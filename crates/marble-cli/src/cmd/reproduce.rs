@@ -21,7 +21,7 @@ pub struct Args {
     /// by point, each point analysed into OUT/points/<point>/ when its seeds finish, so that
     /// it can be stopped (Ctrl-C) and continued over several days, also on another machine
     /// from a copy of OUT without its runs; smoke: the paper profile's pipeline at L = 11
-    /// (and 12), γ = 0, 5, 20, 2 seeds × 90 τ, in about a minute: a check that a machine runs
+    /// (and 12), γ = 0, 5, 20, 2 seeds × 90 τ, in half a minute on 2 cores: a check that a machine runs
     /// it, not a measurement. All Shardlow at dt = 0.03.
     #[arg(long, default_value = "quick", value_parser = ["quick", "paper", "smoke"])]
     pub profile: String,
@@ -91,22 +91,20 @@ fn write_acceptance(out: &Path, acc: &acceptance::Acceptance) -> Result<(), Fail
     .map_err(|e| Failure(1, format!("{}: {e}", json.display())))
 }
 
-/// Runs every round of the plan on this machine's cores, a batch at a time (a seed, in every
-/// directory, in the paper profile), each batch's runs longest first; finished runs are
-/// skipped, interrupted ones continue from their checkpoints.
+/// Runs every round of the plan (the quick profile's study and its further forces) on this
+/// machine's cores as one queue, longest first; finished runs are skipped, interrupted ones
+/// continue from their checkpoints.
 fn run_rounds(plan: &ReproducePlan, out: &Path, quiet: bool) -> Result<(), Failure> {
     write_plans(plan, out)?;
     let signals = Signals::register();
-    for batch in plan.batches() {
-        // One queue per batch (a seed of the paper profile, in every directory), longest first.
-        let dirs: Vec<PathBuf> = batch.iter().map(|r| out.join(&r.dir)).collect();
-        let queue: Vec<(&Plan, &Path)> = batch
-            .iter()
-            .zip(&dirs)
-            .flat_map(|(r, d)| r.plans.iter().map(move |p| (p, d.as_path())))
-            .collect();
-        sweep::run_queue(&queue, None, quiet, &signals, out)?;
-    }
+    let rounds = plan.rounds();
+    let dirs: Vec<PathBuf> = rounds.iter().map(|r| out.join(&r.dir)).collect();
+    let queue: Vec<(&Plan, &Path)> = rounds
+        .iter()
+        .zip(&dirs)
+        .flat_map(|(r, d)| r.plans.iter().map(move |p| (p, d.as_path())))
+        .collect();
+    sweep::run_queue(&queue, None, quiet, &signals, out)?;
     Ok(())
 }
 
@@ -210,17 +208,75 @@ struct Kept {
     analysis: AnalysisResult,
 }
 
-/// The points of `plan` finished under `out`, in the plan's order.
-fn kept_points(plan: &ReproducePlan, out: &Path) -> Result<Vec<Kept>, Failure> {
+/// The points of `plan` kept under `out`, in the plan's order, each checked against this
+/// invocation before anything runs: its record's plan is the point's, and its analysis is one
+/// group at the point's γ, L and F, made with this study's η and estimators. A kept point
+/// that fails a check is refused with one line naming its directory (remove it to run the
+/// point again), never merged or run over.
+fn kept_points(
+    plan: &ReproducePlan,
+    out: &Path,
+    eta: &(f64, String),
+    options: &marble_analysis::diffusion::Options,
+) -> Result<Vec<Kept>, Failure> {
     let mut kept = Vec::new();
     for point in plan.points() {
-        let Some(record) = PointRecord::read(out, &point).map_err(|e| Failure(1, e))? else {
+        let Some(record) = PointRecord::read(out, &point).map_err(bad_input)? else {
             continue;
         };
-        let path = PointRecord::dir(out, &point)
-            .join("analysis")
-            .join("analysis.json");
-        let analysis = AnalysisResult::read(&path).map_err(|e| Failure(1, e))?;
+        let pdir = PointRecord::dir(out, &point);
+        let refuse = |why: String| {
+            bad_input(format!(
+                "{}: {why}; remove that directory to run the point again",
+                pdir.display()
+            ))
+        };
+        let path = pdir.join("analysis").join("analysis.json");
+        let analysis = AnalysisResult::read(&path).map_err(&refuse)?;
+        let [g] = analysis.groups.as_slice() else {
+            return Err(refuse(format!(
+                "analysis/analysis.json holds {} groups, not the point's one",
+                analysis.groups.len()
+            )));
+        };
+        let (p, st) = (&g.params, &analysis.settings);
+        if (p.gamma, p.box_length, p.external_force)
+            != (point.gamma, point.box_length, [point.force, 0.0, 0.0])
+        {
+            return Err(refuse(format!(
+                "analysis/analysis.json is the analysis of γ = {}, L = {}, F = {:?}, not of the point",
+                p.gamma, p.box_length, p.external_force
+            )));
+        }
+        if st.eta != eta.0 {
+            return Err(refuse(format!(
+                "analysed with η = {}, but this study's viscosity is η = {} ({})",
+                st.eta, eta.0, eta.1
+            )));
+        }
+        let theirs = (
+            st.gk_cutoff,
+            st.msd_t_min,
+            st.drag_transient,
+            st.blocks,
+            st.tail_correction,
+            st.gk_cutoff_auto,
+            st.msd_t_min_auto,
+        );
+        let ours = (
+            options.gk_cutoff,
+            options.msd_t_min,
+            options.drag_transient,
+            options.blocks,
+            options.tail_correction,
+            options.gk_cutoff_auto,
+            options.msd_t_min_auto,
+        );
+        if theirs != ours {
+            return Err(refuse(format!(
+                "analysed with other estimators (gk_cutoff, msd_t_min, drag_transient, blocks, tail_correction, auto windows: {theirs:?}) than this study's ({ours:?})"
+            )));
+        }
         kept.push(Kept {
             point,
             record,
@@ -282,10 +338,9 @@ fn run_point(
     Ok(())
 }
 
-/// `marble reproduce` of a plan run point by point (the paper profile): every unfinished point
-/// is run and kept in turn, then the kept points are merged into one result (OUT/analysis/:
-/// analysis.json and the figures across points), judged by the acceptance file once every
-/// point is finished, and reported in OUT/REPORT.md.
+/// `marble reproduce` of a plan run point by point (the paper profile): the kept points are
+/// checked, every pending point is run and kept in turn, and after each (or at once, with
+/// none pending or `--report-only`) the kept points are reported ([`report_points`]).
 fn by_point(
     plan: &ReproducePlan,
     out: &Path,
@@ -296,53 +351,70 @@ fn by_point(
     started: std::time::Instant,
 ) -> Result<ExitCode, Failure> {
     let points = plan.points();
-    if !args.report_only {
-        let mut pending = Vec::new();
-        for (k, point) in points.iter().enumerate() {
-            if PointRecord::read(out, point)
-                .map_err(|e| Failure(1, e))?
-                .is_none()
-            {
-                pending.push((k, point));
-            }
-        }
-        // The pending points' plans, so that `marble sweep --status` shows what is left (a
-        // kept point has no runs here).
-        let mut dirs: Vec<&str> = pending.iter().map(|(_, p)| p.dir.as_str()).collect();
-        dirs.sort();
-        dirs.dedup();
-        for d in dirs {
-            let plans: Vec<Plan> = pending
-                .iter()
-                .filter(|(_, p)| p.dir == d)
-                .map(|(_, p)| p.plan.clone())
-                .collect();
-            crate::plan::write_plan(&plans, &out.join(d), None)
-                .map_err(|e| bad_input(e.to_string()))?;
-        }
-        let signals = Signals::register();
-        for (k, point) in pending {
-            if !args.quiet {
-                println!(
-                    "point {} of {}: {} ({} runs)",
-                    k + 1,
-                    points.len(),
-                    point.name,
-                    plan.study.seeds
-                );
-            }
-            run_point(
-                point,
-                plan.profile,
-                out,
-                args.quiet,
-                &signals,
-                &eta,
-                options,
-            )?;
-        }
+    let kept = kept_points(plan, out, &eta, &options)?;
+    let pending: Vec<(usize, &Point)> = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| !kept.iter().any(|k| k.point.name == p.name))
+        .collect();
+    let report = || report_points(plan, out, &eta, &options, crit, started);
+    if args.report_only || pending.is_empty() {
+        return report();
     }
-    let kept = kept_points(plan, out)?;
+    // The pending points' plans, so that `marble sweep --status` shows what is left (a kept
+    // point has no runs here).
+    let mut dirs: Vec<&str> = pending.iter().map(|(_, p)| p.dir.as_str()).collect();
+    dirs.sort();
+    dirs.dedup();
+    for d in dirs {
+        let plans: Vec<Plan> = pending
+            .iter()
+            .filter(|(_, p)| p.dir == d)
+            .map(|(_, p)| p.plan.clone())
+            .collect();
+        crate::plan::write_plan(&plans, &out.join(d), None)
+            .map_err(|e| bad_input(e.to_string()))?;
+    }
+    let signals = Signals::register();
+    let mut code = ExitCode::SUCCESS;
+    for (k, point) in pending {
+        if !args.quiet {
+            println!(
+                "point {} of {}: {} ({} runs)",
+                k + 1,
+                points.len(),
+                point.name,
+                plan.study.seeds
+            );
+        }
+        run_point(
+            point,
+            plan.profile,
+            out,
+            args.quiet,
+            &signals,
+            &eta,
+            options,
+        )?;
+        // After every point, so that a study stopped later has reported what it kept.
+        code = report()?;
+    }
+    Ok(code)
+}
+
+/// Merges the points kept under `out` into one result (OUT/analysis/: analysis.json and the
+/// figures across points), judges the acceptance file's checks on it once every point is
+/// kept (OUT/acceptance.json), and writes OUT/REPORT.md.
+fn report_points(
+    plan: &ReproducePlan,
+    out: &Path,
+    eta: &(f64, String),
+    options: &marble_analysis::diffusion::Options,
+    crit: &Criteria,
+    started: std::time::Instant,
+) -> Result<ExitCode, Failure> {
+    let points = plan.points();
+    let kept = kept_points(plan, out, eta, options)?;
     let main: Vec<AnalysisResult> = kept
         .iter()
         .filter(|k| k.point.dir.is_empty())
@@ -360,7 +432,9 @@ fn by_point(
         AnalysisResult::merge(parts)
             .map_err(|e| Failure(1, format!("{}: {e}", out.join("points").display())))
     };
-    let result = merge(&main)?;
+    let mut result = merge(&main)?;
+    // Every kept point was analysed with this η (kept_points); its source is this study's.
+    result.settings.eta_source = eta.1.clone();
     let mut further = Vec::new();
     for (f, _) in &plan.linear_response {
         let dir = ReproducePlan::force_dir(*f);
@@ -370,7 +444,9 @@ fn by_point(
             .map(|k| k.analysis.clone())
             .collect();
         if !parts.is_empty() {
-            further.push((*f, merge(&parts)?));
+            let mut r = merge(&parts)?;
+            r.settings.eta_source = eta.1.clone();
+            further.push((*f, r));
         }
     }
     let adir = out.join("analysis");
@@ -422,7 +498,7 @@ fn by_point(
         &scene,
         &result,
         &further,
-        acceptance.as_ref().map(|a| (a, plan.study.seeds)),
+        acceptance.as_ref(),
         WallTimes {
             invocation: started.elapsed().as_secs_f64(),
             runs: kept.iter().map(|k| k.record.wall_seconds).sum(),
@@ -439,7 +515,7 @@ fn by_point(
             )
         })
         .collect();
-    report.push_str(&points_markdown(&finished));
+    report.push_str(&points_markdown(plan.profile, &finished));
     let path = out.join("REPORT.md");
     std::fs::write(&path, report).map_err(|e| Failure(1, format!("{}: {e}", path.display())))?;
     println!("report: {}", path.display());
