@@ -21,8 +21,8 @@ pub struct Args {
     /// by point, each point analysed into OUT/points/<point>/ when its seeds finish, so that
     /// it can be stopped (Ctrl-C) and continued over several days, also on another machine
     /// from a copy of OUT without its runs; smoke: the paper profile's pipeline at L = 11
-    /// (and 12), γ = 0, 5, 20, 2 seeds × 90 τ, in half a minute on 2 cores: a check that a machine runs
-    /// it, not a measurement. All Shardlow at dt = 0.03.
+    /// (and 12), γ = 0, 5, 20, 2 seeds × 90 τ, in half a minute on 2 cores: a check that a
+    /// machine runs it, not a measurement. All Shardlow at dt = 0.03.
     #[arg(long, default_value = "quick", value_parser = ["quick", "paper", "smoke"])]
     pub profile: String,
     /// Output directory.
@@ -304,7 +304,17 @@ fn run_point(
     let pdir = PointRecord::dir(out, point);
     let analysis = sweep::analyze_into(&dirs, &pdir.join("analysis"), Some(eta.clone()), options)?;
     sweep::print_warnings(&analysis);
-    let temperatures = super::validate::group_temperatures(&dirs, &analysis)?;
+    // A temperature that is not a finite number is kept as none (JSON has no NaN, and a
+    // record that did not read back would keep the point pending for ever).
+    let finite = |t: Option<(f64, f64)>| t.filter(|(v, e)| v.is_finite() && e.is_finite());
+    let temperatures: Vec<_> = super::validate::group_temperatures(&dirs, &analysis)?
+        .into_iter()
+        .map(|mut t| {
+            t.translational = finite(t.translational);
+            t.rotational = finite(t.rotational);
+            t
+        })
+        .collect();
     let summaries: Vec<_> = dirs
         .iter()
         .filter_map(|d| marble_core::run::RunSummary::read(d).ok())
