@@ -1745,9 +1745,9 @@ mod tests {
     use crate::diffusion::tests::ou;
     use crate::input::{Collective, Params};
 
-    /// The figures across groups of a merged result: D against γ from the groups in the
-    /// main box, D against 1/L from the boxes at one γ, each with a marker per group and
-    /// method, drawn from the result alone (no trajectory).
+    /// The figures across groups of a merged result, drawn from the result alone (no
+    /// trajectory): D against γ from the groups in the main box and D against 1/L from the
+    /// boxes at one γ, both with Hasimoto's curves; nothing without groups.
     #[test]
     fn figures_of_a_merged_result_show_every_group() {
         use crate::result::tests::{group, settings};
