@@ -17,7 +17,7 @@ use std::process::ExitCode;
 pub struct Args {
     /// quick: L = 14 (and 11, 18), 3 seeds × 1000 τ per point, 17–34 min on 2 cores;
     /// paper: L = 20 (and 11, 14, 30), 8 seeds × 3000 τ per point, F = 6 (and F = 3 at
-    /// γ = 0), for errors ≤ 5 %: 2.3·10¹¹ particle-steps, about 14 h on 2 cores, run point
+    /// γ = 0), for errors ≤ 5 %: 2.3·10¹¹ particle-steps, about 8.5 h on 2 cores, run point
     /// by point, each point analysed into OUT/points/<point>/ when its seeds finish, so that
     /// it can be stopped (Ctrl-C) and continued over several days, also on another machine
     /// from a copy of OUT without its runs; smoke: the paper profile's pipeline at L = 11
