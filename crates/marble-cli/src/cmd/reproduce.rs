@@ -68,15 +68,21 @@ fn finished_seeds(plan: &ReproducePlan, out: &Path) -> Result<usize, Failure> {
     Ok(plan.study.seeds)
 }
 
-/// Every directory's plan, so that `marble sweep --status` shows the whole study.
-fn write_plans(plan: &ReproducePlan, out: &Path) -> Result<(), Failure> {
-    let rounds = plan.rounds();
-    let mut dirs: Vec<&str> = rounds.iter().map(|r| r.dir.as_str()).collect();
-    dirs.sort();
-    dirs.dedup();
-    for d in &dirs {
-        crate::plan::write_plan(&plan.plans_in(d), &out.join(d), None)
-            .map_err(|e| bad_input(e.to_string()))?;
+/// The plan of each directory of `runs` (directory, plan; in order), so that `marble sweep
+/// --status` of a directory shows its runs.
+fn write_plans<'a>(
+    runs: impl IntoIterator<Item = (&'a str, &'a Plan)>,
+    out: &Path,
+) -> Result<(), Failure> {
+    let mut by_dir: Vec<(&str, Vec<Plan>)> = Vec::new();
+    for (d, p) in runs {
+        match by_dir.iter_mut().find(|(x, _)| *x == d) {
+            Some((_, plans)) => plans.push(p.clone()),
+            None => by_dir.push((d, vec![p.clone()])),
+        }
+    }
+    for (d, plans) in &by_dir {
+        crate::plan::write_plan(plans, &out.join(d), None).map_err(|e| bad_input(e.to_string()))?;
     }
     Ok(())
 }
@@ -95,9 +101,15 @@ fn write_acceptance(out: &Path, acc: &acceptance::Acceptance) -> Result<(), Fail
 /// machine's cores as one queue, longest first; finished runs are skipped, interrupted ones
 /// continue from their checkpoints.
 fn run_rounds(plan: &ReproducePlan, out: &Path, quiet: bool) -> Result<(), Failure> {
-    write_plans(plan, out)?;
-    let signals = Signals::register();
     let rounds = plan.rounds();
+    // Every directory's plan first, so that `marble sweep --status` shows the whole study.
+    write_plans(
+        rounds
+            .iter()
+            .flat_map(|r| r.plans.iter().map(move |p| (r.dir.as_str(), p))),
+        out,
+    )?;
+    let signals = Signals::register();
     let dirs: Vec<PathBuf> = rounds.iter().map(|r| out.join(&r.dir)).collect();
     let queue: Vec<(&Plan, &Path)> = rounds
         .iter()
@@ -373,18 +385,7 @@ fn by_point(
     }
     // The pending points' plans, so that `marble sweep --status` shows what is left (a kept
     // point has no runs here).
-    let mut dirs: Vec<&str> = pending.iter().map(|(_, p)| p.dir.as_str()).collect();
-    dirs.sort();
-    dirs.dedup();
-    for d in dirs {
-        let plans: Vec<Plan> = pending
-            .iter()
-            .filter(|(_, p)| p.dir == d)
-            .map(|(_, p)| p.plan.clone())
-            .collect();
-        crate::plan::write_plan(&plans, &out.join(d), None)
-            .map_err(|e| bad_input(e.to_string()))?;
-    }
+    write_plans(pending.iter().map(|(_, p)| (p.dir.as_str(), &p.plan)), out)?;
     let signals = Signals::register();
     let mut code = ExitCode::SUCCESS;
     for (k, point) in pending {
