@@ -3,8 +3,9 @@
 # cargo if it is missing, writes a small sweep with `marble sweep --backend row`, and
 #  1. runs it with `row submit` until every action is complete, and checks that every run's
 #     frames, snapshots and scene and the analysis are byte-identical to the local runner's;
-#  2. does it again into a new directory, stops the first run half-way (SIGTERM: it checkpoints
-#     and exits), submits again, and checks the same identity.
+#  2. does it again into a new directory, stops the job half-way through the second run
+#     (SIGTERM: it checkpoints and exits; the first run is finished, so row finds the analysis
+#     eligible for one directory of three), submits again, and checks the same identity.
 # Usage: tests/cluster/row.sh [MARBLE_BINARY]   (default: the release build's)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -31,13 +32,14 @@ echo "== the local runner"
 # row submit (local mode: the cluster `none` runs the jobs here, one after another) until
 # both actions are complete in every directory.
 submit_all() {
-    for _ in 1 2 3; do
-        (cd "$1" && row submit --cluster none --yes >/dev/null 2>&1) || true
+    for i in 1 2 3; do
+        (cd "$1" && row submit --cluster none --yes >"$1/submit-$i.log" 2>&1) || true
         if (cd "$1" && row show status --cluster none 2>/dev/null) | awk 'NR > 1 && ($3 + $4 + $5 > 0) {bad = 1} END {exit bad}'; then
             return 0
         fi
     done
     (cd "$1" && row show status --cluster none)
+    grep -v " steps (" "$1"/submit-*.log >&2 || true
     echo "row.sh: actions left after three submissions" >&2
     return 1
 }
@@ -52,15 +54,16 @@ echo "== case 2: a run stopped half-way (SIGTERM), then row submit again"
 "$marble" sweep "${grid[@]}" --out "$work/stop" --backend row --cpus-per-task 1
 (cd "$work/stop" && row submit --cluster none --yes -n 1 >/dev/null 2>&1) &
 submitter=$!
-for _ in $(seq 300); do
-    [ -n "$(find "$work/stop/runs" -name checkpoint.bin)" ] && break
-    sleep 0.2
+for _ in $(seq 600); do
+    [ -e "$work/stop/runs/run.seed=2/checkpoint.bin" ] && break
+    sleep 0.1
 done
-sleep 1
 pkill -TERM -f "simulate --resume runs/" || true
 wait "$submitter" || true
 echo "-- after SIGTERM:"
-"$marble" sweep --status "$work/stop"
+"$marble" sweep --status "$work/stop" | tee "$work/status.txt"
+grep -q "1 done, 1 running or partial, 1 not started" "$work/status.txt" ||
+    { echo "row.sh: the SIGTERM did not stop the job in its second run" >&2; exit 1; }
 submit_all "$work/stop"
 (cd "$work/stop" && row show status --cluster none)
 compare "$work/local" "$work/stop"

@@ -340,9 +340,13 @@ pub fn write_slurm(
 /// Writes a row project into `out`: `workflow.toml` with the workspace `runs/` (each run
 /// directory's `value.json` holds its name and overrides), an action `simulate` per directory
 /// (`marble simulate --resume`, product `finished`, written only when the run has finished:
-/// `summary.json` alone is also written by an interrupted run) and an action `analyze` over
-/// all directories after it (`marble sweep --plan`, into `out/analysis`; product `analyzed` in
-/// every run directory, so that a new run makes the analysis due again).
+/// `summary.json` alone is also written by an interrupted run) and an action `analyze` after
+/// it (`marble sweep --plan --if-finished`, into `out/analysis`; product `analyzed` in every
+/// run directory, so that a new run makes the analysis due again). The analysis waits, and
+/// runs nothing, until every run of the plan has finished: row submits `analyze` for the
+/// directories whose `simulate` is complete, which after a stopped or failed run is part of
+/// the plan only (and `submit_whole` would then refuse the whole submission, the runs left
+/// included).
 ///
 /// # Errors
 /// A file cannot be written.
@@ -369,11 +373,9 @@ pub fn write_row(out: &Path, plan: &PlanFile, threads: usize, marble: &Path) -> 
          \n\
          [[action]]\n\
          name = \"analyze\"\n\
-         command = \"{m} sweep --plan {d} --jobs 1 --quiet --runs {{directories}} && for r in {{directories}}; do touch runs/$r/analyzed; done\"\n\
+         command = \"{m} sweep --plan {d} --if-finished --jobs 1 --quiet --runs {{directories}}\"\n\
          previous_actions = [\"simulate\"]\n\
-         products = [\"analyzed\"]\n\
-         [action.group]\n\
-         submit_whole = true\n",
+         products = [\"analyzed\"]\n",
         m = m.replace('\\', "\\\\").replace('"', "\\\""),
         d = sh(&absolute(out).display().to_string())
             .replace('\\', "\\\\")

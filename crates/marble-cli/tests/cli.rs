@@ -1443,7 +1443,8 @@ fn version_and_shell_completions() {
 /// A sweep is a plan plus runs: `plan.json` and every run's scene.toml are written; each run
 /// is `simulate --resume DIR` ("start or continue": starts a run that has none, does nothing
 /// for a finished one, and its frames equal the local runner's); `--status` counts done /
-/// not started; `--backend slurm` puts only the unfinished runs in the job array. (The real
+/// not started; `--backend slurm` puts only the unfinished runs in the job array; the row
+/// workflow's analysis (`--plan --if-finished`) waits for every run. (The real
 /// Slurm and row runs are tests/cluster/slurm.sh and row.sh.)
 #[test]
 fn a_sweep_is_a_plan_of_start_or_continue_runs() {
@@ -1508,9 +1509,23 @@ fn a_sweep_is_a_plan_of_start_or_continue_runs() {
     let runs = std::fs::read_to_string(study.join("slurm/runs.txt")).unwrap();
     assert_eq!(runs.lines().count(), 1);
     assert!(runs.contains("run.seed=2"), "{runs}");
+    // The row workflow's analysis waits, and runs nothing, while a run is not finished.
+    let two = study.join("runs").join("run.seed=2");
+    let (code, _, stderr) = marble(&["sweep", "--plan", s, "--if-finished", "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("waits for 1 of 2 runs that have not finished (run.seed=2)"),
+        "{stderr}"
+    );
+    assert!(!two.join("frames.mtrj").exists() && !study.join("analysis").exists());
+    assert!(!one.join("analyzed").exists());
     // The local runner finishes the plan; its frames for seed 1 are those of the lone run.
     let (code, _, stderr) = marble(&["sweep", "--plan", s, "--quiet"]);
     assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = marble(&["sweep", "--plan", s, "--if-finished", "--quiet"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(one.join("analyzed").exists() && two.join("analyzed").exists());
+    assert!(study.join("analysis").join("analysis.json").exists());
     assert_eq!(std::fs::read(one.join("frames.mtrj")).unwrap(), frames);
     let local = d.join("local");
     let mut a = vec!["sweep"];

@@ -59,6 +59,11 @@ pub struct Args {
     /// directory list); each must be one of the plan's runs.
     #[arg(long, num_args = 1.., requires = "plan", hide = true)]
     pub runs: Vec<String>,
+    /// With --plan: run nothing; analyse the plan only once every run has finished, and then
+    /// write the empty file `analyzed` in every run directory (the product of the row
+    /// workflow's `analyze` action); with runs left, say which and exit 0.
+    #[arg(long, requires = "plan", hide = true)]
+    pub if_finished: bool,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Failure> {
@@ -80,8 +85,26 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
                 dir.display()
             )));
         }
+        if args.if_finished {
+            let rows = crate::plan::status(dir).map_err(bad_input)?;
+            let left: Vec<&str> = rows
+                .iter()
+                .filter(|r| !matches!(r.status, marble_core::run::RunStatus::Finished(_)))
+                .map(|r| r.name.as_str())
+                .collect();
+            if !left.is_empty() {
+                eprintln!(
+                    "marble: the analysis of {} waits for {} of {} runs that have not finished ({}); it runs when they have",
+                    dir.display(),
+                    left.len(),
+                    rows.len(),
+                    left.join(", ")
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
         let eta = plan.viscosity.as_deref().map(read_viscosity).transpose()?;
-        return run_and_analyze(
+        let (_, dirs) = run_and_analyze(
             &plan.plans,
             dir,
             args.jobs,
@@ -89,8 +112,14 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             plan.viscosity.as_deref(),
             marble_analysis::diffusion::Options::default(),
             args.quiet,
-        )
-        .map(|_| ExitCode::SUCCESS);
+        )?;
+        if args.if_finished {
+            for d in &dirs {
+                let p = d.join("analyzed");
+                std::fs::write(&p, b"").map_err(|e| Failure(1, format!("{}: {e}", p.display())))?;
+            }
+        }
+        return Ok(ExitCode::SUCCESS);
     }
     let mut plan = match &args.file {
         Some(f) => load_plan(f).map_err(bad_input)?,
