@@ -622,6 +622,63 @@ pub(crate) fn binned_mean(dt: f64, runs: &[&[f64]], n: usize) -> Vec<(f64, f64, 
         .collect()
 }
 
+/// The windows of `GroupResult::vacf_tails`: [2.5·2ᵏ, 5·2ᵏ) τ, k = 0, 1, …, as long as a
+/// window ends within `t_max` and by 80 τ. Later windows say nothing: a periodic box of
+/// L ≤ 40 σ has cut the tail by L²/(4π²ν) ≲ 100 τ, and there the tail, ≲ 10⁻² of C(0), is
+/// below the offset that removing each run's mean velocity (its drift) puts on the
+/// correlation, about −2DM/(kT·T) for a run of length T (−1.5·10⁻³ at D = 0.0065, 3000 τ).
+pub(crate) fn tail_windows(t_max: f64) -> Vec<[f64; 2]> {
+    (0..)
+        .map(|k| [2.5 * 2f64.powi(k), 5.0 * 2f64.powi(k)])
+        .take_while(|w| w[1] <= t_max.min(80.0))
+        .collect()
+}
+
+/// The runs' normalised VACFs (`cvs`, frames `dt` apart; `cws` rotational) against the tails
+/// `tail_v` and `tail_w` in the [`tail_windows`] of half the shortest run: in each window, each
+/// run's Σ C(t_k) / Σ tail(t_k) over the lags t_k = k·dt with t_start ≤ t_k < t_end, and the
+/// mean of the runs' ratios with its standard error.
+pub(crate) fn tails_against_theory(
+    dt: f64,
+    cvs: &[&[f64]],
+    cws: Option<&[&[f64]]>,
+    tail_v: &dyn Fn(f64) -> f64,
+    tail_w: &dyn Fn(f64) -> f64,
+) -> Vec<result::TailWindow> {
+    let n = cvs.iter().map(|c| c.len()).min().unwrap_or(0) / 2;
+    if n == 0 || dt.is_nan() || dt <= 0.0 {
+        return Vec::new();
+    }
+    let ratio = |runs: &[&[f64]], tail: &dyn Fn(f64) -> f64, w: [f64; 2]| {
+        let ks: Vec<usize> = (0..n)
+            .filter(|&k| k as f64 * dt >= w[0] && (k as f64 * dt) < w[1])
+            .collect();
+        let theory: f64 = ks.iter().map(|&k| tail(k as f64 * dt)).sum();
+        let per_run: Vec<f64> = runs
+            .iter()
+            .map(|c| ks.iter().map(|&k| c[k]).sum::<f64>() / theory)
+            .collect();
+        let mean = per_run.iter().sum::<f64>() / per_run.len() as f64;
+        let se = spread(&per_run);
+        (mean.is_finite() && !ks.is_empty()).then(|| result::MethodEstimate {
+            value: mean,
+            stderr: se.is_finite().then_some(se),
+            error_from: "runs".into(),
+        })
+    };
+    tail_windows(n as f64 * dt)
+        .into_iter()
+        .map(|w| result::TailWindow {
+            t_start: w[0],
+            t_end: w[1],
+            translational: ratio(cvs, tail_v, w),
+            rotational: cws
+                .filter(|c| c.len() == cvs.len() && c.iter().all(|c| c.len() >= n))
+                .and_then(|c| ratio(c, tail_w, w)),
+        })
+        .collect()
+}
+
 /// Rows of a curve up to lag `max` (half the run), thinned to at most 20 000 rows.
 pub(crate) fn rows(dt: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let n = (y.len() / 2).max(1).min(y.len());
@@ -1025,6 +1082,23 @@ pub fn analyze(
                 t.eta = f64::NAN;
             }
         }
+        // The VACFs' long-time tails against mode-coupling theory (with η: where the theory
+        // is known; the rotational one not for a free rotor, whose C_ω stays 1).
+        let vacf_tails = if theory_ok {
+            let cvs: Vec<&[f64]> = results.iter().map(|r| &r.cv[..]).collect();
+            let cws: Option<Vec<&[f64]>> = (free == 0)
+                .then(|| results.iter().map(|r| r.cw.as_deref()).collect())
+                .flatten();
+            tails_against_theory(
+                dt,
+                &cvs,
+                cws.as_deref(),
+                &|t| theory::translational_tail(p.mass, p.density, eta, gk.value, t),
+                &|t| theory::rotational_tail(p.inertia, p.density, eta, t),
+            )
+        } else {
+            Vec::new()
+        };
         groups.push(GroupResult {
             inputs: members.iter().map(|t| t.source.clone()).collect(),
             params: GroupParams {
@@ -1086,6 +1160,7 @@ pub fn analyze(
             green_kubo_window: gk_window,
             green_kubo_tail_added: tail_added,
             window_scan: Some(window_scan),
+            vacf_tails,
             collective_drag,
             collective_green_kubo,
             collective_msd,
@@ -1744,6 +1819,48 @@ mod tests {
     use super::*;
     use crate::diffusion::tests::ou;
     use crate::input::{Collective, Params};
+
+    /// The tail windows double from 2.5 τ and end within half the run and by 80 τ; in each, a run's ratio
+    /// is its VACF's sum over the theory's (curves c·tail give c, whatever the tail), and the
+    /// runs' ratios give the mean and its standard error |c₁ − c₂|/2 for two runs; a window
+    /// with no theory (no rotational VACF) is None.
+    #[test]
+    fn vacf_tails_are_the_ratio_of_sums_over_doubling_windows() {
+        assert_eq!(tail_windows(19.9), vec![[2.5, 5.0], [5.0, 10.0]]);
+        assert_eq!(tail_windows(20.0).len(), 3);
+        assert_eq!(tail_windows(1500.0).last(), Some(&[40.0, 80.0]));
+        let dt = 0.1;
+        let tail = |t: f64| (t + 0.5).powf(-1.5);
+        // 600 frames: half the run is 30 τ, so the windows 2.5–5, 5–10, 10–20.
+        let curve = |c: f64, wiggle: f64| -> Vec<f64> {
+            (0..600)
+                .map(|k| {
+                    let t = k as f64 * dt;
+                    c * tail(t) * (1.0 + wiggle * (7.0 * t).sin())
+                })
+                .collect()
+        };
+        let (a, b) = (curve(0.8, 0.0), curve(1.2, 0.0));
+        let w = tails_against_theory(dt, &[&a, &b], None, &tail, &tail);
+        assert_eq!(w.len(), 3);
+        for x in &w {
+            let t = x.translational.as_ref().unwrap();
+            assert!((t.value - 1.0).abs() < 1e-12, "{t:?}");
+            assert!((t.stderr.unwrap() - 0.2).abs() < 1e-12, "{t:?}");
+            assert!(x.rotational.is_none());
+        }
+        // Against a tail it does not follow, the ratio is that of the sums, not of the means
+        // of the pointwise ratios: checked against the sums written out for 5–10 τ.
+        let other = |t: f64| t.powf(-2.5);
+        let c = curve(1.0, 0.3);
+        let w = tails_against_theory(dt, &[&c], Some(&[&c]), &tail, &other);
+        let ks = 50..100;
+        let expect =
+            ks.clone().map(|k| c[k]).sum::<f64>() / ks.map(|k| other(k as f64 * dt)).sum::<f64>();
+        let r = w[1].rotational.as_ref().unwrap();
+        assert!((r.value - expect).abs() < 1e-12 * expect, "{r:?} {expect}");
+        assert_eq!(r.stderr, None);
+    }
 
     /// The figures across groups of a merged result, drawn from the result alone (no
     /// trajectory): D against γ from the groups in the main box and D against 1/L from the

@@ -350,6 +350,7 @@ pub fn reproduce_markdown(
                 .join(", ")
         ));
     }
+    r.push_str(&paper_claims(a, s, nu));
     if !further.is_empty() {
         r.push_str("\n## Linear response\n");
         for (f, fa) in further {
@@ -519,6 +520,289 @@ pub fn time_step_table(points: &[TimeStepPoint]) -> String {
         ));
     }
     out
+}
+
+/// (a − b)/√(σ_a² + σ_b²) of two estimates with errors.
+fn sigmas_between(a: &MethodEstimate, b: &MethodEstimate) -> Option<f64> {
+    let (x, y) = (a.with_error()?, b.with_error()?);
+    let z = crate::acceptance::sigmas(x, y);
+    z.is_finite().then_some(z)
+}
+
+/// "+1.2 σ", or "–".
+fn sigma_text(z: Option<f64>) -> String {
+    z.map_or("–".into(), |z| format!("{z:+.1} σ"))
+}
+
+/// The section of REPORT.md that sets each statement of Zhou & Schmid's Figs. 2–5 beside what
+/// the study measured: the VACF tails against mode-coupling theory window by window (Fig. 2),
+/// the MSD against Green–Kubo (Fig. 3), D against γ in the main box (Fig. 4: the decrease, no
+/// slip from γ = 5, full slip at γ = 0, the drag's smaller errors) and D against L at
+/// `box_gamma` (Fig. 5: Eq. 22 as printed and in marble's frame). A point not in `a` (not
+/// finished) is named as pending. `nu` is the kinematic viscosity η/ρ_m.
+pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) -> String {
+    let find = |gamma: f64, l: f64| {
+        a.groups
+            .iter()
+            .find(|g| g.params.gamma == gamma && g.params.box_length == l)
+    };
+    let main = s.box_length;
+    let mut r = String::from(
+        "\n## The paper's figures, claim by claim\n\nEach statement of Zhou & Schmid's Sec. 4 (their runs: L = 20 σ, three runs per point, velocity Verlet at dt = 0.01 τ), quoted, beside what this study measured; ± is one standard error, and z = (a − b)/√(σ_a² + σ_b²).\n",
+    );
+    // Fig. 2.
+    r.push_str("\n### Fig. 2: the velocity autocorrelation functions\n\n- The paper (γ = 5, L = 20): \"At long times, hydrodynamic interactions lead to a slow relaxation of algebraic decay\"; the translational and rotational VACFs \"are consistent with the theoretical prediction [t^(−3/2) and t^(−5/2)] for t > 10 τ, but both autocorrelation functions exhibit large fluctuation\".\n");
+    let windows: Vec<[f64; 2]> = a
+        .groups
+        .iter()
+        .map(|g| {
+            g.vacf_tails
+                .iter()
+                .map(|w| [w.t_start, w.t_end])
+                .collect::<Vec<_>>()
+        })
+        .max_by_key(|w| w.len())
+        .unwrap_or_default();
+    let radius = a.groups.first().map_or(f64::NAN, |g| g.params.radius);
+    let offset = a
+        .groups
+        .iter()
+        .find(|g| !g.vacf_tails.is_empty())
+        .map(|g| {
+            let p = &g.params;
+            format!(
+                "{} for the Green–Kubo D and M of γ = {:?}, L = {:?} and T = {} τ",
+                significant(
+                    -2.0 * g.diffusion.green_kubo.value * p.mass / (p.kt * s.production_time()),
+                    2
+                ),
+                p.gamma,
+                p.box_length,
+                s.production_time()
+            )
+        })
+        .unwrap_or_default();
+    if windows.is_empty() {
+        r.push_str("- Here: no group has its tails measured (an analysis made before marble measured them, or one without η).\n");
+    } else {
+        r.push_str(&format!(
+            "- Here: the measured normalised VACF over the mode-coupling tail, Σ C(t) / Σ tail(t) over the frames in each window (translational: Alder–Wainwright with the study's η and the group's Green–Kubo D; rotational: the no-slip tail); 1 is the theory's tail, 0 a VACF that has decayed. \"resolved to\" is the end of the last window whose ratio lies more than 2 standard errors above 0. The tail is the limit t ≫ R²/ν ({} τ) of a sphere's VACF, which lies below it at shorter times; in a periodic box the shear modes that carry it decay by t ≈ L²/(4π²ν) ({} τ at L = {main}, ν = {} σ²/τ), beyond which the tail is cut. Removing each run's mean velocity (its drift) shifts C by about −2DM/(kT·T) at every t ({offset}).\n\n| γ | L | {} | resolved to (τ) | {} | resolved to (τ) |\n|---|---|{}---|{}---|\n",
+            significant(radius * radius / nu, 2),
+            significant(main * main / (4.0 * PI * PI * nu), 2),
+            significant(nu, 3),
+            windows
+                .iter()
+                .map(|w| format!("C_v, {}–{} τ", w[0], w[1]))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            windows
+                .iter()
+                .map(|w| format!("C_ω, {}–{} τ", w[0], w[1]))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            "---|".repeat(windows.len()),
+            "---|".repeat(windows.len()),
+        ));
+        for g in a.groups.iter().filter(|g| !g.vacf_tails.is_empty()) {
+            let cells = |pick: &dyn Fn(&crate::result::TailWindow) -> Option<&MethodEstimate>| {
+                let mut resolved: Option<f64> = None;
+                let mut out = Vec::new();
+                for w in &windows {
+                    let e = g
+                        .vacf_tails
+                        .iter()
+                        .find(|x| [x.t_start, x.t_end] == *w)
+                        .and_then(pick);
+                    if let Some((v, se)) = e.and_then(|e| e.with_error()) {
+                        if v > 2.0 * se {
+                            resolved = Some(w[1]);
+                        }
+                    }
+                    out.push(estimate(e));
+                }
+                let to = resolved.map_or("–".into(), |t| format!("{t}"));
+                format!("{} | {to}", out.join(" | "))
+            };
+            r.push_str(&format!(
+                "| {:?} | {:?} | {} | {} |\n",
+                g.params.gamma,
+                g.params.box_length,
+                cells(&|w| w.translational.as_ref()),
+                cells(&|w| w.rotational.as_ref()),
+            ));
+        }
+    }
+    // Fig. 3.
+    r.push_str("\n### Fig. 3: the mean squared displacement\n\n- The paper: \"A linear fit of the mean squared displacement at t > 25 τ gives the diffusion constant.\"\n");
+    let mut zs = Vec::new();
+    for g in &a.groups {
+        if let Some(z) = sigmas_between(&g.diffusion.msd, &g.diffusion.green_kubo) {
+            zs.push((g, z));
+        }
+    }
+    if zs.is_empty() {
+        r.push_str("- Here: no group has both estimates with errors.\n");
+    } else {
+        let within = zs.iter().filter(|(_, z)| z.abs() <= 2.0).count();
+        let worst = zs
+            .iter()
+            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+            .map(|(g, z)| {
+                format!(
+                    "{z:+.1} σ at γ = {:?}, L = {:?}",
+                    g.params.gamma, g.params.box_length
+                )
+            })
+            .unwrap_or_default();
+        let fits: Vec<String> = {
+            let mut f: Vec<String> = a
+                .groups
+                .iter()
+                .map(|g| format!("{}–{} τ", g.msd_fit.t_min, g.msd_fit.t_max))
+                .collect();
+            f.dedup();
+            f
+        };
+        r.push_str(&format!(
+            "- Here: the MSD of the colloid's motion relative to the solvent, fitted over {} (each group's window, [t_min, 4 t_min]); its D agrees within 2σ with Green–Kubo's in {within} of {} groups (the largest difference {worst}).\n",
+            fits.join(", "),
+            zs.len()
+        ));
+    }
+    // Fig. 4.
+    r.push_str(&format!("\n### Fig. 4: D against γ at L = {main}\n\n"));
+    let series: Vec<(f64, Option<&GroupResult>)> =
+        s.gammas.iter().map(|&gm| (gm, find(gm, main))).collect();
+    let pending: Vec<String> = series
+        .iter()
+        .filter(|x| x.1.is_none())
+        .map(|x| format!("{:?}", x.0))
+        .collect();
+    if !pending.is_empty() {
+        r.push_str(&format!(
+            "Pending (not finished): γ = {} at L = {main}.\n\n",
+            pending.join(", ")
+        ));
+    }
+    let drag = |g: &GroupResult| g.diffusion.drag.clone();
+    let pairs: Vec<String> = series
+        .windows(2)
+        .filter_map(|w| {
+            let (a1, a2) = (drag(w[0].1?)?, drag(w[1].1?)?);
+            Some(format!(
+                "γ = {:?} → {:?}: {} → {} (z = {})",
+                w[0].0,
+                w[1].0,
+                estimate(Some(&a1)),
+                estimate(Some(&a2)),
+                sigma_text(sigmas_between(&a1, &a2))
+            ))
+        })
+        .collect();
+    r.push_str(&format!(
+        "- The paper: \"Upon increasing of γ, the surface property changes from slippery to no-slip, and the diffusion constant decreases accordingly.\" Here, the drag D at consecutive γ (z of the first minus the second): {}.\n",
+        if pairs.is_empty() {
+            "no two consecutive γ finished".to_string()
+        } else {
+            pairs.join("; ")
+        }
+    ));
+    let no_slip: Vec<String> = series
+        .iter()
+        .filter(|x| x.0 >= 5.0)
+        .filter_map(|(gm, g)| {
+            let g = (*g)?;
+            let h = g.theory();
+            Some(format!(
+                "γ = {gm:?}: {} against {} (z = {}), R_h = {} σ",
+                estimate(g.diffusion.drag.as_ref()),
+                significant(h.relative_frame, 4),
+                sigma_text(drag_against(g, h.relative_frame)),
+                g.radii_relative_frame()
+                    .drag
+                    .map_or("–".into(), |x| format!("{x:.2}"))
+            ))
+        })
+        .collect();
+    r.push_str(&format!(
+        "- The paper: \"No-slip boundary condition can be realized by using a friction coefficient γ > 5 m/τ.\" Here, the drag D from γ = 5 on against Hasimoto's no-slip value for R = 3 σ in marble's frame (Eq. 22 ÷ (1 − φ)²), and the no-slip radius R_h that D implies: {}.\n",
+        if no_slip.is_empty() {
+            "pending".to_string()
+        } else {
+            no_slip.join("; ")
+        }
+    ));
+    let full = series
+        .iter()
+        .find(|x| x.0 == 0.0)
+        .and_then(|x| x.1)
+        .map(|g| {
+            let h = g.theory();
+            format!(
+                "at γ = 0 the drag D is {} against the perfect-slip value {} (z = {}; no slip: {})",
+                estimate(g.diffusion.drag.as_ref()),
+                significant(h.full_slip, 4),
+                sigma_text(drag_against(g, h.full_slip)),
+                significant(h.relative_frame, 4)
+            )
+        })
+        .unwrap_or_else(|| "pending (γ = 0)".into());
+    r.push_str(&format!(
+        "- The paper: \"By adjusting the γ value, one can set the surface boundary of the colloidal particle from no-slip to full-slip.\" Here, {full}; the slip length b at every point is in the table above.\n"
+    ));
+    let mut ratios: Vec<(f64, f64)> = Vec::new();
+    for g in &a.groups {
+        let e = |m: &MethodEstimate| m.stderr.filter(|x| x.is_finite() && *x > 0.0);
+        if let Some(sd) = g.diffusion.drag.as_ref().and_then(e) {
+            if let (Some(sg), Some(sm)) = (e(&g.diffusion.green_kubo), e(&g.diffusion.msd)) {
+                ratios.push((sg / sd, sm / sd));
+            }
+        }
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    r.push_str(&format!(
+        "- The paper: \"The force measurement shows relatively small error bars in comparison to the other two approaches.\" Here, {}.\n",
+        if ratios.is_empty() {
+            "no group has all three errors".to_string()
+        } else {
+            format!(
+                "the Green–Kubo error is {}× and the MSD error {}× the drag's (medians over {} groups; ranges {}–{} and {}–{})",
+                significant(median(ratios.iter().map(|x| x.0).collect()), 2),
+                significant(median(ratios.iter().map(|x| x.1).collect()), 2),
+                ratios.len(),
+                significant(ratios.iter().map(|x| x.0).fold(f64::INFINITY, f64::min), 2),
+                significant(ratios.iter().map(|x| x.0).fold(0.0, f64::max), 2),
+                significant(ratios.iter().map(|x| x.1).fold(f64::INFINITY, f64::min), 2),
+                significant(ratios.iter().map(|x| x.1).fold(0.0, f64::max), 2),
+            )
+        }
+    ));
+    // Fig. 5.
+    let g5 = s.box_gamma;
+    r.push_str(&format!(
+        "\n### Fig. 5: D against 1/L at γ = {g5:?}\n\n- The paper: \"The simulation results show relatively well agreement to the Hasimoto formula\" (Eq. 22). Here, the drag D in each box against Eq. 22 as printed and in marble's frame (÷ (1 − φ)²):\n"
+    ));
+    for l in s.all_boxes() {
+        match find(g5, l) {
+            Some(g) => {
+                let h = g.theory();
+                r.push_str(&format!(
+                    "  - L = {l:?}: {} against {} as printed (z = {}) and {} in marble's frame (z = {}).\n",
+                    estimate(g.diffusion.drag.as_ref()),
+                    significant(h.value, 4),
+                    sigma_text(drag_against(g, h.value)),
+                    significant(h.relative_frame, 4),
+                    sigma_text(drag_against(g, h.relative_frame)),
+                ));
+            }
+            None => r.push_str(&format!("  - L = {l:?}: pending.\n")),
+        }
+    }
+    r.push_str("- The slope of D against 1/L against ξkT/(6πη) is the acceptance check `d_of_l_slope` (below, once every box is finished).\n");
+    r
 }
 
 #[cfg(test)]
@@ -735,6 +1019,115 @@ mod tests {
             t.contains("Core-hours of the finished points' runs: 2.0"),
             "{t}"
         );
+    }
+
+    /// The claims section quotes each figure's statement beside the measured numbers: the
+    /// tail ratios window by window with how far each tail is resolved (more than 2 standard
+    /// errors above 0), the MSD–GK agreement, the drag at consecutive γ with z, the no-slip and
+    /// full-slip comparisons, the errors' ratio, and the boxes of Fig. 5; a γ or box not
+    /// finished is named as pending.
+    #[test]
+    fn the_paper_claims_are_set_beside_the_measured_numbers() {
+        use crate::result::{tests::group, TailWindow};
+        let plan = reproduce_plan(Profile::Paper);
+        let est = |v: f64, s: f64| MethodEstimate {
+            value: v,
+            stderr: Some(s),
+            error_from: "runs".into(),
+        };
+        let mut groups = vec![
+            group(
+                0.0,
+                20.0,
+                (0.0131, 0.0004),
+                (0.0129, 0.0005),
+                Some((0.0130, 0.0002)),
+            ),
+            group(
+                5.0,
+                20.0,
+                (0.0081, 0.0004),
+                (0.0090, 0.0003),
+                Some((0.0080, 0.0001)),
+            ),
+            group(
+                10.0,
+                20.0,
+                (0.0079, 0.0004),
+                (0.0078, 0.0005),
+                Some((0.0079, 0.0001)),
+            ),
+            group(
+                20.0,
+                20.0,
+                (0.0078, 0.0004),
+                (0.0077, 0.0004),
+                Some((0.0078, 0.0002)),
+            ),
+            group(
+                5.0,
+                11.0,
+                (0.0051, 0.0001),
+                (0.0052, 0.0001),
+                Some((0.0055, 0.0001)),
+            ),
+        ];
+        groups[1].vacf_tails = vec![
+            TailWindow {
+                t_start: 2.5,
+                t_end: 5.0,
+                translational: Some(est(0.95, 0.05)),
+                rotational: Some(est(0.8, 0.1)),
+            },
+            TailWindow {
+                t_start: 5.0,
+                t_end: 10.0,
+                translational: Some(est(0.9, 0.1)),
+                rotational: Some(est(0.3, 0.2)),
+            },
+            TailWindow {
+                t_start: 10.0,
+                t_end: 20.0,
+                translational: Some(est(0.5, 0.3)),
+                rotational: None,
+            },
+        ];
+        let a = AnalysisResult { groups, ..result() };
+        let t = paper_claims(&a, &plan.study, 1.2 / 3.0);
+        assert!(
+            t.contains(
+                "| C_v, 2.5–5 τ | C_v, 5–10 τ | C_v, 10–20 τ | resolved to (τ) | C_ω, 2.5–5 τ"
+            ),
+            "{t}"
+        );
+        assert!(
+            t.contains("| 5.0 | 20.0 | 0.950 ± 0.050 | 0.90 ± 0.10 | 0.50 ± 0.30 | 10 | 0.80 ± 0.10 | 0.30 ± 0.20 | – | 5 |"),
+            "{t}"
+        );
+        assert!(t.contains("(25 τ at L = 20, ν = 0.400 σ²/τ)"), "{t}");
+        // MSD against GK: γ = 5, L = 20 differs by 0.0009/0.0005 = 1.8σ; all 5 within 2σ.
+        assert!(
+            t.contains("in 5 of 5 groups (the largest difference +1.8 σ at γ = 5.0, L = 20.0)"),
+            "{t}"
+        );
+        assert!(
+            t.contains("Pending (not finished): γ = 0.5, 1.0, 2.0 at L = 20."),
+            "{t}"
+        );
+        assert!(
+            t.contains("γ = 5.0 → 10.0: 0.00800 ± 0.00010 → 0.00790 ± 0.00010 (z = +0.7 σ)"),
+            "{t}"
+        );
+        assert!(!t.contains("γ = 0.0 → 0.5"), "{t}");
+        assert!(t.contains("γ = 20.0: 0.00780 ± 0.00020 against"), "{t}");
+        assert!(
+            t.contains("at γ = 0 the drag D is 0.01300 ± 0.00020 against the perfect-slip value"),
+            "{t}"
+        );
+        // Errors: GK/drag 4, 4, 2, 1 (and 1 at L = 11): median 2; MSD/drag 2.5, 3, 5, 2, 1.
+        assert!(t.contains("the Green–Kubo error is 2.0× and the MSD error 2.5× the drag's (medians over 5 groups; ranges 1.0–4.0 and 1.0–5.0)"), "{t}");
+        assert!(t.contains("  - L = 11.0: 0.00550 ± 0.00010 against"), "{t}");
+        assert!(t.contains("  - L = 14.0: pending."), "{t}");
     }
 
     #[test]

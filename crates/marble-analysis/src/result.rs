@@ -263,6 +263,22 @@ pub struct WindowPoint {
     pub stderr: Option<f64>,
 }
 
+/// One window of `vacf_tails`: the measured normalised VACF over the mode-coupling tail, as the
+/// ratio of their sums over the frames' lags t_start ≤ t < t_end (1 where the tail is as
+/// theory has it, 0 where the VACF has decayed). Each run's ratio, their mean and its standard
+/// error over the runs (None for one run).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TailWindow {
+    pub t_start: f64,
+    pub t_end: f64,
+    /// C_v over `theory::translational_tail` (Alder–Wainwright t^(−3/2), with the group's
+    /// Green–Kubo D and η).
+    pub translational: Option<MethodEstimate>,
+    /// C_ω over `theory::rotational_tail` (t^(−5/2), no slip); None without an angular
+    /// velocity.
+    pub rotational: Option<MethodEstimate>,
+}
+
 /// `window_scan`: the plain Green–Kubo plateau and MSD slope against the window, and the first
 /// window from which each is flat within 2 standard errors (τ; None when none is).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -314,6 +330,11 @@ pub struct GroupResult {
     /// The estimators against their window.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window_scan: Option<WindowScan>,
+    /// The VACFs' long-time tails against mode-coupling theory in windows of t that double,
+    /// 2.5–5, 5–10, … τ, up to half the run and 80 τ (empty where the analysis has no η to form the
+    /// theory with, and in an analysis made before marble measured them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vacf_tails: Vec<TailWindow>,
     /// Runs of several driven colloids: kT⟨V·F̂⟩/|F| of the centre of mass of all the run's
     /// colloids (V = ΣM_k v_k/ΣM_k relative to the solvent, F the mean force per colloid),
     /// the collective drift (in a suspension, the hindered settling velocity as a D), σ²/τ;
@@ -625,6 +646,7 @@ pub(crate) mod tests {
             green_kubo_window: [25.0, 50.0],
             green_kubo_tail_added: 0.0004,
             window_scan: None,
+            vacf_tails: Vec::new(),
             collective_drag: None,
             collective_green_kubo: None,
             collective_msd: None,

@@ -1729,8 +1729,10 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
     );
     assert!(!copy.join("force-3/runs").exists());
     let again = std::fs::read_to_string(copy.join("REPORT.md")).unwrap();
+    // The main table's rows (the claims' tables below it start alike).
     let table = |r: &str| -> Vec<String> {
         r.lines()
+            .take_while(|l| !l.starts_with("## Comparisons"))
             .filter(|l| {
                 l.starts_with("| 0.0 |") || l.starts_with("| 5.0 |") || l.starts_with("| 20.0 |")
             })
@@ -1739,6 +1741,60 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
     };
     assert_eq!(table(&again), table(&report));
     assert_eq!(table(&report).len(), 4, "{report}");
+    assert!(
+        report.contains("## The paper's figures, claim by claim")
+            && report.contains("| C_v, 2.5–5 τ |"),
+        "{report}"
+    );
+    // --reanalyze: a kept point whose runs are here is analysed again (an analysis made
+    // before marble measured the VACF tails gets them), one whose runs are not is left as
+    // kept, and nothing runs.
+    let one = copy
+        .join("points")
+        .join(rerun)
+        .join("analysis/analysis.json");
+    let mut old: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&one).unwrap()).unwrap();
+    assert!(old["groups"][0]["vacf_tails"].is_array());
+    old["groups"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("vacf_tails");
+    std::fs::write(&one, old.to_string()).unwrap();
+    let frames = copy.join("runs/run.seed=1__colloid.gamma=0.0/frames.mtrj");
+    let before = std::fs::read(&frames).unwrap();
+    let (code, stdout, stderr) =
+        marble(&["reproduce", "--profile", "smoke", "--out", c, "--reanalyze"]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains(&format!("point {rerun}: analysed again from its 2 runs")),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("point gamma=5.0_L=12.0: not all of its runs are in")
+            && stdout.contains("left as it was kept"),
+        "{stdout}"
+    );
+    let new: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&one).unwrap()).unwrap();
+    assert!(new["groups"][0]["vacf_tails"]
+        .as_array()
+        .is_some_and(|w| !w.is_empty()));
+    assert_eq!(
+        std::fs::read(&frames).unwrap(),
+        before,
+        "--reanalyze ran a run"
+    );
+    assert_eq!(
+        table(&std::fs::read_to_string(copy.join("REPORT.md")).unwrap()),
+        table(&report)
+    );
+    let (code, _, stderr) = marble(&["reproduce", "--profile", "quick", "--out", c, "--reanalyze"]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("--reanalyze: the quick profile"),
+        "{stderr}"
+    );
     // One point made by another plan: refused, naming its file.
     let record = copy.join("points/gamma=5.0_L=12.0/point.json");
     let text = std::fs::read_to_string(&record)

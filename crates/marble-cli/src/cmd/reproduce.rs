@@ -33,6 +33,11 @@ pub struct Args {
     /// verdict once every point is.
     #[arg(long)]
     pub report_only: bool,
+    /// paper and smoke profiles: analyse every kept point again whose runs are all here and
+    /// finished (with this marble, whose analysis may measure more than the one that kept
+    /// it), then report; runs nothing. A point whose runs are not here is left as kept.
+    #[arg(long, conflicts_with = "report_only")]
+    pub reanalyze: bool,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -140,6 +145,12 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         ))
     })?;
     let plan = reproduce_plan(profile);
+    if args.reanalyze && !plan.by_point {
+        return Err(bad_input(format!(
+            "--reanalyze: the {} profile analyses its finished runs again at every invocation; it is for the paper and smoke profiles, which keep their points",
+            profile.name()
+        )));
+    }
     let out = &args.out;
     // 1. Viscosity of the solvent with the same integrator and dt (everything is compared
     // with Hasimoto through η).
@@ -380,6 +391,30 @@ fn by_point(
         .filter(|(_, p)| !kept.iter().any(|k| k.point.name == p.name))
         .collect();
     let report = || report_points(plan, out, &eta, &options, crit, started);
+    if args.reanalyze {
+        let signals = Signals::register();
+        for k in &kept {
+            let p = &k.point;
+            let runs = run_dirs(std::slice::from_ref(&p.plan), &out.join(&p.dir))?;
+            if runs.iter().all(|(d, sc)| crate::sweep::finished(d, sc)) {
+                run_point(p, plan.profile, out, true, &signals, &eta, options)?;
+                if !args.quiet {
+                    println!(
+                        "point {}: analysed again from its {} runs",
+                        p.name,
+                        runs.len()
+                    );
+                }
+            } else if !args.quiet {
+                println!(
+                    "point {}: not all of its runs are in {}; left as it was kept",
+                    p.name,
+                    out.join(&p.dir).join("runs").display()
+                );
+            }
+        }
+        return report();
+    }
     if args.report_only || pending.is_empty() {
         return report();
     }
