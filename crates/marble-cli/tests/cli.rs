@@ -573,6 +573,75 @@ impl Drop for Reap {
     }
 }
 
+/// One process per run directory: while a run is being written, a second `simulate --resume`
+/// of it and a `simulate --force` into it are refused with one line naming the lock (exit 2)
+/// and leave its files alone; once it has stopped (SIGTERM), `--force` replaces it.
+#[test]
+fn a_run_being_written_is_refused_to_a_second_process() {
+    let d = tmp("lock");
+    let run = d.join("run");
+    let r = run.to_str().unwrap();
+    let child = Reap(
+        Command::new(env!("CARGO_BIN_EXE_marble"))
+            .args(["simulate", "--quiet", "--threads", "1", "--out", r])
+            .args(["--set", "box.length=11", "--set", "run.equilibration=0"])
+            .args(["--set", "run.steps=10000000", "--set", "output.every=10"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let frames = run.join("frames.mtrj");
+    for _ in 0..600 {
+        if std::fs::metadata(&frames).is_ok_and(|m| m.len() > 0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    assert!(frames.exists(), "the first run did not start");
+    for args in [
+        vec!["simulate", "--quiet", "--resume", r],
+        vec![
+            "simulate",
+            "--quiet",
+            "--force",
+            "--out",
+            r,
+            "--set",
+            "box.length=11",
+        ],
+    ] {
+        let (code, _, stderr) = marble(&args);
+        assert_eq!(code, 2, "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(
+            stderr.contains("another marble process is running this run")
+                && stderr.contains(".lock"),
+            "{stderr}"
+        );
+        assert!(
+            frames.exists() && run.join("scene.toml").exists(),
+            "{args:?}"
+        );
+    }
+    sigterm(child.0.id());
+    let mut child = child;
+    let _ = child.0.wait();
+    let (code, _, stderr) = marble(&[
+        "simulate",
+        "--quiet",
+        "--force",
+        "--out",
+        r,
+        "--set",
+        "box.length=11",
+        "--set",
+        "run.steps=100",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Sends SIGTERM to process `pid`.
 fn sigterm(pid: u32) {
     let status = Command::new("kill")

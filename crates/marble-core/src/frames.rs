@@ -730,15 +730,30 @@ pub fn encode_frame(step: u64, values: &[f64]) -> Vec<u8> {
 
 enum Message {
     Record(usize, Vec<u8>),
-    Flush(std::sync::mpsc::SyncSender<()>),
+    /// Flush every file to the disk and answer with the first write error so far.
+    Flush(std::sync::mpsc::SyncSender<Option<String>>),
 }
+
+/// The first write error of a writer thread: the file's index and the error.
+type WriteFailure = (usize, std::io::Error);
 
 /// Writes records on its own thread, fed through a bounded channel so that the force loop never
 /// waits on the disk (unless the disk falls 256 records behind).
 pub struct FrameWriter {
     tx: Option<SyncSender<Message>>,
-    handle: Option<JoinHandle<std::io::Result<()>>>,
+    handle: Option<JoinHandle<Result<(), WriteFailure>>>,
     paths: Vec<PathBuf>,
+}
+
+/// "path: write failed: error" for file `k` of `paths`.
+fn failure_text(paths: &[PathBuf], (k, e): &WriteFailure) -> String {
+    format!(
+        "{}: write failed: {e}",
+        paths
+            .get(*k)
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    )
 }
 
 impl FrameWriter {
@@ -762,30 +777,37 @@ impl FrameWriter {
             paths.push(p);
         }
         let (tx, rx) = sync_channel::<Message>(256);
+        let names = paths.clone();
         let handle = std::thread::Builder::new()
             .name("marble-frames".into())
             .spawn(move || {
-                let mut result = Ok(());
+                // After the first failure nothing more is written: the files end at the last
+                // record written whole before it.
+                let mut result: Result<(), WriteFailure> = Ok(());
                 for m in rx {
                     match m {
                         Message::Record(k, b) => {
                             if result.is_ok() {
-                                result = outs[k].write_all(&b);
+                                result = outs[k].write_all(&b).map_err(|e| (k, e));
                             }
                         }
                         Message::Flush(done) => {
-                            for o in outs.iter_mut() {
+                            for (k, o) in outs.iter_mut().enumerate() {
                                 if result.is_ok() {
-                                    result = o.flush().and_then(|_| o.get_ref().sync_data());
+                                    result = o
+                                        .flush()
+                                        .and_then(|_| o.get_ref().sync_data())
+                                        .map_err(|e| (k, e));
                                 }
                             }
-                            let _ = done.send(());
+                            let _ =
+                                done.send(result.as_ref().err().map(|f| failure_text(&names, f)));
                         }
                     }
                 }
-                for o in outs.iter_mut() {
+                for (k, o) in outs.iter_mut().enumerate() {
                     if result.is_ok() {
-                        result = o.flush();
+                        result = o.flush().map_err(|e| (k, e));
                     }
                 }
                 result
@@ -805,13 +827,23 @@ impl FrameWriter {
     }
 
     /// Waits until everything queued is on disk (used before a checkpoint).
-    pub fn flush(&self) {
+    ///
+    /// # Errors
+    /// The first write error of the writer thread so far, naming the file (a checkpoint
+    /// written after it would count records that are not in the file).
+    pub fn flush(&self) -> Result<(), String> {
         if let Some(tx) = &self.tx {
             let (dtx, drx) = sync_channel(1);
             if tx.send(Message::Flush(dtx)).is_ok() {
-                let _ = drx.recv();
+                return match drx.recv() {
+                    Ok(None) => Ok(()),
+                    Ok(Some(e)) => Err(e),
+                    Err(_) => Err("the frame writer thread stopped".into()),
+                };
             }
+            return Err("the frame writer thread stopped".into());
         }
+        Ok(())
     }
 
     /// Flushes and closes the files.
@@ -827,13 +859,7 @@ impl FrameWriter {
         if let Some(h) = self.handle.take() {
             match h.join() {
                 Ok(Ok(())) => Ok(()),
-                Ok(Err(e)) => Err(format!(
-                    "{}: write failed: {e}",
-                    self.paths
-                        .first()
-                        .map(|p| p.display().to_string())
-                        .unwrap_or_default()
-                )),
+                Ok(Err(f)) => Err(failure_text(&self.paths, &f)),
                 Err(_) => Err("frame writer thread panicked".into()),
             }
         } else {
@@ -875,6 +901,33 @@ mod tests {
             torque: [v(), v(), v()],
             solvent_velocity: [v(), v(), v()],
         }
+    }
+
+    /// A write that fails (a full disk: /dev/full answers every write with ENOSPC, and a sync
+    /// with EINVAL) is reported by the next flush, naming the file that failed and not the
+    /// first one, and again by finish; a healthy file's flush is Ok.
+    #[test]
+    fn a_failed_write_is_reported_by_flush_with_its_file() {
+        let dir = std::env::temp_dir().join(format!("marble-frames-full-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("frames.mtrj");
+        let full = PathBuf::from("/dev/full");
+        if !full.exists() {
+            return;
+        }
+        let h = || Header::frames(5, false, "x = 1");
+        let ok = FrameWriter::create(vec![(good.clone(), h(), false)]).unwrap();
+        ok.write(0, vec![0u8; 100]);
+        assert_eq!(ok.flush(), Ok(()));
+        assert_eq!(ok.finish(), Ok(()));
+        let w = FrameWriter::create(vec![(good.clone(), h(), false), (full, h(), true)]).unwrap();
+        w.write(0, vec![0u8; 100]);
+        w.write(1, vec![0u8; 100]);
+        let e = w.flush().unwrap_err();
+        assert!(e.starts_with("/dev/full: write failed:"), "{e}");
+        let e = w.finish().unwrap_err();
+        assert!(e.starts_with("/dev/full: write failed:"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// Every field written through the layout table is read back, by name, with its value

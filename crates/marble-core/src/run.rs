@@ -369,6 +369,39 @@ fn continue_records(path: &Path, header: &Header, records: u64) -> Result<(), Ru
     std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
+/// The lock file of a run directory: [`drive`] holds an exclusive lock on it while the run
+/// writes there, released when the process ends, however it ends.
+pub const LOCK_FILE: &str = ".lock";
+
+/// Takes the run directory's lock ([`LOCK_FILE`]), creating the directory. None where the file
+/// system has no locks (the run goes on unguarded).
+///
+/// # Errors
+/// Another process holds the lock ([`RunError::Input`]: nothing was run), or the file cannot
+/// be created.
+pub fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let p = dir.join(LOCK_FILE);
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&p)
+        .map_err(|e| io(&p, e))?;
+    match f.try_lock() {
+        Ok(()) => Ok(Some(f)),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Input(format!(
+            "{}: another marble process is running this run (it holds the lock on {}); wait for it to end or stop it",
+            dir.display(),
+            p.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
+            Ok(None)
+        }
+        Err(std::fs::TryLockError::Error(e)) => Err(io(&p, e)),
+    }
+}
+
 fn drive(
     scene: &Scene,
     cfg: &RunConfig,
@@ -376,6 +409,12 @@ fn drive(
     resuming: bool,
 ) -> Result<Outcome, RunError> {
     let started = Instant::now();
+    // One process per run directory: two (a run continued twice at once, a local sweep beside
+    // a job array over the same study) would interleave their records in the same files.
+    let _lock = match &cfg.out_dir {
+        Some(dir) => lock_run(dir)?,
+        None => None,
+    };
     let mut sim = Simulation::new(scene).map_err(RunError::Step)?;
     let n = sim.n_solvent() as u64;
     let resolved = scene.to_resolved_toml();
@@ -468,7 +507,7 @@ fn drive(
                 blocks: &[BlockAverage; 3]|
      -> Result<(), RunError> {
         if let (Some(dir), Some(w)) = (&cfg.out_dir, w) {
-            w.flush();
+            w.flush().map_err(RunError::Io)?;
             st.blocks = blocks.iter().map(BlockAverage::parts).collect();
             checkpoint::write(dir, sim, st).map_err(RunError::Io)?;
         }

@@ -317,11 +317,14 @@ fn entries(dir: &Path) -> Result<Vec<String>, Failure> {
     Ok(names)
 }
 
-/// A new run may go into `dir` only if it does not exist or is empty. With `force`, a run
-/// directory (it holds one of [`RUN_FILES`]) is emptied first, exports and analyses included;
-/// a directory of other files is never emptied.
+/// A new run may go into `dir` only if it does not exist or is empty (but for the lock file
+/// of a run, `marble_core::run::LOCK_FILE`). With `force`, a run directory (it holds one of
+/// [`RUN_FILES`]) is emptied first, exports and analyses included, unless another process is
+/// running there (it holds the lock); a directory of other files is never emptied.
 pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), Failure> {
-    let names = entries(dir)?;
+    let mut names = entries(dir)?;
+    // The lock file alone is no run; it is never deleted (a process running there holds it).
+    names.retain(|n| n != marble_core::run::LOCK_FILE);
     if names.is_empty() {
         return Ok(());
     }
@@ -339,6 +342,8 @@ pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), Failure> {
             dir.display()
         )));
     }
+    // Not under a run that another process is writing.
+    let _held = marble_core::run::lock_run(dir).map_err(|e| Failure(2, e.to_string()))?;
     for n in &names {
         let p = dir.join(n);
         let r = if p.is_dir() {
