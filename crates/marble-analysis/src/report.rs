@@ -324,11 +324,11 @@ pub fn reproduce_markdown(
         .join(", ");
     let (tc, tmin) = (a.settings.gk_cutoff, a.settings.msd_t_min);
     r.push_str(&format!(
-        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The last column inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({tc}–{} τ and {tmin}–{} τ here); the viscous time R²/ν = {:.0} τ and the box time L²/(4πν) = {:.0} τ (main box) set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρVR/η is {re:.2}.\n",
+        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The last column inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({tc}–{} τ and {tmin}–{} τ here); the viscous time R²/ν = {:.0} τ and the decay time of the box's slowest shear mode, L²/(4π²ν) = {:.0} τ (main box), set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρVR/η is {re:.2}.\n",
         2.0 * tc,
         4.0 * tmin,
         radius * radius / nu,
-        s.box_length * s.box_length / (4.0 * PI * nu),
+        s.box_length * s.box_length / (4.0 * PI * PI * nu),
         (scene.kt / mass).sqrt(),
     ));
     // The hydrodynamic tail that GK and MSD add beyond their window, per box.
@@ -658,8 +658,15 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
             let mut f: Vec<String> = a
                 .groups
                 .iter()
-                .map(|g| format!("{}–{} τ", g.msd_fit.t_min, g.msd_fit.t_max))
+                .map(|g| {
+                    format!(
+                        "{}–{} τ",
+                        significant(g.msd_fit.t_min, 3),
+                        significant(g.msd_fit.t_max, 3)
+                    )
+                })
                 .collect();
+            f.sort();
             f.dedup();
             f
         };
@@ -725,7 +732,7 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
         })
         .collect();
     r.push_str(&format!(
-        "- The paper: \"No-slip boundary condition can be realized by using a friction coefficient γ > 5 m/τ.\" Here, the drag D from γ = 5 on against Hasimoto's no-slip value for R = 3 σ in marble's frame (Eq. 22 ÷ (1 − φ)²), and the no-slip radius R_h that D implies: {}.\n",
+        "- The paper: \"No-slip boundary condition can be realized by using a friction coefficient γ > 5 m/τ.\" Here, the drag D from γ = 5 on against Hasimoto's no-slip value for R = {radius} σ in marble's frame (Eq. 22 ÷ (1 − φ)²), and the no-slip radius R_h that D implies: {}.\n",
         if no_slip.is_empty() {
             "pending".to_string()
         } else {
@@ -761,7 +768,12 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
     }
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
     };
     r.push_str(&format!(
         "- The paper: \"The force measurement shows relatively small error bars in comparison to the other two approaches.\" Here, {}.\n",
@@ -801,7 +813,7 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
             None => r.push_str(&format!("  - L = {l:?}: pending.\n")),
         }
     }
-    r.push_str("- The slope of D against 1/L against ξkT/(6πη) is the acceptance check `d_of_l_slope` (below, once every box is finished).\n");
+    r.push_str("- The slope of D against 1/L, against ξkT/(6πη), is the acceptance check `d_of_l_slope` of data/acceptance.toml, judged on the paper profile's study once all its points are finished (the section Acceptance).\n");
     r
 }
 

@@ -263,10 +263,11 @@ pub struct WindowPoint {
     pub stderr: Option<f64>,
 }
 
-/// One window of `vacf_tails`: the measured normalised VACF over the mode-coupling tail, as the
-/// ratio of their sums over the frames' lags t_start ≤ t < t_end (1 where the tail is as
-/// theory has it, 0 where the VACF has decayed). Each run's ratio, their mean and its standard
-/// error over the runs (None for one run).
+/// One window of `vacf_tails`: the measured VACF, normalised by its own value at t = 0, over the
+/// mode-coupling tail, as the ratio of their sums over the frames' lags t_start ≤ t < t_end (1
+/// where the tail is as theory has it, 0 where the VACF has decayed). The mean of the
+/// trajectories' ratios (one per colloid; in a run of several colloids they are not
+/// independent) and its standard error (None for one trajectory).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TailWindow {
     pub t_start: f64,

@@ -1595,6 +1595,18 @@ fn a_sweep_is_a_plan_of_start_or_continue_runs() {
     assert_eq!(code, 0, "{stderr}");
     assert!(one.join("analyzed").exists() && two.join("analyzed").exists());
     assert!(study.join("analysis").join("analysis.json").exists());
+    // Row's next job for directories already analysed finds nothing to do.
+    let (code, stdout, stderr) = marble(&[
+        "sweep",
+        "--plan",
+        s,
+        "--if-finished",
+        "--quiet",
+        "--runs",
+        "run.seed=2",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("already made of every run"), "{stdout}");
     assert_eq!(std::fs::read(one.join("frames.mtrj")).unwrap(), frames);
     let local = d.join("local");
     let mut a = vec!["sweep"];

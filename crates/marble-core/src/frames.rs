@@ -781,8 +781,8 @@ impl FrameWriter {
         let handle = std::thread::Builder::new()
             .name("marble-frames".into())
             .spawn(move || {
-                // After the first failure nothing more is written: the files end at the last
-                // record written whole before it.
+                // After the first failure nothing more is written (the failed record may be
+                // written in part; a resumed run cuts the files to its checkpoint's count).
                 let mut result: Result<(), WriteFailure> = Ok(());
                 for m in rx {
                     match m {

@@ -374,7 +374,8 @@ fn continue_records(path: &Path, header: &Header, records: u64) -> Result<(), Ru
 pub const LOCK_FILE: &str = ".lock";
 
 /// Takes the run directory's lock ([`LOCK_FILE`]), creating the directory. None where the file
-/// system has no locks (the run goes on unguarded).
+/// system refuses locks (the run goes on unguarded). Where locks are local to a node (NFS
+/// mounted `nolock`, Lustre `localflock`), they guard only against processes on that node.
 ///
 /// # Errors
 /// Another process holds the lock ([`RunError::Input`]: nothing was run), or the file cannot
@@ -395,10 +396,8 @@ pub fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, RunError> {
             dir.display(),
             p.display()
         ))),
-        Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
-            Ok(None)
-        }
-        Err(std::fs::TryLockError::Error(e)) => Err(io(&p, e)),
+        // No locks here (ENOSYS, or ENOLCK on NFS without a lock daemon): unguarded.
+        Err(std::fs::TryLockError::Error(_)) => Ok(None),
     }
 }
 

@@ -155,7 +155,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
     // 1. Viscosity of the solvent with the same integrator and dt (everything is compared
     // with Hasimoto through η).
     let vdir = out.join("viscosity");
-    if !vdir.join("viscosity.json").exists() && !args.report_only {
+    if !vdir.join("viscosity.json").exists() && !args.report_only && !args.reanalyze {
         let mut v = viscosity::Args::defaults(&vdir, plan.viscosity_overrides(), args.quiet);
         v.waves = plan.viscosity_waves.clone();
         v.gk_steps = plan.viscosity_gk_steps;
@@ -468,7 +468,7 @@ fn report_points(
         .collect();
     if main.is_empty() {
         return Err(bad_input(format!(
-            "--report-only: {} has no finished point of the study yet (run `marble reproduce --profile {} --out {}` to start or continue it)",
+            "{} has no finished point of the study yet (run `marble reproduce --profile {} --out {}` to start or continue it)",
             out.display(),
             plan.profile.name(),
             out.display()

@@ -59,9 +59,9 @@ pub struct Args {
     /// directory list); each must be one of the plan's runs.
     #[arg(long, num_args = 1.., requires = "plan", hide = true)]
     pub runs: Vec<String>,
-    /// With --plan: run nothing; analyse the plan only once every run has finished, and then
-    /// write the empty file `analyzed` in every run directory (the product of the row
-    /// workflow's `analyze` action); with runs left, say which and exit 0.
+    /// With --plan: run nothing and write no plan; analyse the plan only once every run has
+    /// finished, and then write the empty file `analyzed` in every run directory (the product
+    /// of the row workflow's `analyze` action); with runs left, say which and exit 0.
     #[arg(long, requires = "plan", hide = true)]
     pub if_finished: bool,
 }
@@ -86,25 +86,10 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             )));
         }
         if args.if_finished {
-            let rows = crate::plan::status(dir).map_err(bad_input)?;
-            let left: Vec<&str> = rows
-                .iter()
-                .filter(|r| !matches!(r.status, marble_core::run::RunStatus::Finished(_)))
-                .map(|r| r.name.as_str())
-                .collect();
-            if !left.is_empty() {
-                eprintln!(
-                    "marble: the analysis of {} waits for {} of {} runs that have not finished ({}); it runs when they have",
-                    dir.display(),
-                    left.len(),
-                    rows.len(),
-                    left.join(", ")
-                );
-                return Ok(ExitCode::SUCCESS);
-            }
+            return analyze_if_finished(dir, &plan, &args.runs);
         }
         let eta = plan.viscosity.as_deref().map(read_viscosity).transpose()?;
-        let (_, dirs) = run_and_analyze(
+        run_and_analyze(
             &plan.plans,
             dir,
             args.jobs,
@@ -113,12 +98,6 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
             marble_analysis::diffusion::Options::default(),
             args.quiet,
         )?;
-        if args.if_finished {
-            for d in &dirs {
-                let p = d.join("analyzed");
-                std::fs::write(&p, b"").map_err(|e| Failure(1, format!("{}: {e}", p.display())))?;
-            }
-        }
         return Ok(ExitCode::SUCCESS);
     }
     let mut plan = match &args.file {
@@ -203,6 +182,73 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         )
         .map(|_| ExitCode::SUCCESS),
     }
+}
+
+/// `sweep --plan DIR --if-finished` (the row workflow's `analyze` action): runs nothing and
+/// writes no plan. While a run of the plan is not finished (by the runner's own test, so that
+/// nothing the runner would still run counts as done), it says which, failed ones marked, and
+/// exits 0. Otherwise, under the lock of DIR/analysis (a second such job waits for the first),
+/// it analyses every run into DIR/analysis as `sweep --plan` does and writes the empty file
+/// `analyzed` in every run directory, unless the directories `runs` (row's job) all hold it
+/// already and the analysis exists: then there is nothing to do.
+fn analyze_if_finished(dir: &Path, plan: &PlanFile, runs: &[String]) -> Result<ExitCode, Failure> {
+    let scenes = plan.scenes().map_err(bad_input)?;
+    let dirs: Vec<PathBuf> = plan.runs.iter().map(|r| dir.join(&r.dir)).collect();
+    let left: Vec<String> = plan
+        .runs
+        .iter()
+        .zip(&scenes)
+        .zip(&dirs)
+        .filter(|((_, sc), d)| !crate::sweep::finished(d, sc))
+        .map(|((r, sc), d)| match marble_core::run::status(d, sc) {
+            marble_core::run::RunStatus::Failed(e) => format!("{} (failed: {e})", r.name),
+            _ => r.name.clone(),
+        })
+        .collect();
+    if !left.is_empty() {
+        eprintln!(
+            "marble: the analysis of {} waits for {} of {} runs that have not finished ({}); it runs when they have",
+            dir.display(),
+            left.len(),
+            plan.runs.len(),
+            left.join(", ")
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let adir = dir.join("analysis");
+    std::fs::create_dir_all(&adir).map_err(|e| Failure(1, format!("{}: {e}", adir.display())))?;
+    let lp = adir.join(marble_core::run::LOCK_FILE);
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lp)
+        .map_err(|e| Failure(1, format!("{}: {e}", lp.display())))?;
+    // Waits for another analysis of the study; a file system without locks goes on unguarded.
+    let _held = lock.lock().is_ok();
+    let named = |r: &&crate::plan::PlannedRun| runs.is_empty() || runs.contains(&r.name);
+    if adir.join("analysis.json").exists()
+        && plan
+            .runs
+            .iter()
+            .filter(named)
+            .all(|r| dir.join(&r.dir).join("analyzed").exists())
+    {
+        println!("analysis in {}: already made of every run", adir.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let eta = plan.viscosity.as_deref().map(read_viscosity).transpose()?;
+    analyze_dirs(
+        &dirs,
+        dir,
+        eta,
+        marble_analysis::diffusion::Options::default(),
+    )?;
+    for d in &dirs {
+        let p = d.join("analyzed");
+        std::fs::write(&p, b"").map_err(|e| Failure(1, format!("{}: {e}", p.display())))?;
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 pub fn sweep_failure(e: crate::sweep::SweepError) -> Failure {
