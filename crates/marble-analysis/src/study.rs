@@ -464,13 +464,24 @@ impl ReproducePlan {
     }
 
     /// Every point of the study, the main study's and each further force's, cheapest first
-    /// (the box volume; the order of [`DragStudy::points`] among equal ones), so that a study
-    /// accumulated over several invocations finishes points as early as it can.
+    /// (the box volume; among equal ones the order of [`DragStudy::points`], each further
+    /// force's point right after the main point of its γ and L), so that a study accumulated
+    /// over several invocations finishes points as early as it can, and the linear response
+    /// of a point is known as soon as the point.
     pub fn points(&self) -> Vec<Point> {
-        let mut out = self.study.points("");
+        let mut further: Vec<Point> = Vec::new();
         for (f, st) in &self.linear_response {
-            out.extend(st.points(&Self::force_dir(*f)));
+            further.extend(st.points(&Self::force_dir(*f)));
         }
+        let mut out = Vec::new();
+        for p in self.study.points("") {
+            let same = |q: &Point| q.gamma == p.gamma && q.box_length == p.box_length;
+            let (now, rest): (Vec<Point>, Vec<Point>) = further.into_iter().partition(same);
+            further = rest;
+            out.push(p);
+            out.extend(now);
+        }
+        out.extend(further);
         out.sort_by(|a, b| a.box_length.total_cmp(&b.box_length));
         out
     }
@@ -898,7 +909,8 @@ mod tests {
         assert_eq!(lengths, [20.0, 14.0, 10.0, 10.0]);
         assert_eq!(p.viscosity_gk_steps, 600_000);
         // Eleven points: the seven γ and three further boxes of the study, and F = 3 at γ = 0,
-        // cheapest (smallest box) first, each with its eight seeds.
+        // cheapest (smallest box) first, F = 3 right after F = 6 at its γ and L, each with its
+        // eight seeds.
         let points = p.points();
         let pn: Vec<&str> = points.iter().map(|x| x.name.as_str()).collect();
         assert_eq!(
@@ -907,18 +919,18 @@ mod tests {
                 "gamma=5.0_L=11.0",
                 "gamma=5.0_L=14.0",
                 "gamma=0.0_L=20.0",
+                "gamma=0.0_L=20.0_F=3.0",
                 "gamma=0.5_L=20.0",
                 "gamma=1.0_L=20.0",
                 "gamma=2.0_L=20.0",
                 "gamma=5.0_L=20.0",
                 "gamma=10.0_L=20.0",
                 "gamma=20.0_L=20.0",
-                "gamma=0.0_L=20.0_F=3.0",
                 "gamma=5.0_L=30.0",
             ]
         );
-        assert_eq!(points[9].dir, "force-3");
-        assert_eq!(points[9].force, 3.0);
+        assert_eq!(points[3].dir, "force-3");
+        assert_eq!(points[3].force, 3.0);
         assert_eq!((points[0].gamma, points[0].box_length), (5.0, 11.0));
         assert_eq!(
             names(&[points[0].plan.clone()]),
@@ -973,11 +985,13 @@ mod tests {
         assert_eq!(p.study.all_boxes(), vec![11.0, 14.0, 20.0, 30.0]);
         assert_eq!(p.study.production_time(), 3000.0);
         // The rounds follow the points, consecutive ones into one directory merged: the main
-        // study up to the further force's point, that point, then the largest box.
+        // study up to the further force's point, that point, then the rest of the main study.
         let rounds = p.rounds();
         assert_eq!(rounds.len(), 3);
         assert_eq!(rounds[0].dir, "");
-        assert_eq!(rounds[0].plans.len(), 9);
+        assert_eq!(rounds[0].plans.len(), 3);
+        assert_eq!(rounds[2].dir, "");
+        assert_eq!(rounds[2].plans.len(), 7);
         assert_eq!(rounds[1].dir, "force-3");
         assert_eq!(
             names(&rounds[1].plans),
