@@ -162,7 +162,7 @@ pub fn points_markdown(profile: Profile, points: &[(&Point, Option<&PointRecord>
         ));
     }
     s.push_str(&format!(
-        "\nCore-hours of the finished points' runs: {core_hours:.1} (a run's wall time × its threads; a run continued from a checkpoint counts its last invocation only).\n"
+        "\nCore-hours of the finished points' runs: {core_hours:.1} (each run's core-seconds over all its invocations, from its summary.json; points kept before marble recorded those count a continued run's last invocation only).\n"
     ));
     s
 }

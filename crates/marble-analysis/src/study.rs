@@ -394,10 +394,14 @@ pub struct PointRecord {
     /// The plan its runs were made from (scene overrides shared by every run, and the grid).
     pub base: Vec<String>,
     pub grid: Vec<(String, Vec<String>)>,
-    /// The marble version that ran it.
+    /// The marble that analysed it (and ran what was left of its runs): its version and git
+    /// revision ("0.1.0 (git …)"; records kept before the revision was added hold the version
+    /// alone).
     pub marble: String,
-    /// The runs' own wall times added up (s), and each times its threads (core-seconds);
-    /// a run continued from a checkpoint counts its last invocation only.
+    /// The runs' own wall times added up (s; a run continued from a checkpoint counts its
+    /// last invocation only), and their core-seconds over all their invocations (each run's
+    /// summary.json `core_seconds`; records kept before hold wall time × threads of the last
+    /// invocation).
     pub wall_seconds: f64,
     pub core_seconds: f64,
     pub temperatures: Vec<crate::acceptance::GroupTemperatures>,

@@ -11,7 +11,7 @@ mod plan;
 mod sweep;
 
 /// `marble --version`: the package version and the git revision of the build.
-const VERSION: &str = concat!(
+pub(crate) const VERSION: &str = concat!(
     env!("CARGO_PKG_VERSION"),
     " (",
     env!("MARBLE_GIT_REVISION"),

@@ -347,12 +347,9 @@ fn run_point(
         profile: profile.name().into(),
         base: point.plan.base.clone(),
         grid: point.plan.grid.clone(),
-        marble: env!("CARGO_PKG_VERSION").into(),
+        marble: crate::VERSION.into(),
         wall_seconds: summaries.iter().map(|s| s.wall_seconds).sum(),
-        core_seconds: summaries
-            .iter()
-            .map(|s| s.wall_seconds * s.threads as f64)
-            .sum(),
+        core_seconds: summaries.iter().map(|s| s.core_seconds).sum(),
         temperatures,
     };
     let path = pdir.join("point.json");
