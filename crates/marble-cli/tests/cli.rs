@@ -1896,5 +1896,27 @@ fn a_study_run_point_by_point_continues_from_its_kept_points_alone() {
         stderr.contains("point.json") && stderr.contains("another plan"),
         "{stderr}"
     );
+    // A viscosity measured with another time step than the study's is refused, naming it.
+    let vpath = copy.join("viscosity/viscosity.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&vpath).unwrap()).unwrap();
+    v["scene"]["dt"] = serde_json::json!(0.01);
+    std::fs::write(&vpath, v.to_string()).unwrap();
+    let (code, _, stderr) = marble(&[
+        "reproduce",
+        "--profile",
+        "smoke",
+        "--out",
+        c,
+        "--report-only",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains(
+            "viscosity.json: measured with run.dt = 0.01, and this study runs run.dt = 0.03"
+        ),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }

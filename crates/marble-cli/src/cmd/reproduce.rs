@@ -43,6 +43,49 @@ pub struct Args {
     pub quiet: bool,
 }
 
+/// Checks that the viscosity in `path` (a study's own, kept from an earlier invocation) was
+/// measured on this study's solvent with its integrator and time step: η enters every
+/// comparison with theory.
+///
+/// # Errors
+/// A key differs (a one-line error naming the file, the key and both values).
+fn same_solvent(path: &Path, plan: &ReproducePlan) -> Result<(), Failure> {
+    let v = marble_analysis::viscosity_study::read_viscosity(path).map_err(bad_input)?;
+    let sc = plan.study.scene().map_err(bad_input)?;
+    let r = &v.scene;
+    let numbers = [
+        ("solvent.density", r.density, sc.density),
+        ("solvent.gamma", r.gamma, sc.solvent_gamma),
+        ("solvent.cutoff", r.cutoff, sc.cutoff),
+        ("run.kT", r.kt, sc.kt),
+        ("run.dt", r.dt, sc.dt),
+    ];
+    let differs = numbers
+        .iter()
+        .find(|(_, a, b)| a != b)
+        .map(|(k, a, b)| (k.to_string(), format!("{a}"), format!("{b}")))
+        .or_else(|| {
+            r.integrator
+                .as_deref()
+                .filter(|i| *i != sc.integrator.name())
+                .map(|i| {
+                    (
+                        "run.integrator".into(),
+                        i.to_string(),
+                        sc.integrator.name().into(),
+                    )
+                })
+        });
+    match differs {
+        None => Ok(()),
+        Some((k, a, b)) => Err(bad_input(format!(
+            "{}: measured with {k} = {a}, and this study runs {k} = {b}; remove {} to measure it again, or use another --out",
+            path.display(),
+            path.parent().unwrap_or(path).display()
+        ))),
+    }
+}
+
 /// The directories of a plan's runs under `out` with their scenes.
 fn run_dirs(plans: &[Plan], out: &Path) -> Result<Vec<(PathBuf, Scene)>, Failure> {
     let mut dirs = Vec::new();
@@ -162,6 +205,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         viscosity::run(v)?;
     }
     let eta = read_viscosity(&vdir.join("viscosity.json"))?;
+    same_solvent(&vdir.join("viscosity.json"), &plan)?;
     let crit = Criteria::committed();
     let options = match profile {
         Profile::Paper | Profile::Smoke => super::validate::analysis_options(&crit)?,
