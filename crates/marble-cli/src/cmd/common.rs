@@ -360,7 +360,9 @@ pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), Failure> {
 /// analysis (`analysis.json`); into another directory only with `force`, and never into a run
 /// directory's own files (the analysis writes none of their names).
 pub fn claim_analysis_dir(dir: &Path, force: bool) -> Result<(), Failure> {
-    let names = entries(dir)?;
+    let mut names = entries(dir)?;
+    // The lock of the row workflow's analysis job is part of an analysis directory.
+    names.retain(|n| n != marble_core::run::LOCK_FILE);
     if names.is_empty() || names.iter().any(|n| n == "analysis.json") || force {
         return Ok(());
     }
