@@ -393,7 +393,12 @@ fn run_point(
         grid: point.plan.grid.clone(),
         marble: crate::VERSION.into(),
         wall_seconds: summaries.iter().map(|s| s.wall_seconds).sum(),
-        core_seconds: summaries.iter().map(|s| s.core_seconds).sum(),
+        // Summaries written before marble added up core-seconds hold none: the last
+        // invocation's wall time × threads then, as `sweep --status` counts it.
+        core_seconds: summaries
+            .iter()
+            .map(|s| s.core_seconds.max(s.wall_seconds * s.threads as f64))
+            .sum(),
         temperatures,
     };
     let path = pdir.join("point.json");
