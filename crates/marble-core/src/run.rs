@@ -381,14 +381,8 @@ pub const LOCK_FILE: &str = ".lock";
 /// Another process holds the lock ([`RunError::Input`]: nothing was run), or the file cannot
 /// be created.
 pub fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, RunError> {
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let f = lock_file(dir)?;
     let p = dir.join(LOCK_FILE);
-    let f = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&p)
-        .map_err(|e| io(&p, e))?;
     match f.try_lock() {
         Ok(()) => Ok(Some(f)),
         Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Input(format!(
@@ -399,6 +393,22 @@ pub fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, RunError> {
         // No locks here (ENOSYS, or ENOLCK on NFS without a lock daemon): unguarded.
         Err(std::fs::TryLockError::Error(_)) => Ok(None),
     }
+}
+
+/// The lock file of `dir` ([`LOCK_FILE`]), opened for locking (created with the directory if
+/// missing, never truncated).
+///
+/// # Errors
+/// The directory or the file cannot be created.
+pub fn lock_file(dir: &Path) -> Result<std::fs::File, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let p = dir.join(LOCK_FILE);
+    std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&p)
+        .map_err(|e| io(&p, e))
 }
 
 fn drive(

@@ -216,14 +216,7 @@ fn analyze_if_finished(dir: &Path, plan: &PlanFile, runs: &[String]) -> Result<E
         return Ok(ExitCode::SUCCESS);
     }
     let adir = dir.join("analysis");
-    std::fs::create_dir_all(&adir).map_err(|e| Failure(1, format!("{}: {e}", adir.display())))?;
-    let lp = adir.join(marble_core::run::LOCK_FILE);
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lp)
-        .map_err(|e| Failure(1, format!("{}: {e}", lp.display())))?;
+    let lock = marble_core::run::lock_file(&adir).map_err(|e| Failure(1, e.to_string()))?;
     // Waits for another analysis of the study; a file system without locks goes on unguarded.
     let _held = lock.lock().is_ok();
     let named = |r: &&crate::plan::PlannedRun| runs.is_empty() || runs.contains(&r.name);
