@@ -27,8 +27,8 @@ pub struct Options {
     /// added ([`crate::theory::vacf_tail_integral`] with the analysis' η), beside the plain
     /// values; off by default, and never applied where L or η is not known.
     pub tail_correction: bool,
-    /// Choose t_c per group as the first window from which the GK scan is flat within 2σ
-    /// ([`flat_from`]); `gk_cutoff` when none is.
+    /// Choose t_c per group as the first window from which the GK scan rises by no more than
+    /// 2σ ([`flat_from`]); `gk_cutoff` when none is.
     pub gk_cutoff_auto: bool,
     /// The same for the MSD fit's t_min.
     pub msd_t_min_auto: bool,
@@ -173,14 +173,21 @@ pub fn msd_scan(msd: &[f64], dt: f64, n: usize, driven: bool, starts: &[f64]) ->
         .collect()
 }
 
-/// The first window from which a scan is flat: the smallest index i such that, for every later
-/// window j, the change from i to j is within `k` standard errors of zero. `samples[s][i]` is
-/// the estimate of independent sample s (a run, or a block of a single run) at window i; the
-/// change is judged from the paired differences v_sj − v_si over the samples, whose error is
-/// far smaller than either window's own (the windows of one sample share most of their data),
-/// so a systematic rise that the noise of the longer windows would hide is resolved. A window
-/// needs at least one later window judged this way: the scan's last window is never flat by
-/// default. None without two samples at some window and a later one.
+/// The first window from which a scan is flat: the smallest index i such that no later window
+/// j lies more than `k` standard errors above it. `samples[s][i]` is the estimate of
+/// independent sample s (a run, or a block of a single run) at window i; the change is judged
+/// from the paired differences v_sj − v_si over the samples, whose error is far smaller than
+/// either window's own (the windows of one sample share most of their data), so a systematic
+/// rise that the noise of the longer windows would hide is resolved. A window needs at least one
+/// later window judged this way: the scan's last window is never flat by default.
+///
+/// The test is one-sided. The plain Green–Kubo plateau and MSD slope of a colloid approach D from
+/// below (the VACF's hydrodynamic tail is positive), so what a window can miss is a later rise;
+/// a later window below it is noise. A two-sided test (the first form of this rule) let the
+/// noisiest, last windows veto every earlier one: in the paper study's L = 14 box the MSD's last
+/// window lay 2.0–2.2σ below all windows from 15 τ on, the rule moved to 150 τ, and D went from
+/// 0.00663 ± 0.00010 to 0.00554 ± 0.00082 (docs/validation.md, "A one-sided flatness test").
+/// None without two samples at some window and a later one.
 pub fn flat_from(samples: &[Vec<Option<f64>>], k: f64) -> Option<usize> {
     let n = samples.iter().map(|s| s.len()).max().unwrap_or(0);
     let at = |i: usize| {
@@ -193,9 +200,9 @@ pub fn flat_from(samples: &[Vec<Option<f64>>], k: f64) -> Option<usize> {
         if at(i) < 2 {
             return false;
         }
-        // Flat if every later window that can be judged is within k standard errors, and at
-        // least one can: a window with nothing after it to judge it by (the scan's last) is
-        // not flat by default.
+        // Flat if no later window that can be judged lies more than k standard errors above
+        // it, and at least one can: a window with nothing after it to judge it by (the scan's
+        // last) is not flat by default.
         let mut judged = 0;
         let within = (i + 1..n).all(|j| {
             let d: Vec<f64> = samples
@@ -209,7 +216,7 @@ pub fn flat_from(samples: &[Vec<Option<f64>>], k: f64) -> Option<usize> {
             match e.stderr {
                 Some(se) => {
                     judged += 1;
-                    e.value.abs() <= k * se
+                    e.value <= k * se
                 }
                 None => true,
             }
@@ -519,7 +526,7 @@ pub(crate) mod tests {
     /// The plain window scan finds the slow tail without a model: the same two-timescale
     /// process as above (D = sτ + s'τ' = 0.026 σ²/τ, τ' = 30 τ), 64 runs of 2000 τ. The fixed
     /// window [20, 40] τ is low by more than 3 standard errors (the rest s'τ' e^{−t/τ'} is 9 % of
-    /// D there); the first window from which the scan is flat within 2σ (paired differences
+    /// D there); the first window from which the scan rises by no more than 2σ (paired differences
     /// over the runs) recovers D within 3 standard errors, and starts at or beyond τ'.
     #[test]
     fn flat_window_of_the_scan_recovers_a_slow_tail_without_a_model() {
@@ -591,6 +598,34 @@ pub(crate) mod tests {
             })
             .collect();
         assert_eq!(flat_from(&flat, 2.0), Some(1));
+    }
+
+    /// The flatness test is one-sided ([`flat_from`]): a scan that is flat from its second
+    /// window but whose last window lies far below it (paired differences −0.3 ± 0.01, the
+    /// pattern of a noisy last window) is flat from the second window, while the same scan
+    /// with its last window far above is not flat before that last window's rise is included.
+    #[test]
+    fn a_scan_is_flat_from_a_window_that_no_later_window_rises_above() {
+        let scan = |last: f64| -> Vec<Vec<Option<f64>>> {
+            (0..4)
+                .map(|s| {
+                    let wiggle = 0.01 * ((s % 2) as f64 - 0.5);
+                    (0..6)
+                        .map(|i| {
+                            Some(match i {
+                                0 => 0.0,
+                                5 => 1.0 + last + wiggle,
+                                _ => 1.0 + 0.001 * ((i + s) % 3) as f64,
+                            })
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        assert_eq!(flat_from(&scan(-0.3), 2.0), Some(1));
+        // With the rise at the last window, no earlier window is flat, and the last has
+        // nothing after it to judge it by.
+        assert_eq!(flat_from(&scan(0.3), 2.0), None);
     }
 
     /// The scans evaluate the same windows as the estimators: at t_c the GK scan equals

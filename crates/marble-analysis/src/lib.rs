@@ -808,7 +808,7 @@ pub fn analyze(
                 match flat {
                     Some(t) => *value = t,
                     None => warnings.push(format!(
-                        "{name}: no window from which the scan is flat within 2σ (too few runs or too short); used {} τ",
+                        "{name}: no window from which the scan rises no further than 2σ (too few runs or too short); used {} τ",
                         significant(*value, 3)
                     )),
                 }

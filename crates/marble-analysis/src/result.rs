@@ -281,7 +281,8 @@ pub struct TailWindow {
 }
 
 /// `window_scan`: the plain Green–Kubo plateau and MSD slope against the window, and the first
-/// window from which each is flat within 2 standard errors (τ; None when none is).
+/// window from which no later window rises more than 2 standard errors above it (τ; None
+/// when none is).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WindowScan {
     pub green_kubo: Vec<WindowPoint>,

@@ -54,11 +54,12 @@ pub struct Args {
     #[arg(long, value_name = "FILE", conflicts_with = "eta")]
     pub viscosity: Option<PathBuf>,
     /// Start of the MSD fit (τ): the fit is over [t_min, 4 t_min]; `auto`: per group, the first
-    /// window from which the MSD slope is flat within 2σ (see the window scan, windows.svg).
+    /// window from which no later MSD slope rises more than 2σ above it (see the window scan,
+    /// windows.svg).
     #[arg(long, allow_negative_numbers = true, default_value = "25")]
     pub msd_t_min: String,
     /// Green–Kubo cut-off t_c (τ): D averages the running integral over [t_c, 2 t_c]; `auto`:
-    /// per group, the first window from which the plateau is flat within 2σ.
+    /// per group, the first window from which no later plateau rises more than 2σ above it.
     #[arg(long, allow_negative_numbers = true, default_value = "25")]
     pub gk_cutoff: String,
     /// Discarded start of a driven run before the drift is averaged (τ).
