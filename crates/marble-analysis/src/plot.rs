@@ -232,60 +232,180 @@ pub struct Figure {
     pub panels: Vec<Panel>,
 }
 
-/// Width of every figure in SVG pixels (the PNG has [`crate::render::PNG_SCALE`] times as
-/// many).
-pub const WIDTH: u32 = 1200;
-const TITLE_H: u32 = 40;
-
-/// Height of a figure of `n` panels in SVG pixels.
-pub fn height(n: usize) -> u32 {
-    let per = if n <= 1 { 560 } else { 440 };
-    TITLE_H + per * n.max(1) as u32
+/// The size a figure is drawn for. Lengths are SVG pixels, 1/96 inch in the PDF; font sizes
+/// are plotters' (the SVG's `font-size` is 1/1.24 of them, and 1 px is 0.75 pt).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layout {
+    /// The figure's width.
+    pub width: u32,
+    /// Whether the title is drawn (a journal figure's caption holds it instead).
+    pub title: bool,
+    /// The height of a panel's plot: in a figure of one panel, and of several.
+    pub panel_h: (u32, u32),
+    /// The legend beside the plot; else below it, across the figure's width.
+    pub legend_beside: bool,
+    /// Font sizes of the title, a panel's subtitle, the tick labels, the axis names and the
+    /// legend (a legend beside the plot shrinks to 11 where its lines are crowded).
+    pub fonts: [u32; 5],
+    /// Space for the x tick labels and name, and for the y ones.
+    pub label_areas: (u32, u32),
+    /// The plot's margin, and its right margin (room for the last x tick label).
+    pub margin: u32,
+    pub margin_right: u32,
+    /// Half-size of a marker, and the factor on the pixel shift that keeps the methods' error
+    /// bars apart ([`Curve::shifted`]).
+    pub marker_r: f64,
+    /// The width of lines (theory, fits) and the factor on their dash pattern.
+    pub line_w: u32,
+    pub dash_scale: f64,
+    /// Characters per legend line, and per line of a subtitle the layout wraps (the column's:
+    /// the width over 0.62 em per character, wider than DejaVu Sans' average).
+    pub legend_chars: usize,
+    pub caption_chars: usize,
+    /// PNG pixels per SVG pixel.
+    pub png_scale: f32,
 }
 
-/// Writes `fig` to `path` (ending in `.svg`) and as PNG and PDF with the same stem.
+/// For the screen and for slides: 1200 px wide (12.5 in in the PDF; the PNG 2400 px, 8 in at
+/// 300 dpi), the title drawn, the legend beside the plot.
+pub const WIDE: Layout = Layout {
+    width: 1200,
+    title: true,
+    panel_h: (560, 440),
+    legend_beside: true,
+    fonts: [20, 17, 15, 17, 14],
+    label_areas: (52, 86),
+    margin: 12,
+    margin_right: 18,
+    marker_r: 4.5,
+    line_w: 2,
+    dash_scale: 1.0,
+    legend_chars: LEGEND_CHARS,
+    caption_chars: usize::MAX,
+    png_scale: crate::render::PNG_SCALE as f32,
+};
+
+/// For a journal column: 3.375 in wide (324 px; the PDF page is that size, so it prints at
+/// 100 %), no title, the legend below the plot. Tick labels 7.3 pt, axis names 7.9 pt, legend
+/// 6.7 pt at that size; the PNG has 300 dpi.
+pub const COLUMN: Layout = Layout {
+    width: 324,
+    title: false,
+    panel_h: (236, 196),
+    legend_beside: false,
+    fonts: [13, 13, 12, 13, 11],
+    label_areas: (34, 62),
+    margin: 5,
+    margin_right: 14,
+    marker_r: 3.0,
+    line_w: 1,
+    dash_scale: 0.6,
+    legend_chars: 52,
+    caption_chars: 48,
+    png_scale: 300.0 / 96.0,
+};
+
+/// Width of a figure in SVG pixels at the wide layout (the PNG has
+/// [`crate::render::PNG_SCALE`] times as many).
+pub const WIDTH: u32 = WIDE.width;
+
+/// The file a figure's column version is written to beside `path`: `NAME-column.svg`.
+pub fn column_path(path: &Path) -> std::path::PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}-column.svg"))
+}
+
+/// Writes `fig` to `path` (ending in `.svg`) and as PNG and PDF with the same stem, in the wide
+/// layout, and the same three files in the column layout as `NAME-column.*` ([`COLUMN`]).
 ///
 /// # Errors
 /// A file cannot be written or the figure cannot be drawn.
 pub fn write(path: &Path, fig: &Figure) -> Result<(), String> {
-    let svg = svg(fig).map_err(|e| format!("{}: cannot draw figure: {e}", path.display()))?;
-    crate::render::write_all(path, &svg)
+    for (layout, p) in [(WIDE, path.to_path_buf()), (COLUMN, column_path(path))] {
+        let svg = svg_in(fig, &layout)
+            .map_err(|e| format!("{}: cannot draw figure: {e}", p.display()))?;
+        crate::render::write_all(&p, &svg, layout.png_scale)?;
+    }
+    Ok(())
 }
 
-/// The SVG text of a figure.
+/// The SVG text of a figure in the wide layout.
 ///
 /// # Errors
 /// plotters fails to draw (it does not on a string backend).
 pub fn svg(fig: &Figure) -> Result<String, String> {
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (WIDTH, height(fig.panels.len())))
-            .into_drawing_area();
-        root.fill(&WHITE).map_err(drawing_error)?;
-        root.draw(&Text::new(
-            fig.title.clone(),
-            (WIDTH as i32 / 2, 12),
-            ("sans-serif", 20)
-                .into_font()
-                .color(&BLACK)
-                .pos(Pos::new(HPos::Center, VPos::Top)),
-        ))
-        .map_err(drawing_error)?;
-        let (_, body) = root.split_vertically(TITLE_H);
-        let n = fig.panels.len().max(1);
-        let areas = body.split_evenly((n, 1));
-        // One legend width for all panels, so that their plots line up.
-        let lw = fig
-            .panels
+    svg_in(fig, &WIDE)
+}
+
+/// The height of the title's strip.
+fn title_h(l: &Layout) -> u32 {
+    if l.title {
+        40
+    } else {
+        6
+    }
+}
+
+/// The SVG text of a figure in `layout`.
+///
+/// # Errors
+/// plotters fails to draw (it does not on a string backend).
+pub fn svg_in(fig: &Figure, layout: &Layout) -> Result<String, String> {
+    let l = layout;
+    let n = fig.panels.len().max(1);
+    let plot_h = if n == 1 { l.panel_h.0 } else { l.panel_h.1 };
+    // Each panel's height: its plot, and below it its legend when the legend is not beside.
+    let heights: Vec<u32> = if fig.panels.is_empty() {
+        vec![plot_h]
+    } else {
+        fig.panels
             .iter()
             .map(|p| {
-                let labels: Vec<&str> = p.curves.iter().map(|c| c.label.as_str()).collect();
-                legend_width(&labels)
+                plot_h
+                    + if l.legend_beside {
+                        0
+                    } else {
+                        legend_below_h(p, l)
+                    }
             })
-            .max()
-            .unwrap_or(150);
-        for (panel, area) in fig.panels.iter().zip(&areas) {
-            draw_panel(&root, area, panel, lw)?;
+            .collect()
+    };
+    let height = title_h(l) + heights.iter().sum::<u32>();
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (l.width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(drawing_error)?;
+        if l.title {
+            root.draw(&Text::new(
+                fig.title.clone(),
+                (l.width as i32 / 2, 12),
+                ("sans-serif", l.fonts[0])
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Top)),
+            ))
+            .map_err(drawing_error)?;
+        }
+        let (_, mut body) = root.split_vertically(title_h(l));
+        // One legend width for all panels, so that their plots line up.
+        let lw = if l.legend_beside {
+            fig.panels
+                .iter()
+                .map(|p| {
+                    let labels: Vec<&str> = p.curves.iter().map(|c| c.label.as_str()).collect();
+                    legend_width(&labels)
+                })
+                .max()
+                .unwrap_or(150)
+        } else {
+            0
+        };
+        for (panel, h) in fig.panels.iter().zip(&heights) {
+            let (area, rest) = body.split_vertically(*h);
+            draw_panel(&root, &area, panel, lw, l, plot_h)?;
+            body = rest;
         }
         root.present().map_err(drawing_error)?;
     }
@@ -615,7 +735,14 @@ fn flipped(c: &Curve, y_scale: Scale, y: f64) -> bool {
     y_scale != Scale::Linear && !c.is_line() && y < 0.0
 }
 
-fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), String> {
+fn draw_panel(
+    root: &Root,
+    area: &Root,
+    panel: &Panel,
+    lw: u32,
+    l: &Layout,
+    plot_h: u32,
+) -> Result<(), String> {
     // Axis ranges: on a linear axis every curve counts (with its error bars); on a log axis
     // only the data (markers), so that theory lines do not stretch the range.
     let data = |c: &&Curve, scale: Scale| scale == Scale::Linear || !c.is_line();
@@ -650,13 +777,43 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
     });
     let abs_label = format!("open: |{q}| where {q} < 0", q = panel.quantity);
     let (w, _) = area.dim_in_pixel();
-    let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(lw) as i32);
-    let mut chart = ChartBuilder::on(&plot_area)
-        .caption(panel.subtitle.as_str(), ("sans-serif", 17))
-        .margin(12)
-        .margin_right(18)
-        .x_label_area_size(52)
-        .y_label_area_size(86)
+    let (plot_area, legend_area) = if l.legend_beside {
+        area.split_horizontally(w.saturating_sub(lw) as i32)
+    } else {
+        area.split_vertically(plot_h)
+    };
+    let mut builder = ChartBuilder::on(&plot_area);
+    // The wide layout's subtitle is plotters' one-line caption; the column's is wrapped to the
+    // width and drawn here, and an empty one takes no space.
+    let caption_lines = if l.legend_beside {
+        builder.caption(panel.subtitle.as_str(), ("sans-serif", l.fonts[1]));
+        Vec::new()
+    } else if panel.subtitle.is_empty() {
+        Vec::new()
+    } else {
+        wrap(&panel.subtitle, l.caption_chars)
+    };
+    let caption_h = (l.fonts[1] as f64 / 1.24 * 1.25).round() as i32;
+    if !caption_lines.is_empty() {
+        let (xr, yr) = plot_area.get_pixel_range();
+        for (k, line) in caption_lines.iter().enumerate() {
+            root.draw(&Text::new(
+                line.clone(),
+                ((xr.start + xr.end) / 2, yr.start + 4 + k as i32 * caption_h),
+                ("sans-serif", l.fonts[1])
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Top)),
+            ))
+            .map_err(drawing_error)?;
+        }
+    }
+    let mut chart = builder
+        .margin(l.margin)
+        .margin_top(l.margin + (caption_h * caption_lines.len() as i32) as u32)
+        .margin_right(l.margin_right)
+        .x_label_area_size(l.label_areas.0)
+        .y_label_area_size(l.label_areas.1)
         .build_cartesian_2d(cx.clone(), cy.clone())
         .map_err(drawing_error)?;
     let fx = |v: &f64| cx.format_ext(v);
@@ -667,8 +824,8 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
         .y_desc(panel.ylab.as_str())
         .x_label_formatter(&fx)
         .y_label_formatter(&fy)
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
+        .label_style(("sans-serif", l.fonts[2]))
+        .axis_desc_style(("sans-serif", l.fonts[3]))
         .bold_line_style(RGBColor(215, 215, 215))
         .light_line_style(RGBColor(240, 240, 240))
         .axis_style(BLACK)
@@ -713,6 +870,8 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
             .map_err(drawing_error)?;
         }
     }
+    // The methods' shift apart, scaled with the markers.
+    let shift = |c: &Curve| (c.dx as f64 * l.marker_r / WIDE.marker_r).round();
     // Lines first, markers over them.
     let mut order: Vec<&Curve> = panel.curves.iter().filter(|c| c.is_line()).collect();
     order.extend(panel.curves.iter().filter(|c| !c.is_line()));
@@ -724,13 +883,13 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
                 let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
                 for &(x, y) in &c.points {
                     match (px(x), py(y)) {
-                        (Some(a), Some(b)) => pieces.last_mut().unwrap().push((a + c.dx as f64, b)),
+                        (Some(a), Some(b)) => pieces.last_mut().unwrap().push((a + shift(c), b)),
                         _ => pieces.push(Vec::new()),
                     }
                 }
                 for piece in pieces {
-                    for seg in dashed(&clip_polyline(&piece, &clip), dash) {
-                        root.draw(&PathElement::new(seg, colour.stroke_width(2)))
+                    for seg in dashed(&clip_polyline(&piece, &clip), dash, l.dash_scale) {
+                        root.draw(&PathElement::new(seg, colour.stroke_width(l.line_w)))
                             .map_err(drawing_error)?;
                     }
                 }
@@ -742,7 +901,7 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
                     let (Some(a), Some(b)) = (px(x), py(y)) else {
                         continue;
                     };
-                    let a = a + c.dx as f64;
+                    let a = a + shift(c);
                     if !inside((a, b)) {
                         continue;
                     }
@@ -757,6 +916,7 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
                         };
                         let capped_top = py(y + e).is_some_and(|t| t >= clip.y0);
                         let ai = a.round() as i32;
+                        let cap_w = (0.9 * l.marker_r).round() as i32;
                         let style = colour.stroke_width(1);
                         root.draw(&PathElement::new(
                             vec![(ai, top.round() as i32), (ai, bottom.round() as i32)],
@@ -767,14 +927,14 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
                             if cap {
                                 let yy = yy.round() as i32;
                                 root.draw(&PathElement::new(
-                                    vec![(ai - 4, yy), (ai + 4, yy)],
+                                    vec![(ai - cap_w, yy), (ai + cap_w, yy)],
                                     style,
                                 ))
                                 .map_err(drawing_error)?;
                             }
                         }
                     }
-                    draw_marker(root, (a, b), marker, colour, !open)?;
+                    draw_marker(root, (a, b), marker, colour, !open, l.marker_r)?;
                 }
             }
         }
@@ -784,6 +944,7 @@ fn draw_panel(root: &Root, area: &Root, panel: &Panel, lw: u32) -> Result<(), St
         &legend_area,
         panel,
         negatives.then_some(abs_label.as_str()),
+        l,
     )?;
     Ok(())
 }
@@ -847,13 +1008,15 @@ fn clip_polyline(pts: &[(f64, f64)], r: &Rect) -> Vec<Vec<(f64, f64)>> {
 }
 
 /// The drawn pieces of clipped polylines in a dash pattern, in whole pixels.
-fn dashed(pieces: &[Vec<(f64, f64)>], dash: Dash) -> Vec<Vec<(i32, i32)>> {
-    let pattern: &[f64] = match dash {
+/// The pattern's lengths are multiplied by `scale`.
+fn dashed(pieces: &[Vec<(f64, f64)>], dash: Dash, scale: f64) -> Vec<Vec<(i32, i32)>> {
+    let base: &[f64] = match dash {
         Dash::Solid => &[],
         Dash::Dashed => &[10.0, 6.0],
         Dash::Dotted => &[2.5, 4.0],
         Dash::DashDot => &[10.0, 4.0, 2.5, 4.0],
     };
+    let pattern: Vec<f64> = base.iter().map(|x| x * scale).collect();
     let round = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
     if pattern.is_empty() {
         return pieces
@@ -939,27 +1102,27 @@ fn outline(marker: Marker, r: f64) -> Vec<(f64, f64)> {
     }
 }
 
-const MARKER_R: f64 = 4.5;
-
 fn draw_marker(
     root: &Root,
     at: (f64, f64),
     marker: Marker,
     colour: RGBColor,
     filled: bool,
+    r: f64,
 ) -> Result<(), String> {
+    let stroke = if r >= 4.0 { 2 } else { 1 };
     let c = (at.0.round() as i32, at.1.round() as i32);
     if marker == Marker::Circle {
         let style = if filled {
             colour.filled()
         } else {
-            colour.stroke_width(2)
+            colour.stroke_width(stroke)
         };
         return root
-            .draw(&Circle::new(c, MARKER_R.round() as i32, style))
+            .draw(&Circle::new(c, r.round() as i32, style))
             .map_err(drawing_error);
     }
-    let pts: Vec<(i32, i32)> = outline(marker, MARKER_R)
+    let pts: Vec<(i32, i32)> = outline(marker, r)
         .into_iter()
         .map(|(x, y)| ((at.0 + x).round() as i32, (at.1 + y).round() as i32))
         .collect();
@@ -969,7 +1132,7 @@ fn draw_marker(
     } else {
         let mut closed = pts.clone();
         closed.push(pts[0]);
-        root.draw(&PathElement::new(closed, colour.stroke_width(2)))
+        root.draw(&PathElement::new(closed, colour.stroke_width(stroke)))
             .map_err(drawing_error)
     }
 }
@@ -999,14 +1162,10 @@ fn wrap(label: &str, max: usize) -> Vec<String> {
 /// Characters per legend line.
 const LEGEND_CHARS: usize = 56;
 
-fn draw_legend(
-    root: &Root,
-    area: &Root,
-    panel: &Panel,
-    abs_label: Option<&str>,
-) -> Result<(), String> {
-    // Data first, then theory and fits, each in the order given; a curve without a finite
-    // point, and a repeat of an entry (the same theory for several groups), are left out.
+/// The legend's entries: data first, then theory and fits, each in the order given; a curve
+/// without a finite point, and a repeat of an entry (the same theory for several groups), are
+/// left out.
+fn legend_entries(panel: &Panel) -> Vec<&Curve> {
     let mut entries: Vec<&Curve> = Vec::new();
     for c in &panel.curves {
         let drawn = c
@@ -1021,11 +1180,53 @@ fn draw_legend(
         }
     }
     entries.sort_by_key(|c| c.is_line());
+    entries
+}
+
+/// A legend below the plot: its line height and the gap between entries (px).
+fn below_lines(l: &Layout) -> (i32, i32) {
+    let line_h = (l.fonts[4] as f64 / 1.24 * 1.25).round() as i32;
+    (line_h, (line_h / 4).max(2))
+}
+
+/// The height of a legend below the plot (px), for every entry of the panel and the line for
+/// negative values on a log axis if a point may need it.
+fn legend_below_h(panel: &Panel, l: &Layout) -> u32 {
+    let entries = legend_entries(panel);
+    let abs = panel.curves.iter().any(|c| {
+        c.points
+            .iter()
+            .any(|&(x, y)| x.is_finite() && flipped(c, panel.y_scale, y))
+    });
+    let mut n_entries = entries.len();
+    let mut n_lines: usize = entries
+        .iter()
+        .map(|c| wrap(&c.label, l.legend_chars).len())
+        .sum();
+    if abs {
+        n_entries += 1;
+        n_lines += 1;
+    }
+    if n_lines == 0 {
+        return 0;
+    }
+    let (line_h, gap) = below_lines(l);
+    (line_h * n_lines as i32 + gap * n_entries as i32 + 12) as u32
+}
+
+fn draw_legend(
+    root: &Root,
+    area: &Root,
+    panel: &Panel,
+    abs_label: Option<&str>,
+    l: &Layout,
+) -> Result<(), String> {
+    let entries = legend_entries(panel);
     let wrapped: Vec<Vec<String>> = entries
         .iter()
         .map(|c| c.label.as_str())
         .chain(abs_label)
-        .map(|l| wrap(l, LEGEND_CHARS))
+        .map(|s| wrap(s, l.legend_chars))
         .collect();
     let n_lines: usize = wrapped.iter().map(Vec::len).sum();
     if n_lines == 0 {
@@ -1035,22 +1236,49 @@ fn draw_legend(
         let (xr, yr) = area.get_pixel_range();
         ((xr.start, yr.start), (xr.end, yr.end))
     };
-    let top = y0 + 20 + if panel.subtitle.is_empty() { 0 } else { 24 };
-    // Lines and a third of a line between entries fill at most the panel's height.
-    let units = 3 * n_lines as i32 + wrapped.len() as i32;
-    let line_h = (3 * (y1 - top - 24) / units.max(1)).clamp(11, 18);
-    let gap = line_h / 3;
-    let font = if line_h < 15 { 11 } else { 14 };
+    let r = l.marker_r;
+    // Beside the plot: lines and a third of a line between entries fill at most the panel's
+    // height. Below it: the legend's font at its own line height, across the width.
+    let (x0, x1, top, line_h, gap, font) = if l.legend_beside {
+        let top = y0 + 20 + if panel.subtitle.is_empty() { 0 } else { 24 };
+        let units = 3 * n_lines as i32 + wrapped.len() as i32;
+        let line_h = (3 * (y1 - top - 24) / units.max(1)).clamp(11, 18);
+        let font = if line_h < 15 { 11 } else { l.fonts[4] };
+        (x0, x1 - 8, top, line_h, line_h / 3, font)
+    } else {
+        let (line_h, gap) = below_lines(l);
+        (
+            x0 + l.margin as i32,
+            x1 - l.margin as i32,
+            y0 + 2,
+            line_h,
+            gap,
+            l.fonts[4],
+        )
+    };
     let box_h = line_h * n_lines as i32 + gap * wrapped.len() as i32 + 8;
     root.draw(&Rectangle::new(
-        [(x0, top), (x1 - 8, top + box_h)],
+        [(x0, top), (x1, top + box_h)],
         RGBColor(150, 150, 150).stroke_width(1),
     ))
     .map_err(drawing_error)?;
+    // The symbol's column: 40 px beside the plot, scaled with the markers below it.
+    let (xm, xt) = if l.legend_beside {
+        (x0 + 20, x0 + 40)
+    } else {
+        let k = r / WIDE.marker_r;
+        (
+            x0 + (20.0 * k).round() as i32,
+            x0 + (40.0 * k).round() as i32,
+        )
+    };
+    let half_seg = (13.0 * r / WIDE.marker_r).round();
+    let bar = (7.0 * r / WIDE.marker_r).round() as i32;
+    let cap = (0.9 * r).round() as i32;
     let text = |s: &str, y: i32| {
         Text::new(
             s.to_string(),
-            (x0 + 40, y),
+            (xt, y),
             ("sans-serif", font)
                 .into_font()
                 .color(&BLACK)
@@ -1060,38 +1288,37 @@ fn draw_legend(
     let mut y_line = top + 4 + gap / 2 + line_h / 2;
     for (i, lines) in wrapped.iter().enumerate() {
         let y = y_line;
-        let xm = x0 + 20;
         match entries
             .get(i)
             .map(|c| (c.style.draw, c.style.colour, &c.errors))
         {
             Some((Draw::Line(dash), colour, _)) => {
                 let seg = vec![vec![
-                    (xm as f64 - 13.0, y as f64),
-                    (xm as f64 + 13.0, y as f64),
+                    (xm as f64 - half_seg, y as f64),
+                    (xm as f64 + half_seg, y as f64),
                 ]];
-                for s in dashed(&seg, dash) {
-                    root.draw(&PathElement::new(s, colour.stroke_width(2)))
+                for s in dashed(&seg, dash, l.dash_scale) {
+                    root.draw(&PathElement::new(s, colour.stroke_width(l.line_w)))
                         .map_err(drawing_error)?;
                 }
             }
             Some((Draw::Markers(m), colour, errors)) => {
                 if errors.iter().any(|e| e.is_finite() && *e > 0.0) {
                     let st = colour.stroke_width(1);
-                    root.draw(&PathElement::new(vec![(xm, y - 7), (xm, y + 7)], st))
+                    root.draw(&PathElement::new(vec![(xm, y - bar), (xm, y + bar)], st))
                         .map_err(drawing_error)?;
-                    for yy in [y - 7, y + 7] {
-                        root.draw(&PathElement::new(vec![(xm - 4, yy), (xm + 4, yy)], st))
+                    for yy in [y - bar, y + bar] {
+                        root.draw(&PathElement::new(vec![(xm - cap, yy), (xm + cap, yy)], st))
                             .map_err(drawing_error)?;
                     }
                 }
-                draw_marker(root, (xm as f64, y as f64), m, colour, true)?;
+                draw_marker(root, (xm as f64, y as f64), m, colour, true, r)?;
             }
             // The line for |y| of negative values: an open circle.
-            None => draw_marker(root, (xm as f64, y as f64), Marker::Circle, BLACK, false)?,
+            None => draw_marker(root, (xm as f64, y as f64), Marker::Circle, BLACK, false, r)?,
         }
-        for (k, l) in lines.iter().enumerate() {
-            root.draw(&text(l, y + k as i32 * line_h))
+        for (k, line) in lines.iter().enumerate() {
+            root.draw(&text(line, y + k as i32 * line_h))
                 .map_err(drawing_error)?;
         }
         y_line += line_h * lines.len() as i32 + gap;
@@ -1279,7 +1506,7 @@ mod tests {
         assert_eq!(pieces, vec![vec![(0.0, 5.0), (5.0, 5.0), (10.0, 5.0)]]);
         let pieces = clip_polyline(&[(5.0, -5.0), (5.0, -1.0)], &r);
         assert!(pieces.is_empty());
-        let d = dashed(&[vec![(0.0, 0.0), (32.0, 0.0)]], Dash::Dashed);
+        let d = dashed(&[vec![(0.0, 0.0), (32.0, 0.0)]], Dash::Dashed, 1.0);
         assert_eq!(d, vec![vec![(0, 0), (10, 0)], vec![(16, 0), (26, 0)]]);
     }
 
@@ -1322,6 +1549,101 @@ mod tests {
         assert!(lines.iter().all(|l| l.chars().count() <= LEGEND_CHARS));
         assert_eq!(lines.join(" "), label);
         assert_eq!(wrap("MSD", LEGEND_CHARS), ["MSD"]);
+    }
+
+    /// The text elements of an SVG: (x, anchor, font-size, rotated, content).
+    fn texts(svg: &str) -> Vec<(f64, String, f64, bool, String)> {
+        let attr = |head: &str, name: &str| -> Option<String> {
+            let at = head.find(&format!(" {name}=\""))? + name.len() + 3;
+            Some(head[at..].split('"').next()?.to_string())
+        };
+        svg.split("<text")
+            .skip(1)
+            .map(|t| {
+                let head = &t[..t.find('>').unwrap()];
+                let body = &t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()];
+                (
+                    attr(head, "x").unwrap().parse().unwrap(),
+                    attr(head, "text-anchor").unwrap_or_default(),
+                    attr(head, "font-size").unwrap().parse().unwrap(),
+                    head.contains("rotate("),
+                    body.trim().to_string(),
+                )
+            })
+            .collect()
+    }
+
+    /// The column layout prints at a journal's column width: the SVG is 324 px wide (3.375 in
+    /// at 96 px per inch, the PDF page's size), no text is smaller than 6.5 pt there, and no
+    /// line of text runs past the figure's edges (its width estimated at 0.62 em per character,
+    /// wider than DejaVu Sans' digits and lower-case letters), even with long legend labels and
+    /// a long subtitle; the legend stands below the plot. The wide layout is unchanged.
+    #[test]
+    fn a_column_figure_prints_at_column_width_with_legible_text() {
+        let long =
+            "t^(−3/2) tail (Alder–Wainwright), γ = 0, L = 14: η = 1.23 m/(στ), D = 0.0137 σ²/τ";
+        let curves = vec![
+            Curve::with_errors(
+                "γ = 5, L = 20",
+                &[(1.0, 0.5, 0.1), (10.0, 0.05, 0.01), (100.0, -0.004, 0.002)],
+                Style::series(0),
+            ),
+            Curve::new(long, vec![(1.0, 1.0), (100.0, 0.001)], Style::theory(1)),
+        ];
+        let mut p = Panel::new(
+            "t / τ",
+            "C_v(t) = ⟨v(0)·v(t)⟩ / ⟨v²⟩",
+            (Scale::Log, Scale::Log),
+            curves,
+        );
+        p.quantity = "C_v".into();
+        p.subtitle =
+            "Running Green–Kubo integral (●) and rotation-vector MSD/6t (■) of the colloid".into();
+        let fig = Figure {
+            title: "A title the column layout leaves to the caption".into(),
+            panels: vec![p.clone(), p],
+        };
+        let col = svg_in(&fig, &COLUMN).unwrap();
+        let head = &col[..col.find('>').unwrap()];
+        assert!(head.contains("width=\"324\""), "{head}");
+        let t = texts(&col);
+        assert!(t.len() > 20, "{} texts", t.len());
+        assert!(
+            !t.iter().any(|x| x.4.contains("caption")),
+            "the title is drawn"
+        );
+        for (x, anchor, size, rotated, body) in &t {
+            assert!(size * 0.75 >= 6.5, "{body:?}: {:.2} pt", size * 0.75);
+            if *rotated {
+                continue;
+            }
+            let w = 0.62 * size * body.chars().count() as f64;
+            let (a, b) = match anchor.as_str() {
+                "middle" => (x - w / 2.0, x + w / 2.0),
+                "end" => (x - w, *x),
+                _ => (*x, x + w),
+            };
+            assert!(
+                a >= 0.0 && b <= 324.0,
+                "{body:?} spans {a:.0}–{b:.0} px of 324"
+            );
+        }
+        // The long label and the subtitle are wrapped, the legend is below the plot: its
+        // first line starts left of the plot's middle.
+        assert_eq!(
+            t.iter()
+                .filter(|x| x.4.starts_with("t^(−3/2) tail"))
+                .count(),
+            2
+        );
+        let legend_x = t.iter().find(|x| x.4 == "γ = 5, L = 20").unwrap().0;
+        assert!(legend_x < 162.0, "legend at x = {legend_x}");
+        // The wide layout: 1200 px, the title drawn, the legend beside the plot.
+        let wide = svg(&fig).unwrap();
+        assert!(wide[..wide.find('>').unwrap()].contains("width=\"1200\""));
+        let tw = texts(&wide);
+        assert!(tw.iter().any(|x| x.4 == fig.title));
+        assert!(tw.iter().find(|x| x.4 == "γ = 5, L = 20").unwrap().0 > 600.0);
     }
 
     #[test]

@@ -43,18 +43,20 @@ fn tree(svg: &str) -> Result<usvg::Tree, String> {
     usvg::Tree::from_str(svg, &options).map_err(|e| format!("the figure is not valid SVG: {e}"))
 }
 
-/// The PNG of an SVG document, [`PNG_SCALE`] pixels per SVG pixel, on white.
+/// The PNG of an SVG document, `scale` pixels per SVG pixel (rounded to whole pixels), on
+/// white.
 ///
 /// # Errors
 /// The document does not parse or has no area.
-pub fn png(svg: &str) -> Result<Vec<u8>, String> {
+pub fn png(svg: &str, scale: f32) -> Result<Vec<u8>, String> {
     let tree = tree(svg)?;
     let size = tree.size().to_int_size();
-    let (w, h) = (size.width() * PNG_SCALE, size.height() * PNG_SCALE);
+    let px = |n: u32| (n as f32 * scale).round() as u32;
+    let (w, h) = (px(size.width()), px(size.height()));
     let mut pixmap =
         tiny_skia::Pixmap::new(w, h).ok_or_else(|| format!("a figure of {w} × {h} pixels"))?;
     pixmap.fill(tiny_skia::Color::WHITE);
-    let s = PNG_SCALE as f32;
+    let s = scale;
     resvg::render(
         &tree,
         tiny_skia::Transform::from_scale(s, s),
@@ -81,19 +83,19 @@ pub fn pdf(svg: &str) -> Result<Vec<u8>, String> {
     .map_err(|e| format!("cannot convert the figure to PDF: {e}"))
 }
 
-/// Writes `svg` to `path` (which ends in `.svg`) and its PNG and PDF beside it, same stem
-/// (the PDF with the default feature `pdf`).
+/// Writes `svg` to `path` (which ends in `.svg`) and its PNG (`png_scale` pixels per SVG
+/// pixel) and PDF beside it, same stem (the PDF with the default feature `pdf`).
 ///
 /// # Errors
 /// A file cannot be written or the figure cannot be rendered.
-pub fn write_all(path: &Path, svg: &str) -> Result<(), String> {
+pub fn write_all(path: &Path, svg: &str, png_scale: f32) -> Result<(), String> {
     let write = |p: &Path, bytes: &[u8]| {
         std::fs::write(p, bytes).map_err(|e| format!("{}: {e}", p.display()))
     };
     write(path, svg.as_bytes())?;
     let name = |ext: &str| path.with_extension(ext);
     let in_file = |e: String| format!("{}: {e}", path.display());
-    write(&name("png"), &png(svg).map_err(in_file)?)?;
+    write(&name("png"), &png(svg, png_scale).map_err(in_file)?)?;
     #[cfg(feature = "pdf")]
     write(&name("pdf"), &pdf(svg).map_err(in_file)?)?;
     Ok(())

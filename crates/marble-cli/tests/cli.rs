@@ -1682,7 +1682,12 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{stderr}");
-    for stem in ["vacf", "msd", "windows"] {
+    // Each figure in the wide layout (PNG 2 px per SVG px) and the column one (324 px, 3.375
+    // in; PNG at 300 dpi).
+    let figures = ["vacf", "msd", "windows"]
+        .into_iter()
+        .flat_map(|s| [(s.to_string(), 2.0), (format!("{s}-column"), 300.0 / 96.0)]);
+    for (stem, scale) in figures {
         let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         let attr = |name: &str| -> u32 {
@@ -1699,11 +1704,15 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
         );
         assert_eq!(&png[12..16], b"IHDR");
         let be = |b: &[u8]| u32::from_be_bytes(b.try_into().unwrap());
+        let px = |n: u32| (n as f64 * scale).round() as u32;
         assert_eq!(
             (be(&png[16..20]), be(&png[20..24])),
-            (2 * w, 2 * h),
+            (px(w), px(h)),
             "{stem}.png: pixel size"
         );
+        if stem.ends_with("-column") {
+            assert_eq!(w, 324, "{stem}.svg: width");
+        }
         assert!(png.len() > 20_000, "{stem}.png: {} bytes", png.len());
         if !cfg!(feature = "pdf") {
             continue;
