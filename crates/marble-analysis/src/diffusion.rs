@@ -181,12 +181,15 @@ pub fn msd_scan(msd: &[f64], dt: f64, n: usize, driven: bool, starts: &[f64]) ->
 /// rise that the noise of the longer windows would hide is resolved. A window needs at least one
 /// later window judged this way: the scan's last window is never flat by default.
 ///
-/// The test is one-sided. The plain Green–Kubo plateau and MSD slope of a colloid approach D from
-/// below (the VACF's hydrodynamic tail is positive), so what a window can miss is a later rise;
-/// a later window below it is noise. A two-sided test (the first form of this rule) let the
-/// noisiest, last windows veto every earlier one: in the paper study's L = 14 box the MSD's last
-/// window lay 2.0–2.2σ below all windows from 15 τ on, the rule moved to 150 τ, and D went from
-/// 0.00663 ± 0.00010 to 0.00554 ± 0.00082 (docs/validation.md, "A one-sided flatness test").
+/// The test is one-sided. It assumes that the plain Green–Kubo plateau and MSD slope approach D
+/// from below, as they do while the VACF stays positive past the window (the hydrodynamic tail
+/// is): what a window can then miss is a later rise, and a later window below it is taken for
+/// noise. A negative lobe of the VACF past the window would break that premise; the analysis
+/// records the largest fall ([`largest_fall`], `window_scan.*_fall_z`) and warns beyond 3σ.
+/// A two-sided test (the first form of this rule) let the noisiest, last windows veto every
+/// earlier one: in the paper study's L = 14 box the MSD's last window lay 2.0–2.2σ below the
+/// windows from 15 to 100 τ, the rule moved to 150 τ, and D went from 0.00663 ± 0.00010 to
+/// 0.00554 ± 0.00082 (docs/validation.md, "A one-sided flatness test").
 /// None without two samples at some window and a later one.
 pub fn flat_from(samples: &[Vec<Option<f64>>], k: f64) -> Option<usize> {
     let n = samples.iter().map(|s| s.len()).max().unwrap_or(0);
@@ -203,26 +206,48 @@ pub fn flat_from(samples: &[Vec<Option<f64>>], k: f64) -> Option<usize> {
         // Flat if no later window that can be judged lies more than k standard errors above
         // it, and at least one can: a window with nothing after it to judge it by (the scan's
         // last) is not flat by default.
-        let mut judged = 0;
-        let within = (i + 1..n).all(|j| {
+        let z = paired_z(samples, i);
+        !z.is_empty() && z.iter().all(|&z| z <= k)
+    })
+}
+
+/// The z of each later window that can be judged against window i: the mean of the paired
+/// differences v_sj − v_si over the samples in units of its standard error (windows with fewer
+/// than two pairs are left out; pairs without spread give ±∞, or 0 where they are equal).
+fn paired_z(samples: &[Vec<Option<f64>>], i: usize) -> Vec<f64> {
+    let n = samples.iter().map(|s| s.len()).max().unwrap_or(0);
+    (i + 1..n)
+        .filter_map(|j| {
             let d: Vec<f64> = samples
                 .iter()
                 .filter_map(|s| Some(s.get(j).copied().flatten()? - s.get(i).copied().flatten()?))
                 .collect();
             if d.len() < 2 {
-                return true;
+                return None;
             }
             let e = mean_and_stderr(&d);
-            match e.stderr {
-                Some(se) => {
-                    judged += 1;
-                    e.value <= k * se
+            // Pairs without spread: a difference of exactly zero, or one beyond any error.
+            e.stderr.map(|se| {
+                if se > 0.0 {
+                    e.value / se
+                } else if e.value > 0.0 {
+                    f64::INFINITY
+                } else if e.value < 0.0 {
+                    f64::NEG_INFINITY
+                } else {
+                    0.0
                 }
-                None => true,
-            }
-        });
-        within && judged > 0
-    })
+            })
+        })
+        .collect()
+}
+
+/// How far the later windows fall below window i: the smallest z of [`paired_z`] (negative
+/// when some later window lies below), None when none can be judged. [`flat_from`] ignores a
+/// fall; the analysis records it and warns beyond 3σ, where the premise of a one-sided test
+/// (estimators that approach D from below, a VACF that stays positive past the window) fails.
+pub fn largest_fall(samples: &[Vec<Option<f64>>], i: usize) -> Option<f64> {
+    paired_z(samples, i).into_iter().reduce(f64::min)
 }
 
 /// The Green–Kubo plateau window [t₀, t₁] (τ) that [`green_kubo`] uses for a series of `n`
@@ -600,21 +625,25 @@ pub(crate) mod tests {
         assert_eq!(flat_from(&flat, 2.0), Some(1));
     }
 
-    /// The flatness test is one-sided ([`flat_from`]): a scan that is flat from its second
-    /// window but whose last window lies far below it (paired differences −0.3 ± 0.01, the
-    /// pattern of a noisy last window) is flat from the second window, while the same scan
-    /// with its last window far above is not flat before that last window's rise is included.
+    /// The flatness test is one-sided ([`flat_from`]). A scan flat from its second window
+    /// whose last window lies 2.5 standard errors (of the paired differences) below the
+    /// others, the pattern of the paper study's L = 14 MSD: the two-sided rule found no flat
+    /// window, the one-sided one finds the second, and [`largest_fall`] reports the fall
+    /// (−2.5). With the last window as far above instead, no window before it is flat, and the
+    /// last has nothing after it to judge it by.
     #[test]
     fn a_scan_is_flat_from_a_window_that_no_later_window_rises_above() {
-        let scan = |last: f64| -> Vec<Vec<Option<f64>>> {
+        // Four samples; the last window's differences are shift ± 0.208, whose standard error
+        // is 0.208·√(4/3)/2 = 0.120.
+        let scan = |shift: f64| -> Vec<Vec<Option<f64>>> {
             (0..4)
                 .map(|s| {
-                    let wiggle = 0.01 * ((s % 2) as f64 - 0.5);
+                    let spread = if s % 2 == 0 { 0.208 } else { -0.208 };
                     (0..6)
                         .map(|i| {
                             Some(match i {
                                 0 => 0.0,
-                                5 => 1.0 + last + wiggle,
+                                5 => 1.0 + shift + spread,
                                 _ => 1.0 + 0.001 * ((i + s) % 3) as f64,
                             })
                         })
@@ -622,10 +651,19 @@ pub(crate) mod tests {
                 })
                 .collect()
         };
-        assert_eq!(flat_from(&scan(-0.3), 2.0), Some(1));
-        // With the rise at the last window, no earlier window is flat, and the last has
-        // nothing after it to judge it by.
+        let low = scan(-0.3);
+        assert_eq!(flat_from(&low, 2.0), Some(1));
+        let fall = largest_fall(&low, 1).unwrap();
+        assert!((fall + 2.5).abs() < 0.05, "fall {fall}");
+        // The old, two-sided rule on the same scan: no window.
+        let two_sided = (0..6).find(|&i| {
+            let z = paired_z(&low, i);
+            !z.is_empty() && z.iter().all(|z| z.abs() <= 2.0)
+        });
+        assert_eq!(two_sided, None);
         assert_eq!(flat_from(&scan(0.3), 2.0), None);
+        // Within the noise both ways, both rules agree.
+        assert_eq!(flat_from(&scan(0.0), 2.0), Some(1));
     }
 
     /// The scans evaluate the same windows as the estimators: at t_c the GK scan equals

@@ -793,20 +793,42 @@ pub fn analyze(
         let msd_scan = combine_scan(&msd_values, &msd_blocks, &starts, &bx);
         // Flatness from paired samples: the boxes, or the blocks of a single box.
         let nblocks = settings.options.blocks;
-        let gk_flat =
-            diffusion::flat_from(&scan_samples(&gk_values, &gk_blocks, &bx, nblocks), 2.0)
-                .map(|i| starts[i]);
-        let msd_flat =
-            diffusion::flat_from(&scan_samples(&msd_values, &msd_blocks, &bx, nblocks), 2.0)
-                .map(|i| starts[i]);
+        let gk_samples = scan_samples(&gk_values, &gk_blocks, &bx, nblocks);
+        let msd_samples = scan_samples(&msd_values, &msd_blocks, &bx, nblocks);
+        let gk_i = diffusion::flat_from(&gk_samples, 2.0);
+        let msd_i = diffusion::flat_from(&msd_samples, 2.0);
+        let (gk_flat, msd_flat) = (gk_i.map(|i| starts[i]), msd_i.map(|i| starts[i]));
+        let gk_fall = gk_i.and_then(|i| diffusion::largest_fall(&gk_samples, i));
+        let msd_fall = msd_i.and_then(|i| diffusion::largest_fall(&msd_samples, i));
         let mut o = settings.options;
-        for (auto, flat, name, value) in [
-            (o.gk_cutoff_auto, gk_flat, "Green–Kubo", &mut o.gk_cutoff),
-            (o.msd_t_min_auto, msd_flat, "MSD", &mut o.msd_t_min),
+        for (auto, flat, fall, name, value) in [
+            (
+                o.gk_cutoff_auto,
+                gk_flat,
+                gk_fall,
+                "Green–Kubo",
+                &mut o.gk_cutoff,
+            ),
+            (
+                o.msd_t_min_auto,
+                msd_flat,
+                msd_fall,
+                "MSD",
+                &mut o.msd_t_min,
+            ),
         ] {
             if auto {
                 match flat {
-                    Some(t) => *value = t,
+                    Some(t) => {
+                        *value = t;
+                        if let Some(z) = fall.filter(|&z| z < -3.0) {
+                            warnings.push(format!(
+                                "{name}: a later window lies {:.1}σ below the window chosen from {} τ; the automatic window assumes estimators that approach D from below (a VACF that stays positive past the window), so look at windows.svg",
+                                -z,
+                                significant(t, 3)
+                            ));
+                        }
+                    }
                     None => warnings.push(format!(
                         "{name}: no window from which the scan rises no further than 2σ (too few runs or too short); used {} τ",
                         significant(*value, 3)
@@ -831,6 +853,8 @@ pub fn analyze(
             msd: point(&msd_scan, 4.0),
             green_kubo_flat_from: gk_flat,
             msd_flat_from: msd_flat,
+            green_kubo_fall_z: gk_fall.filter(|_| o.gk_cutoff_auto),
+            msd_fall_z: msd_fall.filter(|_| o.msd_t_min_auto),
         };
         let label = if l_known {
             format!("γ = {}, L = {}", p.gamma, p.box_length)

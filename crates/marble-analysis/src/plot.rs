@@ -730,6 +730,30 @@ fn legend_width(labels: &[&str]) -> u32 {
     (56 + (chars.min(LEGEND_CHARS) as f64 * 7.6) as u32).clamp(150, 490)
 }
 
+/// Whether the panel shows a point as |y| with an open marker, so that its legend has the
+/// line for it: a negative value on a log value axis at an x the x axis shows.
+fn has_negatives(panel: &Panel, cx: &Coord) -> bool {
+    panel.curves.iter().any(|c| {
+        c.points
+            .iter()
+            .any(|&(x, y)| flipped(c, panel.y_scale, y) && cx.u(x).is_some())
+    })
+}
+
+/// The x axis of a panel, from its data (on a log axis only the markers count, so that
+/// theory lines do not stretch it).
+fn x_coord(panel: &Panel) -> Coord {
+    let xs: Vec<f64> = panel
+        .curves
+        .iter()
+        .filter(|c| panel.x_scale == Scale::Linear || !c.is_line())
+        .flat_map(|c| c.points.iter())
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|&(x, _)| x)
+        .collect();
+    Coord::new(panel.x_scale, &xs)
+}
+
 /// Whether a point of `c` is drawn as |y| with an open marker (negative on a log value axis).
 fn flipped(c: &Curve, y_scale: Scale, y: f64) -> bool {
     y_scale != Scale::Linear && !c.is_line() && y < 0.0
@@ -746,15 +770,11 @@ fn draw_panel(
     // Axis ranges: on a linear axis every curve counts (with its error bars); on a log axis
     // only the data (markers), so that theory lines do not stretch the range.
     let data = |c: &&Curve, scale: Scale| scale == Scale::Linear || !c.is_line();
-    let mut xs = Vec::new();
     let mut ys = Vec::new();
     for c in &panel.curves {
         for (k, &(x, y)) in c.points.iter().enumerate() {
             if !(x.is_finite() && y.is_finite()) {
                 continue;
-            }
-            if data(&c, panel.x_scale) {
-                xs.push(x);
             }
             if data(&c, panel.y_scale) {
                 let y = if flipped(c, panel.y_scale, y) { -y } else { y };
@@ -768,13 +788,9 @@ fn draw_panel(
         }
     }
     // Only the data's x range on log axes bounds the y range.
-    let cx = Coord::new(panel.x_scale, &xs);
+    let cx = x_coord(panel);
     let cy = Coord::new(panel.y_scale, &ys);
-    let negatives = panel.curves.iter().any(|c| {
-        c.points
-            .iter()
-            .any(|&(x, y)| flipped(c, panel.y_scale, y) && cx.u(x).is_some())
-    });
+    let negatives = has_negatives(panel, &cx);
     let abs_label = format!("open: |{q}| where {q} < 0", q = panel.quantity);
     let (w, _) = area.dim_in_pixel();
     let (plot_area, legend_area) = if l.legend_beside {
@@ -1144,8 +1160,9 @@ fn wrap(label: &str, max: usize) -> Vec<String> {
     let mut words: Vec<&str> = Vec::new();
     let width = |w: &[&str]| w.iter().map(|x| x.chars().count() + 1).sum::<usize>();
     for word in label.split(' ') {
-        if !words.is_empty() && width(&words) + word.chars().count() > max {
-            // Break after the last comma or colon of the line, else here.
+        // Break after the last comma or colon of the line, else here; what is left after a
+        // comma is measured again with the new word.
+        while !words.is_empty() && width(&words) + word.chars().count() > max {
             let cut = words
                 .iter()
                 .rposition(|w| w.ends_with(',') || w.ends_with(':'))
@@ -1193,11 +1210,7 @@ fn below_lines(l: &Layout) -> (i32, i32) {
 /// negative values on a log axis if a point may need it.
 fn legend_below_h(panel: &Panel, l: &Layout) -> u32 {
     let entries = legend_entries(panel);
-    let abs = panel.curves.iter().any(|c| {
-        c.points
-            .iter()
-            .any(|&(x, y)| x.is_finite() && flipped(c, panel.y_scale, y))
-    });
+    let abs = has_negatives(panel, &x_coord(panel));
     let mut n_entries = entries.len();
     let mut n_lines: usize = entries
         .iter()
@@ -1549,6 +1562,11 @@ mod tests {
         assert!(lines.iter().all(|l| l.chars().count() <= LEGEND_CHARS));
         assert_eq!(lines.join(" "), label);
         assert_eq!(wrap("MSD", LEGEND_CHARS), ["MSD"]);
+        // What is left after a break at a comma is measured again with the next word.
+        let a = "x, aaaaaaaaaaaaaaaaaaaa bbbbbbbbbbbbbbbbbbbb cccccccccccccccccccc";
+        let lines = wrap(a, 48);
+        assert!(lines.iter().all(|l| l.chars().count() <= 48), "{lines:?}");
+        assert_eq!(lines.join(" "), a);
     }
 
     /// The text elements of an SVG: (x, anchor, font-size, rotated, content).
@@ -1575,9 +1593,10 @@ mod tests {
 
     /// The column layout prints at a journal's column width: the SVG is 324 px wide (3.375 in
     /// at 96 px per inch, the PDF page's size), no text is smaller than 6.5 pt there, and no
-    /// line of text runs past the figure's edges (its width estimated at 0.62 em per character,
-    /// wider than DejaVu Sans' digits and lower-case letters), even with long legend labels and
-    /// a long subtitle; the legend stands below the plot. The wide layout is unchanged.
+    /// line of text runs past the figure's edges (its width estimated at 0.62 em per character:
+    /// DejaVu Sans' digits are 0.636 em and `m` 0.974, but text like these labels averages
+    /// about 0.5 em), even with long legend labels and a long subtitle, which are wrapped; the
+    /// legend stands below the plot. The wide layout keeps its title and side legend.
     #[test]
     fn a_column_figure_prints_at_column_width_with_legible_text() {
         let long =
@@ -1636,6 +1655,16 @@ mod tests {
                 .count(),
             2
         );
+        assert!(
+            !t.iter().any(|x| x.4 == long),
+            "the long label is not wrapped"
+        );
+        assert!(t
+            .iter()
+            .any(|x| x.4.ends_with("D = 0.0137 σ²/τ") && !x.4.starts_with("t^")));
+        assert!(!t
+            .iter()
+            .any(|x| x.4.starts_with("Running") && x.4.ends_with("colloid")));
         let legend_x = t.iter().find(|x| x.4 == "γ = 5, L = 20").unwrap().0;
         assert!(legend_x < 162.0, "legend at x = {legend_x}");
         // The wide layout: 1200 px, the title drawn, the legend beside the plot.

@@ -68,8 +68,8 @@ pub fn png(svg: &str, scale: f32) -> Result<Vec<u8>, String> {
 }
 
 #[cfg(feature = "pdf")]
-/// The PDF of an SVG document: one page of the figure's size, vector graphics, the font
-/// subset embedded.
+/// The PDF of an SVG document: one page of the figure's size at 96 SVG pixels per inch
+/// (1 px = 0.75 pt), vector graphics, the font subset embedded.
 ///
 /// # Errors
 /// The document does not parse, or the conversion fails.
@@ -78,7 +78,9 @@ pub fn pdf(svg: &str) -> Result<Vec<u8>, String> {
     svg2pdf::to_pdf(
         &tree,
         svg2pdf::ConversionOptions::default(),
-        svg2pdf::PageOptions::default(),
+        // 96 SVG px per inch, as browsers and the PNG's dpi assume (svg2pdf's default is 72:
+        // a 324 px column figure would be a 4.5 in page).
+        svg2pdf::PageOptions { dpi: 96.0 },
     )
     .map_err(|e| format!("cannot convert the figure to PDF: {e}"))
 }

@@ -289,6 +289,14 @@ pub struct WindowScan {
     pub msd: Vec<WindowPoint>,
     pub green_kubo_flat_from: Option<f64>,
     pub msd_flat_from: Option<f64>,
+    /// The largest fall of a later window below the chosen one, in standard errors of the
+    /// paired differences (the smallest z; negative when a later window lies below), for the
+    /// windows chosen by `auto`: the one-sided flatness test does not judge it, and beyond
+    /// −3 the analysis warns. None where no window was chosen (or in results written before).
+    #[serde(default)]
+    pub green_kubo_fall_z: Option<f64>,
+    #[serde(default)]
+    pub msd_fall_z: Option<f64>,
 }
 
 /// Everything measured and compared for one group of independent runs.

@@ -1725,6 +1725,10 @@ fn analyze_writes_each_figure_as_svg_png_and_pdf() {
             text.contains("/FontFile2") && text.trim_end().ends_with("%%EOF"),
             "{stem}.pdf: no embedded font or truncated"
         );
+        // The page is the SVG's size at 96 px per inch: 0.75 pt per px (a column figure
+        // 243 pt, 3.375 in).
+        let media = format!("/MediaBox [0 0 {} ", 0.75 * w as f64);
+        assert!(text.contains(&media), "{stem}.pdf: no {media}");
     }
     let vacf = std::fs::read_to_string(out.join("vacf.svg")).unwrap();
     assert!(
