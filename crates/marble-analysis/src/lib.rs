@@ -1719,7 +1719,11 @@ fn figures_across_groups(
             Some(eta) => {
                 let no_slip = theory::hasimoto(p.kt, eta, p.radius, l);
                 let no_slip_rel = theory::hasimoto_relative(p.kt, eta, p.radius, l);
-                let full = theory::diffusion_with_slip(p.kt, eta, p.radius, l, f64::INFINITY);
+                // Perfect slip in the same frame as the data (the conversion holds for any
+                // surface).
+                let full = theory::diffusion_with_slip(p.kt, eta, p.radius, l, f64::INFINITY)
+                    * no_slip_rel
+                    / no_slip;
                 vec![
                     plot::Curve::new(
                         format!("no slip, Hasimoto Eq. 22: {}", params(eta)),
@@ -1732,7 +1736,7 @@ fn figures_across_groups(
                         plot::Style::theory(1),
                     ),
                     plot::Curve::new(
-                        "perfect slip (b = ∞), same η, R, L",
+                        "perfect slip (b = ∞) relative to the solvent, ÷ (1 − φ)², same η, R, L",
                         vec![(x0, full), (x1, full)],
                         plot::Style::theory(2),
                     ),

@@ -119,6 +119,20 @@ fn verdict(x: f64) -> &'static str {
     }
 }
 
+/// The viscosity's relative error as the analysis' η source states it ("η ± e"), or that it
+/// is not known.
+fn eta_error_text(source: &str) -> String {
+    // "measured by marble viscosity: 1.2684 ± 0.0141 (…)"
+    let nums: Vec<f64> = source
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    match source.find('±').and(nums.get(0..2)) {
+        Some(&[v, e]) if v > 0.0 => format!("±{} %", significant(100.0 * e / v, 2)),
+        _ => "not stated".into(),
+    }
+}
+
 /// Wall times of a `reproduce` invocation (s).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallTimes {
@@ -134,12 +148,13 @@ pub struct WallTimes {
 pub fn points_markdown(profile: Profile, points: &[(&Point, Option<&PointRecord>)]) -> String {
     let done = points.iter().filter(|p| p.1.is_some()).count();
     let mut s = format!(
-        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables; each figure also as `NAME-column.svg`, sized for a journal column) and kept with its record `points/<point>/point.json` (its plan, the marble version, its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile {} --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures |\n|---|---|---|---|---|---|---|---|\n",
+        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables; each figure also as `NAME-column.svg`, sized for a journal column) and kept with its record `points/<point>/point.json` (its plan, the marble that analysed it and ran the last of its runs (the last column), its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile {} --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures | analysed by |\n|---|---|---|---|---|---|---|---|---|\n",
         points.len(),
         profile.name()
     );
     let mut core_hours = 0.0;
     for (p, r) in points {
+        let by = r.map_or("–".to_string(), |r| r.marble.clone());
         let (status, wall, ch, figures) = match r {
             Some(r) => {
                 let ch = r.core_seconds / 3600.0;
@@ -157,7 +172,7 @@ pub fn points_markdown(profile: Profile, points: &[(&Point, Option<&PointRecord>
             None => ("pending", "–".into(), "–".into(), "–".into()),
         };
         s.push_str(&format!(
-            "| {} | {:?} | {:?} | {:?} | {status} | {wall} | {ch} | {figures} |\n",
+            "| {} | {:?} | {:?} | {:?} | {status} | {wall} | {ch} | {figures} | {by} |\n",
             p.name, p.gamma, p.box_length, p.force
         ));
     }
@@ -198,7 +213,7 @@ pub fn reproduce_markdown(
     let more =
         paper.production_time() * paper.seeds as f64 / (s.production_time() * s.seeds as f64);
     let mut r = format!(
-        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = {radius}, {coupling}) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {} σ, {} production steps of {} τ ({:.0} τ) per run with the {} integrator, {} seeds per point, constant force F = {} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s ({}).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | drag vs Hasimoto | Hasimoto ÷ (1 − φ)² | drag vs it | perfect slip | slip length b (σ; D ∓ its error) | no-slip R_h, marble's frame (GK / MSD / drag) (σ) | D_r Green–Kubo (τ⁻¹) | D_r no slip (τ⁻¹) | b from rotation (σ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# marble reproduce --profile {profile}\n\nZhou & Schmid's study of the marble colloid (R = {radius}, {coupling}) in their DPD solvent, rerun by marble.\n\n- Profile `{profile}`: main box L = {} σ, {} production steps of {} τ ({:.0} τ) per run with the {} integrator, {} seeds per point, constant force F = {} ε/σ on the colloid in every run (drag; GK and MSD from the fluctuations about the drift); η measured with the same integrator and dt.{}\n- Wall time of this invocation: {:.0} s; the runs' own wall times add up to {:.0} s ({}).\n- Viscosity (used for Hasimoto): {}.\n\n| γ | L | D Green–Kubo | D MSD | D drag | Hasimoto (no slip) | drag vs Hasimoto | Hasimoto ÷ (1 − φ)² | drag vs it | perfect slip ÷ (1 − φ)² | slip length b (σ; D ∓ its error) | no-slip R_h, marble's frame (GK / MSD / drag) (σ) | D_r Green–Kubo (τ⁻¹) | D_r no slip (τ⁻¹) | b from rotation (σ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         s.box_length,
         s.steps,
         s.dt,
@@ -236,6 +251,8 @@ pub fn reproduce_markdown(
     for g in &a.groups {
         let (p, d, h) = (&g.params, &g.diffusion, &g.theory());
         let (hv, hr) = (h.value, h.relative_frame);
+        // Perfect slip in marble's frame (the frame conversion holds for any surface).
+        let slip_rel = h.full_slip * hr / hv;
         let (dev, dev_rel) = (drag_against(g, hv), drag_against(g, hr));
         let sig = |x: Option<f64>| x.map(|x| format!("{x:+.1} σ")).unwrap_or("–".into());
         r.push_str(&format!(
@@ -247,7 +264,7 @@ pub fn reproduce_markdown(
             estimate(d.drag.as_ref()),
             sig(dev),
             sig(dev_rel),
-            h.full_slip,
+            slip_rel,
             slip_cell(g.slip_length, g.slip_length_range),
             Method::ALL
                 .map(|m| g
@@ -266,40 +283,71 @@ pub fn reproduce_markdown(
                 .as_ref()
                 .map_or("–".into(), |b| with_error(b.value, b.stderr)),
         ));
-        if let Some(x) = dev {
-            let slip = drag_against(g, h.full_slip).unwrap_or(f64::NAN);
+        if let (Some(x), Some(x_rel)) = (dev, dev_rel) {
+            // Judged in marble's frame, as the acceptance checks judge; Eq. 22 as printed
+            // beside it. Between the two limits the surface slips.
+            let slip = drag_against(g, slip_rel).unwrap_or(f64::NAN);
+            let judged = if x_rel > 2.0 && slip < -2.0 {
+                format!(
+                    "lies between Hasimoto's no-slip value ({x_rel:+.1} σ) and the perfect-slip value ({slip:+.1} σ), both in marble's frame (÷ (1 − φ)²): a slipping surface (Eq. 22 as printed: {x:+.1} σ)"
+                )
+            } else {
+                format!(
+                    "{} Hasimoto's no-slip value in marble's frame, ÷ (1 − φ)² ({x_rel:+.1} σ; Eq. 22 as printed: {x:+.1} σ) and {} the perfect-slip value in marble's frame ({slip:+.1} σ)",
+                    verdict(x_rel),
+                    verdict(slip)
+                )
+            };
             sentences.push(format!(
-                "- γ = {:?}, L = {:?}: the drag D {} Hasimoto's no-slip value ({:+.1} σ; {:+.1} σ against it in marble's frame, ÷ (1 − φ)²) and {} the perfect-slip value ({:+.1} σ).",
-                p.gamma,
-                p.box_length,
-                verdict(x),
-                x,
-                dev_rel.unwrap_or(f64::NAN),
-                verdict(slip),
-                slip
+                "- γ = {:?}, L = {:?}: the drag D {judged}.",
+                p.gamma, p.box_length
             ));
         }
-        if let (Some((a1, s1)), Some((a2, s2))) = (d.green_kubo.with_error(), d.msd.with_error()) {
-            if a1.is_finite() && a2.is_finite() && s1.is_finite() && s2.is_finite() {
-                let z = crate::acceptance::sigmas((a1, s1), (a2, s2));
-                sentences.push(format!(
-                    "- γ = {:?}, L = {:?}: Green–Kubo and MSD {} ({z:+.1} σ).",
-                    p.gamma,
-                    p.box_length,
-                    if z.abs() <= 2.0 {
-                        "agree within 2σ"
-                    } else {
-                        "disagree"
-                    }
-                ));
+        let pair = |a: &crate::result::MethodEstimate,
+                    b: Option<&crate::result::MethodEstimate>| {
+            let ((a1, s1), (a2, s2)) = (a.with_error()?, b?.with_error()?);
+            [a1, s1, a2, s2]
+                .iter()
+                .all(|x| x.is_finite())
+                .then(|| crate::acceptance::sigmas((a1, s1), (a2, s2)))
+        };
+        let agree = |z: f64| {
+            if z.abs() <= 2.0 {
+                "agree within 2σ"
+            } else {
+                "disagree"
             }
+        };
+        let gk_window = format!(
+            "Green–Kubo over {}–{} τ",
+            significant(g.green_kubo_window[0], 3),
+            significant(g.green_kubo_window[1], 3)
+        );
+        if let Some(z) = pair(&d.green_kubo, Some(&d.msd)) {
+            sentences.push(format!(
+                "- γ = {:?}, L = {:?}: Green–Kubo and MSD {} (MSD − Green–Kubo: {:+.1} σ).",
+                p.gamma,
+                p.box_length,
+                agree(z),
+                -z
+            ));
+        }
+        if let Some(z) = pair(&d.green_kubo, d.drag.as_ref()) {
+            sentences.push(format!(
+                "- γ = {:?}, L = {:?}: drag and Green–Kubo {} (drag − Green–Kubo: {:+.1} σ; {gk_window}).",
+                p.gamma,
+                p.box_length,
+                agree(z),
+                -z
+            ));
         }
     }
     r.push_str("\n## Comparisons\n");
     r.push_str(&sentences.join("\n"));
     // Kinematic viscosity ν = η/ρ_m (bead mass 1).
     let nu = eta / scene.density;
-    // The drift V = D|F|/kT and its Reynolds number ρVR/η, largest over the groups.
+    // The drift V = D|F|/kT and its Reynolds number ρV·2R/η (on the diameter), largest over
+    // the groups.
     let (mut vmax, mut re) = (0.0f64, 0.0f64);
     for g in &a.groups {
         let Some(d) = g.diffusion.drag.as_ref().filter(|d| d.value.is_finite()) else {
@@ -308,7 +356,7 @@ pub fn reproduce_markdown(
         let p = &g.params;
         let v = d.value * p.force() / p.kt;
         vmax = vmax.max(v);
-        re = re.max(p.density * v * p.radius / eta);
+        re = re.max(p.density * v * 2.0 * p.radius / eta);
     }
     let frame = s
         .all_boxes()
@@ -323,13 +371,35 @@ pub fn reproduce_markdown(
         .collect::<Vec<_>>()
         .join(", ");
     let (tc, tmin) = (a.settings.gk_cutoff, a.settings.msd_t_min);
+    // The windows: the settings', or with `auto` each group's own.
+    let auto_windows = a.settings.gk_cutoff_auto || a.settings.msd_t_min_auto;
+    let windows = if auto_windows {
+        let w = a
+            .groups
+            .iter()
+            .map(|g| {
+                format!(
+                    "{}–{} and {}–{} τ at γ = {:?}, L = {:?}",
+                    significant(g.green_kubo_window[0], 3),
+                    significant(g.green_kubo_window[1], 3),
+                    significant(g.msd_fit.t_min, 3),
+                    significant(g.msd_fit.t_max, 3),
+                    g.params.gamma,
+                    g.params.box_length
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        format!("each group's, chosen where its window scan rises no further (`auto`): {w}")
+    } else {
+        format!("{tc}–{} τ and {tmin}–{} τ here", 2.0 * tc, 4.0 * tmin)
+    };
     r.push_str(&format!(
-        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The last column inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({tc}–{} τ and {tmin}–{} τ here); the viscous time R²/ν = {:.0} τ and the decay time of the box's slowest shear mode, L²/(4π²ν) = {:.0} τ (main box), set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρVR/η is {re:.2}.\n",
-        2.0 * tc,
-        4.0 * tmin,
+        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The column 'no-slip R_h' inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({windows}); the viscous time R²/ν = {:.0} τ and the decay time of the box's slowest shear mode, L²/(4π²ν) = {:.0} τ (main box), set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρV·2R/η is {re:.2}.\n- The z-scores against theory (Hasimoto, perfect slip, the rotational no-slip value) use the measured D's error alone: η's error ({eta_err}) enters every theory value in proportion and is not added to them.\n- Slip lengths b invert D(b) = D_no-slip (1 + 3b/R)/(1 + 2b/R) with the periodic box's 1/L term in marble's frame; Eq. 22's (R/L)³ term depends on the boundary condition and is left out, which reads an exact no-slip D as b ≈ 4.19 R (R/L)³ (0.26 σ at L = 11, 0.12 σ at L = 14, 0.04 σ at L = 20): compare b across boxes with that in mind.\n- Green–Kubo against the drag: the plain Green–Kubo plateau misses what the VACF adds after its window, and the automatic window can stop while the scan still rises (in marble's own test of the rule on a synthetic process with a slow tail, 8 runs of 2000 τ: −3.9 ± 1.6 % on average), so a Green–Kubo value below the drag, larger where its window starts early, is the expected bias of the estimator, not of the model; `window_scan` in each analysis.json and windows.svg show how far the scan rises past the window.\n",
         radius * radius / nu,
         s.box_length * s.box_length / (4.0 * PI * PI * nu),
         (scene.kt / mass).sqrt(),
+        eta_err = eta_error_text(&a.settings.eta_source),
     ));
     // The hydrodynamic tail that GK and MSD add beyond their window, per box.
     let mut tails: Vec<(f64, f64)> = a
@@ -745,11 +815,14 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
         .and_then(|x| x.1)
         .map(|g| {
             let h = g.theory();
+            // Both limits in marble's frame, as the table and the acceptance checks.
+            let slip = h.full_slip * h.relative_frame / h.value;
             format!(
-                "at γ = 0 the drag D is {} against the perfect-slip value {} (z = {}; no slip: {})",
+                "at γ = 0 the drag D is {} against the perfect-slip value in marble's frame {} (z = {}; Eq. 22's frame: {}; no slip in marble's frame: {})",
                 estimate(g.diffusion.drag.as_ref()),
+                significant(slip, 4),
+                sigma_text(drag_against(g, slip)),
                 significant(h.full_slip, 4),
-                sigma_text(drag_against(g, h.full_slip)),
                 significant(h.relative_frame, 4)
             )
         })
@@ -927,17 +1000,24 @@ mod tests {
                 with_error(0.01491, Some(0.00109)),
                 h.value,
                 h.relative_frame,
-                h.full_slip
+                // Perfect slip in marble's frame, as the no-slip value beside it.
+                h.full_slip * h.relative_frame / h.value
             )
         );
         // Values to the error's second digit ("0.0149 ± 0.0011"), slip lengths to 2 digits.
         assert!(rows[0].contains("| 0.0149 ± 0.0011 |"), "{}", rows[0]);
         assert!(rows[1].starts_with("| 5.0 | 11.0 | 0.0050 ± 0.0010 | 0.004100 (no error) | – | "));
         assert!(rows[1].contains("| – | ") && rows[1].contains("| 0.88 |"));
+        // Judged in marble's frame, both limits: no slip far off, perfect slip within 2σ.
         assert!(text.contains(
-            "- γ = 0.0, L = 14.0: the drag D does not agree with Hasimoto's no-slip value"
+            "- γ = 0.0, L = 14.0: the drag D does not agree with Hasimoto's no-slip value in marble's frame, ÷ (1 − φ)² (+7.3 σ; Eq. 22 as printed: +7.8 σ) and agrees within 2σ with the perfect-slip value in marble's frame (+0.6 σ)."
+        ), "{text}");
+        assert!(text.contains(
+            "- γ = 0.0, L = 14.0: Green–Kubo and MSD agree within 2σ (MSD − Green–Kubo: -0.2 σ)."
         ));
-        assert!(text.contains("- γ = 0.0, L = 14.0: Green–Kubo and MSD agree within 2σ (+0.2 σ)."));
+        assert!(text.contains(
+            "- γ = 0.0, L = 14.0: drag and Green–Kubo agree within 2σ (drag − Green–Kubo: +0.5 σ; Green–Kubo over"
+        ), "{text}");
         // No drag and no MSD error in the second group: no sentences for it.
         assert!(!text.contains("- γ = 5.0, L = 11.0"));
         // Scales from the scene and the inputs: R²/ν = 9·3/1.2, V = 3·0.01491, thermal speed
@@ -946,7 +1026,7 @@ mod tests {
             text.contains(&format!("R²/ν = {:.0} τ", 9.0 / (1.2 / 3.0))),
             "{text}"
         );
-        assert!(text.contains("The largest drift speed V = F·D is 0.045 σ/τ (the colloid's thermal speed √(kT/M) is 0.054 σ/τ) and the largest drift Reynolds number ρVR/η is 0.34."), "{text}");
+        assert!(text.contains("The largest drift speed V = F·D is 0.045 σ/τ (the colloid's thermal speed √(kT/M) is 0.054 σ/τ) and the largest drift Reynolds number ρV·2R/η is 0.67."), "{text}");
         assert!(
             text.contains("+19 % at L = 11, +8.8 % at L = 14, +4.0 % at L = 18"),
             "{text}"
