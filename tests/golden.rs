@@ -41,6 +41,7 @@ fn golden_trajectory_is_read_reproduced_and_analysed_unchanged() {
         out_dir: Some(fresh.clone()),
         stop: None,
         threads: 2,
+        program: String::new(),
     };
     run(&sc, &cfg, &mut |_| {}).unwrap();
     if std::env::var("MARBLE_REGENERATE_GOLDEN").is_ok() {

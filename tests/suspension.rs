@@ -454,6 +454,7 @@ fn a_lattice_run_records_every_colloid_and_is_reproducible() {
         out_dir: Some(base.join(name)),
         stop: None,
         threads,
+        program: String::new(),
     };
     let go = |name: &str, threads: usize, sc: &Scene| {
         pool(threads)
@@ -913,6 +914,7 @@ fn listed_colloids_are_exported_one_by_one_and_analysed_with_their_own_parameter
         out_dir: Some(dir.clone()),
         stop: None,
         threads: 1,
+        program: String::new(),
     };
     run(&sc, &cfg, &mut |_| {}).unwrap();
     let runs = load_all(&dir, &[], &Foreign::default()).unwrap();

@@ -22,6 +22,7 @@ fn run_in(dir: &std::path::Path, sets: &[&str], threads: usize) {
         out_dir: Some(dir.to_path_buf()),
         stop: None,
         threads,
+        program: "marble first".into(),
     };
     pool.install(|| run(&sc, &cfg, &mut |_| {})).unwrap();
 }
@@ -198,6 +199,7 @@ fn resumed_run_gives_identical_frames() {
         out_dir: Some(half.clone()),
         stop: None,
         threads: 2,
+        program: "marble second".into(),
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
@@ -207,6 +209,9 @@ fn resumed_run_gives_identical_frames() {
         .install(|| marble_core::run::resume(&["run.steps=600".into()], &cfg, &mut |_| {}))
         .unwrap();
     assert_eq!(scene.steps, 600);
+    // The summary names the program of each invocation, in order.
+    let summary = marble_core::run::RunSummary::read(&half).unwrap();
+    assert_eq!(summary.marble, ["marble first", "marble second"]);
     for f in [FRAMES_FILE, SNAPSHOTS_FILE] {
         assert_eq!(
             records(&full.join(f)),

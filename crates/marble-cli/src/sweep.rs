@@ -204,6 +204,7 @@ pub fn run_plans(
                         out_dir: Some(dir.clone()),
                         stop: Some(stop.clone()),
                         threads,
+                        program: format!("marble {}", crate::VERSION),
                     };
                     let mut cb = |p: Progress| bar.set_position(p.done);
                     let result = pool.install(|| {

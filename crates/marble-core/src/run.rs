@@ -20,6 +20,9 @@ pub struct RunConfig {
     pub stop: Option<Arc<AtomicBool>>,
     /// Worker threads (recorded in the summary only; the caller owns the pool).
     pub threads: usize,
+    /// The program that runs it, e.g. "marble 0.1.0 (git 1a2b3c4)", recorded in the summary's
+    /// `marble` list (empty: not recorded).
+    pub program: String,
 }
 
 /// Progress of a run, for the caller's progress bar.
@@ -120,6 +123,10 @@ pub struct RunSummary {
     /// included.
     #[serde(default)]
     pub core_seconds: f64,
+    /// The programs that ran it ([`RunConfig::program`]), in the order of its invocations, a
+    /// repeat of the last one not listed again (absent in summaries written before).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub marble: Vec<String>,
     /// Beads (the colloid counted as one) × steps per second of the step loop.
     pub particle_steps_per_second: f64,
     /// Kinetic temperatures over the production steps.
@@ -438,11 +445,17 @@ fn drive(
     let mut state = RunState::default();
     let frames_header = Header::frames_n(n, scene.n_colloids() as u32, &resolved);
     let snap_header = Header::snapshots(n, scene.colloid.is_some(), &resolved);
-    // The core-seconds of the invocations before this one (a resumed run's summary holds them).
-    let earlier_core_seconds = match (&cfg.out_dir, resuming) {
-        (Some(dir), true) => RunSummary::read(dir).map_or(0.0, |s| s.core_seconds),
-        _ => 0.0,
+    // The core-seconds and programs of the invocations before this one (a resumed run's
+    // summary holds them).
+    let earlier = match (&cfg.out_dir, resuming) {
+        (Some(dir), true) => RunSummary::read(dir).ok(),
+        _ => None,
     };
+    let earlier_core_seconds = earlier.as_ref().map_or(0.0, |s| s.core_seconds);
+    let mut programs = earlier.map_or_else(Vec::new, |s| s.marble);
+    if !cfg.program.is_empty() && programs.last() != Some(&cfg.program) {
+        programs.push(cfg.program.clone());
+    }
     if resuming {
         let dir = cfg.out_dir.as_ref().unwrap();
         state = checkpoint::read(dir, &mut sim).map_err(RunError::Io)?;
@@ -584,6 +597,7 @@ fn drive(
         wall_seconds: started.elapsed().as_secs_f64(),
         core_seconds: earlier_core_seconds
             + started.elapsed().as_secs_f64() * cfg.threads.max(1) as f64,
+        marble: programs,
         particle_steps_per_second: pss,
         temperature: Temperatures {
             solvent: blocks[0].result().into(),
@@ -659,6 +673,7 @@ mod tests {
             threads: 2,
             wall_seconds: 1.5,
             core_seconds: 3.0,
+            marble: vec!["marble 0.1.0 (git 1a2b3c4)".into()],
             particle_steps_per_second: 2.5e6,
             temperature: Temperatures {
                 solvent: t,

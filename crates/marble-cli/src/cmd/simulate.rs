@@ -80,6 +80,7 @@ pub fn run(args: Args) -> Result<ExitCode, Failure> {
         out_dir: Some(out.to_path_buf()),
         stop: Some(signals.stop.clone()),
         threads,
+        program: format!("marble {}", crate::VERSION),
     };
     if !args.quiet {
         eprintln!(
