@@ -122,14 +122,21 @@ fn verdict(x: f64) -> &'static str {
 /// The viscosity's relative error as the analysis' η source states it ("η ± e"), or that it
 /// is not known.
 fn eta_error_text(source: &str) -> String {
-    // "measured by marble viscosity: 1.2684 ± 0.0141 (…)"
-    let nums: Vec<f64> = source
-        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
-        .filter_map(|w| w.parse().ok())
-        .collect();
-    match source.find('±').and(nums.get(0..2)) {
-        Some(&[v, e]) if v > 0.0 => format!("±{} %", significant(100.0 * e / v, 2)),
-        _ => "not stated".into(),
+    // "measured by marble viscosity: 1.2684 ± 0.0141 (…)", "paper (Zhou & Schmid): 1.23 ± 0.01":
+    // the last number before the first ± and the number right after it.
+    let number = |w: &str| {
+        w.trim_matches(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .parse::<f64>()
+            .ok()
+    };
+    let parsed = source.split_once('±').and_then(|(left, right)| {
+        let v = left.split_whitespace().last().and_then(number)?;
+        let e = right.split_whitespace().next().and_then(number)?;
+        (v > 0.0 && v.is_finite() && e > 0.0 && e.is_finite()).then_some((v, e))
+    });
+    match parsed {
+        Some((v, e)) => format!("±{} %", significant(100.0 * e / v, 2)),
+        None => "not stated".into(),
     }
 }
 
@@ -148,7 +155,7 @@ pub struct WallTimes {
 pub fn points_markdown(profile: Profile, points: &[(&Point, Option<&PointRecord>)]) -> String {
     let done = points.iter().filter(|p| p.1.is_some()).count();
     let mut s = format!(
-        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables; each figure also as `NAME-column.svg`, sized for a journal column) and kept with its record `points/<point>/point.json` (its plan, the marble that analysed it and ran the last of its runs (the last column), its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile {} --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures | analysed by |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Points\n\nThe study runs point by point. Each finished point is analysed on its own into `points/<point>/analysis/` (its velocity autocorrelation, Fig. 2, its MSD, Fig. 3, its window scan and its rotational diffusion, with their tables; each figure also as `NAME-column.svg`, sized for a journal column) and kept with its record `points/<point>/point.json` (its plan, the marble that analysed it (the last column; each run's summary.json lists the marbles that ran it), its runs' wall time, its colloid temperatures); the table above and the figures in `analysis/` merge the finished points. {done} of {} points are finished. A copy of this directory without its runs (`runs/`, `force-*/runs/`) continues the study on another machine: `marble reproduce --profile {} --out <the copy>` runs only the points still pending.\n\n| point | γ (m/τ) | L (σ) | F (ε/σ) | status | wall time of its runs (s) | core-hours | figures | analysed by |\n|---|---|---|---|---|---|---|---|---|\n",
         points.len(),
         profile.name()
     );
@@ -289,7 +296,7 @@ pub fn reproduce_markdown(
             let slip = drag_against(g, slip_rel).unwrap_or(f64::NAN);
             let judged = if x_rel > 2.0 && slip < -2.0 {
                 format!(
-                    "lies between Hasimoto's no-slip value ({x_rel:+.1} σ) and the perfect-slip value ({slip:+.1} σ), both in marble's frame (÷ (1 − φ)²): a slipping surface (Eq. 22 as printed: {x:+.1} σ)"
+                    "lies above Hasimoto's no-slip value ({x_rel:+.1} σ: R_h < R, as a slipping surface gives) and below the perfect-slip value ({slip:+.1} σ), both in marble's frame, ÷ (1 − φ)² (Eq. 22 as printed: {x:+.1} σ)"
                 )
             } else {
                 format!(
@@ -329,7 +336,7 @@ pub fn reproduce_markdown(
                 p.gamma,
                 p.box_length,
                 agree(z),
-                -z
+                0.0 - z
             ));
         }
         if let Some(z) = pair(&d.green_kubo, d.drag.as_ref()) {
@@ -338,7 +345,7 @@ pub fn reproduce_markdown(
                 p.gamma,
                 p.box_length,
                 agree(z),
-                -z
+                0.0 - z
             ));
         }
     }
@@ -390,16 +397,30 @@ pub fn reproduce_markdown(
             })
             .collect::<Vec<_>>()
             .join("; ");
-        format!("each group's, chosen where its window scan rises no further (`auto`): {w}")
+        format!("each group's windows as used, chosen where its window scan rises no further where `auto` is set: {w}")
     } else {
         format!("{tc}–{} τ and {tmin}–{} τ here", 2.0 * tc, 4.0 * tmin)
     };
     r.push_str(&format!(
-        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The column 'no-slip R_h' inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({windows}); the viscous time R²/ν = {:.0} τ and the decay time of the box's slowest shear mode, L²/(4π²ν) = {:.0} τ (main box), set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρV·2R/η is {re:.2}.\n- The z-scores against theory (Hasimoto, perfect slip, the rotational no-slip value) use the measured D's error alone: η's error ({eta_err}) enters every theory value in proportion and is not added to them.\n- Slip lengths b invert D(b) = D_no-slip (1 + 3b/R)/(1 + 2b/R) with the periodic box's 1/L term in marble's frame; Eq. 22's (R/L)³ term depends on the boundary condition and is left out, which reads an exact no-slip D as b ≈ 4.19 R (R/L)³ (0.26 σ at L = 11, 0.12 σ at L = 14, 0.04 σ at L = 20): compare b across boxes with that in mind.\n- Green–Kubo against the drag: the plain Green–Kubo plateau misses what the VACF adds after its window, and the automatic window can stop while the scan still rises (in marble's own test of the rule on a synthetic process with a slow tail, 8 runs of 2000 τ: −3.9 ± 1.6 % on average), so a Green–Kubo value below the drag, larger where its window starts early, is the expected bias of the estimator, not of the model; `window_scan` in each analysis.json and windows.svg show how far the scan rises past the window.\n",
+        "\n\n## Reading the comparison\n- Hasimoto's formula is evaluated at R = {radius} σ. The LJ wall keeps beads at r ≳ {lj_edge} σ (its offset plus σ_LJ), but the surface friction acts on every bead with r − R < r_c, i.e. in the shell {radius} < r < {reach}: a no-slip marble can behave like a larger sphere. The column 'no-slip R_h' inverts Eq. 22 in marble's frame (below) for the no-slip radius R_h that each measured D implies; R_h > {radius} means more friction than a no-slip sphere of radius {radius}, not a slip surface. A sphere's R_h must not depend on L, which is the test of the frame conversion.\n- Frame of Eq. 22: Hasimoto's velocity is relative to the zero-volume-flux frame (the sphere's interior included) and his force is balanced by a mean pressure gradient that also acts on the sphere's volume; marble measures the drift relative to the solvent's mean velocity with −F/N_s on each bead. Converting gives D_rel = D_Hasimoto/(1 − φ)², φ = (4π/3)(R/L)³ (derivation in `marble_analysis::theory::hasimoto_relative`): {frame}. The column 'Hasimoto ÷ (1 − φ)²' is that value; in large boxes the two agree.\n- Time scales: the Green–Kubo window is [t_c, 2t_c] and the MSD fit [t_min, 4t_min] ({windows}); the viscous time R²/ν = {:.0} τ and the decay time of the box's slowest shear mode, L²/(4π²ν) = {:.0} τ (main box), set where the running integral levels off.\n- The largest drift speed V = F·D is {vmax:.3} σ/τ (the colloid's thermal speed √(kT/M) is {:.3} σ/τ) and the largest drift Reynolds number ρV·2R/η is {re:.2}.\n- The z-scores against theory (Hasimoto, perfect slip, the rotational no-slip value) use the measured D's error alone: η's error ({eta_err}) enters every theory value in proportion and is not added to them.\n- Slip lengths b invert D(b) = D_no-slip (1 + 3b/R)/(1 + 2b/R) with the periodic box's 1/L term in marble's frame; Eq. 22's (R/L)³ term depends on the boundary condition and is left out, which reads an exact no-slip D as b ≈ 4.19 R (R/L)³ ({slip_bias}): compare b across boxes with that in mind.\n- Green–Kubo against the drag: the plain Green–Kubo plateau misses what the VACF adds after its window{auto_bias}; `window_scan` in each analysis.json and windows.svg show how far the scan rises past the window.\n",
         radius * radius / nu,
         s.box_length * s.box_length / (4.0 * PI * PI * nu),
         (scene.kt / mass).sqrt(),
         eta_err = eta_error_text(&a.settings.eta_source),
+        slip_bias = s
+            .all_boxes()
+            .iter()
+            .map(|&l| format!(
+                "{} σ at L = {l}",
+                significant(4.18879 * radius * (radius / l).powi(3), 2)
+            ))
+            .collect::<Vec<_>>()
+            .join(", "),
+        auto_bias = if a.settings.gk_cutoff_auto {
+            ", and the automatic window can stop while the scan still rises: in marble's own test of the rule (a synthetic process with 9 % of D in a slow tail, 8 runs of 2000 τ) the chosen D is low by 3.9 ± 1.6 % on average, so it can account for a few per cent of a Green–Kubo value below the drag, not for more"
+        } else {
+            ", which a fixed window that ends early leaves out"
+        },
     ));
     // The hydrodynamic tail that GK and MSD add beyond their window, per box.
     let mut tails: Vec<(f64, f64)> = a
@@ -893,6 +914,28 @@ pub fn paper_claims(a: &AnalysisResult, s: &crate::study::DragStudy, nu: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// η's relative error is read from the two numbers around the η source's "±", never from a
+    /// path or a date; a source without a finite, positive error states none.
+    #[test]
+    fn the_viscosity_error_is_read_beside_its_plus_minus() {
+        assert_eq!(
+            eta_error_text(
+                "measured by marble viscosity: 1.2684 ± 0.0141 (runs-2026/v2/viscosity.json)"
+            ),
+            "±1.1 %"
+        );
+        assert_eq!(
+            eta_error_text("paper (Zhou & Schmid): 1.23 ± 0.01"),
+            "±0.81 %"
+        );
+        assert_eq!(
+            eta_error_text("measured by marble viscosity: 1.2684 ± NaN (runs-2026/viscosity.json)"),
+            "not stated"
+        );
+        assert_eq!(eta_error_text("--eta 1.23"), "not stated");
+        assert_eq!(eta_error_text("1.2 ± 0 (x)"), "not stated");
+    }
     use crate::acceptance::{evaluate, tests as acc_tests};
     use crate::result::tests::{group, settings};
     use crate::result::SlipLength;

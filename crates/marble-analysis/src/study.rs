@@ -394,9 +394,9 @@ pub struct PointRecord {
     /// The plan its runs were made from (scene overrides shared by every run, and the grid).
     pub base: Vec<String>,
     pub grid: Vec<(String, Vec<String>)>,
-    /// The marble that analysed it (and ran what was left of its runs): its version and git
-    /// revision ("0.1.0 (git …)"; records kept before the revision was added hold the version
-    /// alone).
+    /// The marble that analysed it: its version and git revision ("0.1.0 (git …)"; records
+    /// kept before the revision was added hold the version alone). The marbles that ran its
+    /// runs are in each run's summary.json (`marble`).
     pub marble: String,
     /// The runs' own wall times added up (s; a run continued from a checkpoint counts its
     /// last invocation only), and their core-seconds over all their invocations (each run's

@@ -709,6 +709,7 @@ mod tests {
                 "threads",
                 "wall_seconds",
                 "core_seconds",
+                "marble",
                 "particle_steps_per_second",
                 "momentum_max_abs",
                 "interrupted",
