@@ -791,7 +791,7 @@ fn draw_panel(
     let cx = x_coord(panel);
     let cy = Coord::new(panel.y_scale, &ys);
     let negatives = has_negatives(panel, &cx);
-    let abs_label = format!("open: |{q}| where {q} < 0", q = panel.quantity);
+    let abs_label = abs_label(panel);
     let (w, _) = area.dim_in_pixel();
     let (plot_area, legend_area) = if l.legend_beside {
         area.split_horizontally(w.saturating_sub(lw) as i32)
@@ -809,7 +809,7 @@ fn draw_panel(
     } else {
         wrap(&panel.subtitle, l.caption_chars)
     };
-    let caption_h = (l.fonts[1] as f64 / 1.24 * 1.25).round() as i32;
+    let caption_h = line_height(l.fonts[1]);
     if !caption_lines.is_empty() {
         let (xr, yr) = plot_area.get_pixel_range();
         for (k, line) in caption_lines.iter().enumerate() {
@@ -1200,31 +1200,42 @@ fn legend_entries(panel: &Panel) -> Vec<&Curve> {
     entries
 }
 
+/// The legend line for values drawn as |y| with open markers.
+fn abs_label(panel: &Panel) -> String {
+    format!("open: |{q}| where {q} < 0", q = panel.quantity)
+}
+
+/// The legend's lines: each entry's label wrapped, then the |y| line if there is one.
+fn legend_lines(entries: &[&Curve], abs_label: Option<&str>, chars: usize) -> Vec<Vec<String>> {
+    entries
+        .iter()
+        .map(|c| c.label.as_str())
+        .chain(abs_label)
+        .map(|s| wrap(s, chars))
+        .collect()
+}
+
+/// The line height (px) of text in plotters' font size `font`.
+fn line_height(font: u32) -> i32 {
+    (font as f64 / 1.24 * 1.25).round() as i32
+}
+
 /// A legend below the plot: its line height and the gap between entries (px).
 fn below_lines(l: &Layout) -> (i32, i32) {
-    let line_h = (l.fonts[4] as f64 / 1.24 * 1.25).round() as i32;
+    let line_h = line_height(l.fonts[4]);
     (line_h, (line_h / 4).max(2))
 }
 
-/// The height of a legend below the plot (px), for every entry of the panel and the line for
-/// negative values on a log axis if a point may need it.
+/// The height of a legend below the plot (px): the lines [`draw_legend`] draws there.
 fn legend_below_h(panel: &Panel, l: &Layout) -> u32 {
-    let entries = legend_entries(panel);
-    let abs = has_negatives(panel, &x_coord(panel));
-    let mut n_entries = entries.len();
-    let mut n_lines: usize = entries
-        .iter()
-        .map(|c| wrap(&c.label, l.legend_chars).len())
-        .sum();
-    if abs {
-        n_entries += 1;
-        n_lines += 1;
-    }
+    let abs = has_negatives(panel, &x_coord(panel)).then(|| abs_label(panel));
+    let wrapped = legend_lines(&legend_entries(panel), abs.as_deref(), l.legend_chars);
+    let n_lines: usize = wrapped.iter().map(Vec::len).sum();
     if n_lines == 0 {
         return 0;
     }
     let (line_h, gap) = below_lines(l);
-    (line_h * n_lines as i32 + gap * n_entries as i32 + 12) as u32
+    (line_h * n_lines as i32 + gap * wrapped.len() as i32 + 12) as u32
 }
 
 fn draw_legend(
@@ -1235,12 +1246,7 @@ fn draw_legend(
     l: &Layout,
 ) -> Result<(), String> {
     let entries = legend_entries(panel);
-    let wrapped: Vec<Vec<String>> = entries
-        .iter()
-        .map(|c| c.label.as_str())
-        .chain(abs_label)
-        .map(|s| wrap(s, l.legend_chars))
-        .collect();
+    let wrapped = legend_lines(&entries, abs_label, l.legend_chars);
     let n_lines: usize = wrapped.iter().map(Vec::len).sum();
     if n_lines == 0 {
         return Ok(());
